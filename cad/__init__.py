@@ -1,0 +1,1 @@
+"""flatcad's exact CAD / quantifier-elimination engine (no web or model dependencies)."""

@@ -1,0 +1,50 @@
+"""Exceptions of the CAD engine: one root, specific subclasses carrying the offending value."""
+
+from __future__ import annotations
+
+
+class CadError(Exception):
+    """Root of every error raised by :mod:`cad`."""
+
+
+class FormulaSyntaxError(CadError, ValueError):
+    """The formula text does not follow the grammar; ``position`` is a 0-based offset."""
+
+    def __init__(self, message: str, text: str, position: int, expected: str | None = None):
+        self.text = text
+        self.position = position
+        self.expected = expected
+        self.reason = message
+        where = f" at position {position}"
+        snippet = text[max(0, position - 20): position + 20]
+        exp = f"; expected {expected}" if expected else ""
+        super().__init__(f"{message}{where}{exp} (near {snippet!r})")
+
+
+class InvalidInputError(CadError, ValueError):
+    """Well-formed input that the engine rejects (unknown variable, bad order, ...)."""
+
+    def __init__(self, message: str, value: object = None):
+        self.value = value
+        super().__init__(message)
+
+
+class NotSupportedError(CadError):
+    """The input is valid but asks for something the engine does not implement."""
+
+    def __init__(self, message: str, value: object = None):
+        self.value = value
+        super().__init__(message)
+
+
+class CannotDecideError(CadError):
+    """The engine could not decide a question it supports (kept separate from NotSupported)."""
+
+
+class BudgetExceededError(CadError):
+    """A computation exceeded a limit; ``limit`` names it ('time_budget' or 'cell_budget')."""
+
+    def __init__(self, limit: str, value: float, message: str | None = None):
+        self.limit = limit
+        self.value = value
+        super().__init__(message or f"{limit} of {value} exceeded")
