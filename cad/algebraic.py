@@ -1,0 +1,495 @@
+"""Real algebraic numbers, exact real root isolation and arithmetic in number fields Q(theta).
+
+A real algebraic number is (irreducible integer polynomial h, isolating rational interval);
+numbers of degree one are plain ``Fraction``. Signs are decided by ball arithmetic (arb)
+with refinement of the isolating intervals; a ball that still contains zero never decides
+anything: the exact zero test is done in Q(theta) = Q[t]/(m(t)), where elements are reduced
+polynomials and zero means the zero polynomial.
+
+>>> from flint import fmpz_poly
+>>> [str(r) for r in real_roots(fmpz_poly([-2, 0, 1]))]
+['root(x^2 - 2, 1)', 'root(x^2 - 2, 2)']
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from functools import lru_cache
+from typing import Sequence, Union
+
+from flint import arb, fmpq, fmpq_poly, fmpz_poly
+
+from .errors import CannotDecideError
+from .flintbridge import arb_of_interval, arb_sign, fraction, to_fmpq, working_precision
+
+Coordinate = Union[Fraction, "RealAlgebraic"]
+
+
+# ---------------------------------------------------------------------------- isolation
+def _sign_at(h: fmpz_poly, x: Fraction) -> int:
+    v = h(to_fmpq(x))
+    return (v > 0) - (v < 0)
+
+
+def _ball_interval(b: arb) -> tuple[Fraction, Fraction]:
+    mid = b.mid()
+    rad = b.rad()
+    m, e = mid.man_exp() if not mid.is_zero() else (0, 0)
+    r, f = rad.man_exp() if not rad.is_zero() else (0, 0)
+    midq = Fraction(int(m)) * (Fraction(2) ** int(e))
+    radq = Fraction(int(r)) * (Fraction(2) ** int(f))
+    return midq - radq, midq + radq
+
+
+@lru_cache(maxsize=20000)
+def _isolate_irreducible(coeffs: tuple[int, ...]) -> tuple[tuple[Fraction, Fraction], ...]:
+    """Disjoint rational isolating intervals of the real roots of an irreducible h, ascending."""
+    h = fmpz_poly(list(coeffs))
+    if h.degree() == 1:
+        a, b = coeffs[0], coeffs[1]
+        r = Fraction(-a, b)
+        return ((r, r),)
+    roots = h.complex_roots()
+    out: list[tuple[Fraction, Fraction]] = []
+    for z, _mult in roots:
+        if not z.imag.is_zero():
+            continue
+        lo, hi = _ball_interval(z.real)
+        # arb certifies one root per ball; the sign change makes the interval check exact
+        if _sign_at(h, lo) * _sign_at(h, hi) >= 0:
+            lo, hi = _fallback_widen(h, lo, hi)
+        out.append((lo, hi))
+    out.sort()
+    for (a1, b1), (a2, b2) in zip(out, out[1:]):
+        if b1 >= a2:
+            raise CannotDecideError(f"isolating intervals of {h} overlap")
+    return tuple(out)
+
+
+def _fallback_widen(h: fmpz_poly, lo: Fraction, hi: Fraction) -> tuple[Fraction, Fraction]:
+    # only reached if an endpoint hit the root exactly (impossible for degree >= 2) or rounding
+    w = hi - lo or Fraction(1, 2**40)
+    for _ in range(60):
+        lo -= w
+        hi += w
+        if _sign_at(h, lo) * _sign_at(h, hi) < 0:
+            return lo, hi
+        w *= 2
+    raise CannotDecideError(f"could not isolate a real root of {h}")
+
+
+def real_roots(h: fmpz_poly) -> list[Coordinate]:
+    """The real roots of an irreducible integer polynomial, ascending, as exact numbers."""
+    coeffs = tuple(int(c) for c in h.coeffs())
+    ivs = _isolate_irreducible(coeffs)
+    if h.degree() == 1:
+        return [ivs[0][0]]
+    return [RealAlgebraic(coeffs, i + 1, lo, hi) for i, (lo, hi) in enumerate(ivs)]
+
+
+# ---------------------------------------------------------------------------- numbers
+class RealAlgebraic:
+    """The ``index``-th real root of the irreducible polynomial with integer ``coeffs``."""
+
+    __slots__ = ("coeffs", "index", "lo", "hi", "_poly")
+
+    def __init__(self, coeffs: tuple[int, ...], index: int, lo: Fraction, hi: Fraction):
+        self.coeffs = coeffs
+        self.index = index
+        self.lo = lo
+        self.hi = hi
+        self._poly: fmpz_poly | None = None
+
+    @property
+    def poly(self) -> fmpz_poly:
+        if self._poly is None:
+            self._poly = fmpz_poly(list(self.coeffs))
+        return self._poly
+
+    @property
+    def degree(self) -> int:
+        return len(self.coeffs) - 1
+
+    def key(self) -> tuple:
+        return (self.coeffs, self.index)
+
+    def refine(self, times: int = 1) -> None:
+        """Halve the isolating interval ``times`` times."""
+        h = self.poly
+        slo = _sign_at(h, self.lo)
+        for _ in range(times):
+            mid = (self.lo + self.hi) / 2
+            s = _sign_at(h, mid)
+            if s == 0:  # cannot happen for irreducible degree >= 2
+                self.lo = self.hi = mid
+                return
+            if s == slo:
+                self.lo = mid
+            else:
+                self.hi = mid
+
+    def refine_to(self, width: Fraction) -> None:
+        while self.hi - self.lo > width:
+            self.refine(4)
+
+    def ball(self) -> arb:
+        return arb_of_interval(self.lo, self.hi)
+
+    def __float__(self) -> float:
+        self.refine_to(Fraction(1, 2**60) * max(1, abs(self.lo)))
+        return float((self.lo + self.hi) / 2)
+
+    def __str__(self) -> str:
+        return f"root({poly_text(self.coeffs)}, {self.index})"
+
+    __repr__ = __str__
+
+
+def poly_text(coeffs: Sequence[int], var: str = "x") -> str:
+    """Integer polynomial as text in the formula language."""
+    from .poly import Poly
+
+    p = Poly()
+    for i, c in enumerate(coeffs):
+        if c:
+            p = p + Poly({((var, i),) if i else (): Fraction(c)})
+    return str(p)
+
+
+def coord_ball(c: Coordinate) -> arb:
+    if isinstance(c, RealAlgebraic):
+        return c.ball()
+    return arb(to_fmpq(c))
+
+
+def coord_float(c: Coordinate) -> float:
+    return float(c)
+
+
+def coord_text(c: Coordinate) -> str:
+    if isinstance(c, Fraction):
+        return str(c.numerator) if c.denominator == 1 else f"{c.numerator}/{c.denominator}"
+    return str(c)
+
+
+def refine_coord(c: Coordinate) -> None:
+    if isinstance(c, RealAlgebraic):
+        c.refine(8)
+
+
+def compare(a: Coordinate, b: Coordinate) -> int:
+    """Exact comparison of two real algebraic numbers: -1, 0 or 1."""
+    if isinstance(a, Fraction) and isinstance(b, Fraction):
+        return (a > b) - (a < b)
+    if isinstance(a, RealAlgebraic) and isinstance(b, RealAlgebraic):
+        if a.key() == b.key():
+            return 0
+        while True:  # distinct numbers: the intervals separate eventually
+            if a.hi < b.lo:
+                return -1
+            if b.hi < a.lo:
+                return 1
+            a.refine(4)
+            b.refine(4)
+    if isinstance(a, Fraction):
+        return -compare(b, a)
+    assert isinstance(a, RealAlgebraic) and isinstance(b, Fraction)
+    while True:  # a is irrational, so a != b
+        if a.hi < b:
+            return -1
+        if a.lo > b:
+            return 1
+        a.refine(4)
+
+
+def simplest_between(lo: Fraction | None, hi: Fraction | None) -> Fraction:
+    """The simplest rational strictly between lo and hi (None is unbounded)."""
+    if lo is None and hi is None:
+        return Fraction(0)
+    if lo is None:
+        assert hi is not None
+        if hi > 0:
+            return Fraction(0)
+        f = Fraction(int(hi // 1))
+        return f - 1 if f >= hi else f
+    if hi is None:
+        if lo < 0:
+            return Fraction(0)
+        f = Fraction(int(lo // 1) + 1)
+        return f
+    if lo < 0 < hi:
+        return Fraction(0)
+    if hi <= 0:
+        return -simplest_between(-hi, -lo)
+    return _stern_brocot(lo, hi)
+
+
+def _stern_brocot(lo: Fraction, hi: Fraction | None) -> Fraction:
+    # simplest fraction in the open interval (lo, hi), 0 <= lo < hi, hi None meaning +infinity
+    fl = lo.numerator // lo.denominator
+    if hi is None or fl + 1 < hi:
+        return Fraction(fl + 1)
+    a = lo - fl
+    b = hi - fl
+    # (a, b) inside (0, 1]: the simplest fraction there is 1 / simplest in (1/b, 1/a)
+    return fl + 1 / _stern_brocot(1 / b, (1 / a) if a > 0 else None)
+
+
+def between(a: Coordinate | None, b: Coordinate | None) -> Fraction:
+    """A simple rational strictly between real algebraic numbers a < b (None unbounded)."""
+    while True:
+        lo = None if a is None else (a if isinstance(a, Fraction) else a.hi)
+        hi = None if b is None else (b if isinstance(b, Fraction) else b.lo)
+        if lo is None or hi is None or lo < hi:
+            return simplest_between(lo, hi)
+        if isinstance(a, RealAlgebraic):
+            a.refine(4)
+        if isinstance(b, RealAlgebraic):
+            b.refine(4)
+
+
+# ---------------------------------------------------------------------------- number fields
+class NumberField:
+    """Q(theta) = Q[t]/(m(t)) with theta a real root of the irreducible m; elements are fmpq_poly."""
+
+    def __init__(self, theta: RealAlgebraic):
+        self.theta = theta
+        self.m = fmpq_poly([fmpq(c) for c in theta.coeffs])
+        self.degree = theta.degree
+
+    def reduce(self, a: fmpq_poly) -> fmpq_poly:
+        return a % self.m if a.degree() >= self.degree else a
+
+    def mul(self, a: fmpq_poly, b: fmpq_poly) -> fmpq_poly:
+        return (a * b) % self.m
+
+    def inv(self, a: fmpq_poly) -> fmpq_poly:
+        if a.is_zero():
+            raise ZeroDivisionError("inverse of zero in a number field")
+        g, s, _ = a.xgcd(self.m)  # s*a + t*m = g, g a non-zero constant since m irreducible
+        return s / g.coeffs()[0] if g.degree() == 0 else (s * (1 / g)) % self.m
+
+    def sign(self, a: fmpq_poly) -> int:
+        """Exact sign of a(theta)."""
+        if a.is_zero():
+            return 0
+        if a.degree() <= 0:
+            c = a.coeffs()[0]
+            return (c > 0) - (c < 0)
+        for it in range(200):
+            with working_precision(64 + 16 * it):
+                s = arb_sign(eval_fmpq_poly_arb(a, self.theta.ball()))
+            if s is not None:
+                return s
+            self.theta.refine(8)
+        raise CannotDecideError(f"sign of {a} at {self.theta} not certified")
+
+    def ball(self, a: fmpq_poly) -> arb:
+        return eval_fmpq_poly_arb(a, self.theta.ball())
+
+
+def eval_fmpq_poly_arb(p: fmpq_poly, x: arb) -> arb:
+    """Ball enclosure of p(x) by Horner's rule."""
+    coeffs = p.coeffs()
+    acc = arb(0)
+    for c in reversed(coeffs):
+        acc = acc * x + arb(c)
+    return acc
+
+
+KPoly = list  # univariate polynomial over a number field: list of fmpq_poly, ascending degree
+
+
+def kpoly_trim(p: KPoly) -> KPoly:
+    while p and p[-1].is_zero():
+        p.pop()
+    return p
+
+
+def kpoly_divmod_rem(K: NumberField, a: KPoly, b: KPoly) -> KPoly:
+    """Remainder of a by b in K[x]."""
+    a = [c for c in a]
+    b = kpoly_trim(list(b))
+    inv_lc = K.inv(b[-1])
+    db = len(b) - 1
+    kpoly_trim(a)
+    while len(a) - 1 >= db and a:
+        q = K.mul(a[-1], inv_lc)
+        shift = len(a) - 1 - db
+        for i, c in enumerate(b):
+            a[i + shift] = K.reduce(a[i + shift] - K.mul(q, c))
+        a[-1] = fmpq_poly(0)
+        kpoly_trim(a)
+    return a
+
+
+def kpoly_gcd(K: NumberField, a: KPoly, b: KPoly) -> KPoly:
+    """Monic gcd in K[x]."""
+    a = kpoly_trim(list(a))
+    b = kpoly_trim(list(b))
+    while b:
+        a, b = b, kpoly_divmod_rem(K, a, b)
+    if not a:
+        return a
+    inv = K.inv(a[-1])
+    return [K.mul(c, inv) for c in a]
+
+
+def kpoly_derivative(K: NumberField, a: KPoly) -> KPoly:
+    return kpoly_trim([K.reduce(a[i] * i) for i in range(1, len(a))])
+
+
+def kpoly_eval_rational(K: NumberField, a: KPoly, x: Fraction) -> fmpq_poly:
+    acc = fmpq_poly(0)
+    xq = to_fmpq(x)
+    for c in reversed(a):
+        acc = K.reduce(acc * xq + c)
+    return acc
+
+
+def kpoly_ball(K: NumberField, a: KPoly, x: arb) -> arb:
+    acc = arb(0)
+    th = K.theta.ball()
+    for c in reversed(a):
+        acc = acc * x + eval_fmpq_poly_arb(c, th)
+    return acc
+
+
+def kpoly_sturm_count(K: NumberField, a: KPoly, lo: Fraction, hi: Fraction) -> int:
+    """Number of distinct real roots of a in (lo, hi], lo and hi not roots (Sturm's theorem)."""
+    seq = [kpoly_trim(list(a))]
+    seq.append(kpoly_derivative(K, seq[0]))
+    while seq[-1] and len(seq[-1]) > 1:
+        r = kpoly_divmod_rem(K, seq[-2], seq[-1])
+        if not r:
+            break
+        seq.append([K.reduce(-c) for c in r])
+
+    def variations(x: Fraction) -> int:
+        signs = [K.sign(kpoly_eval_rational(K, p, x)) for p in seq if p]
+        signs = [s for s in signs if s]
+        return sum(1 for s, t in zip(signs, signs[1:]) if s != t)
+
+    return variations(lo) - variations(hi)
+
+
+def kpoly_of_integer_poly(h: fmpz_poly) -> KPoly:
+    return [fmpq_poly([c]) for c in h.coeffs()]
+
+
+def is_root_exact(K: NumberField, a: KPoly, beta: Coordinate) -> bool:
+    """Whether beta is a root of a in K[x] (exact)."""
+    if isinstance(beta, Fraction):
+        return kpoly_eval_rational(K, a, beta).is_zero()
+    h = kpoly_of_integer_poly(beta.poly)
+    g = kpoly_gcd(K, a, h)
+    if len(g) <= 1:
+        return False
+    if len(g) == len(h):
+        return True
+    # beta's interval isolates it among the roots of h, hence among the roots of g
+    return kpoly_sturm_count(K, g, beta.lo, beta.hi) == 1
+
+
+def rational_value(c: Coordinate) -> Fraction | None:
+    return c if isinstance(c, Fraction) else None
+
+
+def fraction_of(x: fmpq) -> Fraction:
+    return fraction(x)
+
+
+# ---------------------------------------------------------------------------- sample-point fields
+Rep = Union[Fraction, fmpq_poly]  # a coordinate as a rational or as an element of Q(theta)
+
+
+def extend_field(K: NumberField | None, reps: Sequence[Rep], beta: RealAlgebraic
+                 ) -> tuple[NumberField, list[Rep]]:
+    """A primitive element of Q(theta, beta): the new field and every coordinate re-expressed in it."""
+    from flint import fmpq_mpoly_ctx
+
+    if K is None:
+        K2 = NumberField(RealAlgebraic(beta.coeffs, beta.index, beta.lo, beta.hi))
+        return K2, [*reps, fmpq_poly([0, 1])]
+    ctx = fmpq_mpoly_ctx.get(("t", "z"), "lex")
+    t, z = ctx.gens()
+    m_t = sum((fmpq(c) * t**i for i, c in enumerate(K.theta.coeffs)), ctx.from_dict({}))
+    for c in _shifts():
+        q_shift = sum((fmpq(a) * (z - c * t) ** i for i, a in enumerate(beta.coeffs)), ctx.from_dict({}))
+        r = m_t.resultant(q_shift, "t")
+        r_uni = _mpoly_to_poly(r, 1)
+        if r_uni.gcd(r_uni.derivative()).degree() > 0:
+            continue  # c does not separate the conjugates
+        eta = _identify_root(r_uni, lambda: beta.ball() + c * K.theta.ball(), beta, K.theta)
+        K2 = NumberField(eta)
+        # gcd over Q(eta) of m(t) and q(eta - c t) is t - theta
+        coeffs_t: dict[int, fmpq_poly] = {}
+        for e, v in q_shift.to_dict().items():
+            coeffs_t[e[0]] = coeffs_t.get(e[0], fmpq_poly(0)) + fmpq_poly([0] * e[1] + [v])
+        qk = kpoly_trim([K2.reduce(coeffs_t.get(i, fmpq_poly(0))) for i in range(max(coeffs_t) + 1)])
+        mk = [fmpq_poly([fmpq(a)]) for a in K.theta.coeffs]
+        g = kpoly_gcd(K2, mk, qk)
+        if len(g) != 2:
+            continue
+        theta_rep = K2.reduce(-g[0])
+        beta_rep = K2.reduce(fmpq_poly([0, 1]) - theta_rep * c)
+        new_reps: list[Rep] = []
+        for a in reps:
+            if isinstance(a, Fraction):
+                new_reps.append(a)
+            else:
+                new_reps.append(K2.reduce(_compose_mod(a, theta_rep, K2.m)))
+        new_reps.append(beta_rep)
+        return K2, new_reps
+    raise CannotDecideError("no separating element found for a primitive element")
+
+
+def _shifts():
+    for k in range(1, 200):
+        yield k
+        yield -k
+
+
+def _compose_mod(a: fmpq_poly, b: fmpq_poly, m: fmpq_poly) -> fmpq_poly:
+    acc = fmpq_poly(0)
+    for c in reversed(a.coeffs()):
+        acc = (acc * b + c) % m
+    return acc
+
+
+def _mpoly_to_poly(f, k: int) -> fmpq_poly:
+    coeffs: dict[int, fmpq] = {}
+    for e, c in f.to_dict().items():
+        coeffs[e[k]] = coeffs.get(e[k], fmpq(0)) + c
+    if not coeffs:
+        return fmpq_poly(0)
+    return fmpq_poly([coeffs.get(i, fmpq(0)) for i in range(max(coeffs) + 1)])
+
+
+def _identify_root(r: fmpq_poly, enclosure, *parts: RealAlgebraic) -> RealAlgebraic:
+    """The real root of r lying in the shrinking enclosure() (refining ``parts``)."""
+    from .flintbridge import univariate_factors
+
+    cands: list[Coordinate] = []
+    for h in univariate_factors(r):
+        cands.extend(real_roots(h))
+    for it in range(400):
+        with working_precision(64 + 16 * it):
+            ball = enclosure()
+        lo, hi = _ball_interval(ball)
+        alive = []
+        for c in cands:
+            clo, chi = (c, c) if isinstance(c, Fraction) else (c.lo, c.hi)
+            if chi >= lo and clo <= hi:
+                alive.append(c)
+        if len(alive) == 1 and isinstance(alive[0], RealAlgebraic):
+            return alive[0]
+        if len(alive) == 1:
+            raise CannotDecideError("primitive element is rational")
+        for p in parts:
+            p.refine(8)
+        for c in alive:
+            if isinstance(c, RealAlgebraic):
+                c.refine(8)
+        cands = alive
+    raise CannotDecideError("could not identify the primitive element")

@@ -1,0 +1,735 @@
+"""Certified inner and outer box approximations of semi-algebraic sets by Bernstein expansion.
+
+For a formula ``phi`` and a box ``A`` the search returns disjoint closed boxes on which ``phi`` is
+proven true everywhere (the inner approximation ``I``) and the boxes still undecided (``I`` plus
+them is the outer approximation ``O``, containing every feasible point of ``A``).  A box is decided
+from the exact Bernstein coefficients of the atoms' polynomials (their minimum and maximum bound the
+range), combined three-valued through the Boolean structure; undecided boxes are halved by exact
+de Casteljau subdivision of the coefficient tensors, breadth first, so ``depth`` is ``-log2`` of the
+relative volume of the smallest boxes.
+
+Existential (or universal) blocks ``exists y: psi(x, y)`` with bounded ``y`` approximate the
+projection: a free box ``X`` is inner when ``psi`` is certified on ``X x Y'`` for a sub-box ``Y'`` of
+the quantified box (or, for equations, when the Poincare-Miranda sign conditions hold on the faces
+of ``Y'``), outside when every part of ``X x Y`` is certified false.  ``forall`` is the dual
+(``forall y: psi`` is ``not exists y: not psi``) and quantifies over the box bounds of ``y``.
+
+>>> out = approximate("x^2 + y^2 < 1", {"x": ("-1", "1"), "y": ("-1", "1")}, BoxLimits(max_depth=6))
+>>> out["volume"]["inner"], out["stopped_by"]
+('3/2', 'max_depth')
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Callable, Mapping, Sequence
+
+from .bernstein import axis_layout, axis_variation, bernstein_coefficients, gather_rows, reduce_content, \
+    split_coefficients
+from .errors import InvalidInputError, NotSupportedError
+from .formula import (NEGATED, And, Const, Formula, Iff, Implies, Not, Or, Quantified, Rel, free_variables,
+                      normalize_atoms, parse_formula, parse_number_text)
+from .poly import Poly
+
+__all__ = ["BoxLimits", "approximate", "certify_box", "split_box", "box_volume", "parse_box"]
+
+Box = dict[str, tuple[Fraction, Fraction]]
+ProgressCallback = Callable[[dict], None]
+
+_OPS = {">": 0, ">=": 1, "<": 2, "<=": 3, "=": 4, "!=": 5}
+_GT, _GE, _LT, _LE, _EQ, _NE = range(6)
+_LIT, _AND, _OR = 0, 1, 2
+_INNER, _OUTSIDE, _UNDECIDED = 1, 0, None
+_SPLIT_RULES = ("variation", "widest")
+_PROGRESS_EVERY = 0.5  # seconds between progress reports
+
+
+@dataclass(frozen=True)
+class BoxLimits:
+    """When refinement stops: box depth, boxes examined, undecided volume fraction, pieces per free box."""
+
+    max_depth: int = 12
+    max_boxes: int = 20000
+    tolerance: Fraction = Fraction(0)
+    max_pieces: int = 64
+
+    def validated(self) -> "BoxLimits":
+        for name in ("max_depth", "max_boxes", "max_pieces"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < (0 if name == "max_depth" else 1):
+                raise InvalidInputError(f"limit {name} must be a {'non-negative' if name == 'max_depth' else 'positive'}"
+                                        f" integer, got {v!r}", v)
+        tol = _to_fraction(self.tolerance, "tolerance")
+        if not 0 <= tol <= 1:
+            raise InvalidInputError(f"tolerance must lie in [0, 1], got {tol}", self.tolerance)
+        return BoxLimits(self.max_depth, self.max_boxes, tol, self.max_pieces)
+
+
+# ---------------------------------------------------------------------------- boxes
+def _to_fraction(v: object, what: str) -> Fraction:
+    if isinstance(v, bool):
+        raise InvalidInputError(f"{what}: expected a rational number, got {v!r}", v)
+    if isinstance(v, (int, Fraction)):
+        return Fraction(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise InvalidInputError(f"{what}: expected a finite number, got {v!r}", v)
+        return Fraction(repr(v))  # the decimal the user wrote (JSON -0.8 is -4/5), not the binary double
+    if isinstance(v, str):
+        try:
+            return parse_number_text(v)
+        except ValueError as err:
+            raise InvalidInputError(f"{what}: {v!r} is not a rational number", v) from err
+    raise InvalidInputError(f"{what}: expected a rational number, got {type(v).__name__}", v)
+
+
+def parse_box(box: Mapping[str, Sequence[object]]) -> Box:
+    """Exact box {var: (lo, hi)} with lo < hi from numbers or strings like ``"-5/8"``."""
+    if not isinstance(box, Mapping):
+        raise InvalidInputError("box must be a mapping {variable: [lo, hi]}", box)
+    out: Box = {}
+    for var, bounds in box.items():
+        if not isinstance(var, str) or not var.isidentifier():
+            raise InvalidInputError(f"bad variable name {var!r} in the box", var)
+        if var == "approx":
+            raise InvalidInputError("the variable name 'approx' is reserved for the float twins of a box", var)
+        if isinstance(bounds, (str, bytes)) or not isinstance(bounds, Sequence) or len(bounds) != 2:
+            raise InvalidInputError(f"bounds of {var!r} must be a pair [lo, hi]", bounds)
+        lo = _to_fraction(bounds[0], f"lower bound of {var}")
+        hi = _to_fraction(bounds[1], f"upper bound of {var}")
+        if not lo < hi:
+            raise InvalidInputError(f"bad box for {var!r}: lower bound {lo} is not below upper bound {hi}", bounds)
+        out[var] = (lo, hi)
+    return out
+
+
+def box_volume(box: Mapping[str, tuple[Fraction, Fraction]]) -> Fraction:
+    """prod (hi - lo): the volume of a box (1 for the empty product)."""
+    v = Fraction(1)
+    for lo, hi in box.values():
+        v *= Fraction(hi) - Fraction(lo)
+    return v
+
+
+def split_box(box: Mapping[str, tuple[Fraction, Fraction]], var: str) -> tuple[Box, Box]:
+    """The two halves of a box cut at the midpoint of ``var``."""
+    lo, hi = box[var]
+    mid = (Fraction(lo) + Fraction(hi)) / 2
+    left, right = dict(box), dict(box)
+    left[var] = (Fraction(lo), mid)
+    right[var] = (mid, Fraction(hi))
+    return left, right
+
+
+def _box_json(intervals: Mapping[str, tuple[Fraction, Fraction]]) -> dict:
+    out: dict = {v: [_frac_text(lo), _frac_text(hi)] for v, (lo, hi) in intervals.items()}
+    out["approx"] = {v: [float(lo), float(hi)] for v, (lo, hi) in intervals.items()}
+    return out
+
+
+def _frac_text(c: Fraction) -> str:
+    return str(c.numerator) if c.denominator == 1 else f"{c.numerator}/{c.denominator}"
+
+
+# ---------------------------------------------------------------------------- formulas
+def _prenex(f: Formula) -> tuple[str | None, tuple[str, ...], Formula]:
+    """(kind, variables, matrix) with f equivalent to ``kind variables: matrix`` over non-empty domains."""
+    if isinstance(f, (Rel, Const)):
+        return None, (), f
+    if isinstance(f, Not):
+        kind, vs, m = _prenex(f.arg)
+        return ({"exists": "forall", "forall": "exists"}.get(kind or "") or None), vs, Not(m)
+    if isinstance(f, Implies):
+        return _prenex(Or((Not(f.lhs), f.rhs)))
+    if isinstance(f, Iff):
+        parts = [_prenex(f.lhs), _prenex(f.rhs)]
+        if any(p[0] for p in parts):
+            raise NotSupportedError("a quantifier under 'iff' mixes exists and forall; rewrite the formula", f)
+        return None, (), f
+    if isinstance(f, (And, Or)):
+        parts = [_prenex(a) for a in f.args]
+        kinds = {p[0] for p in parts if p[0]}
+        if len(kinds) > 1:
+            raise NotSupportedError("alternating quantifiers (exists and forall) are not supported", f)
+        seen: set[str] = set()
+        for i, (_, vs, _) in enumerate(parts):
+            others = set().union(*(free_variables(a) for j, a in enumerate(f.args) if j != i))
+            if set(vs) & (others | seen):
+                raise NotSupportedError(f"quantified variables {sorted(set(vs) & (others | seen))} also occur "
+                                        "elsewhere; rename them", f)
+            seen |= set(vs)
+        body = tuple(p[2] for p in parts)
+        return (kinds.pop() if kinds else None), tuple(v for p in parts for v in p[1]), \
+            (And(body) if isinstance(f, And) else Or(body))
+    if isinstance(f, Quantified):
+        kind, vs, m = _prenex(f.body)
+        if kind is not None and kind != f.kind:
+            raise NotSupportedError("alternating quantifiers (exists and forall) are not supported", f)
+        if len(set(f.variables)) != len(f.variables) or set(f.variables) & set(vs):
+            raise NotSupportedError(f"variables {list(f.variables)} are quantified twice; rename them", f)
+        return f.kind, tuple(f.variables) + vs, m
+    raise InvalidInputError(f"not a formula: {f!r}", f)
+
+
+class _Compiler:
+    """Negation normal form with literals ``(0, poly id, op code)`` and ``(1|2, children)`` for and/or."""
+
+    def __init__(self) -> None:
+        self.polys: list[Poly] = []
+        self.ids: dict[Poly, int] = {}
+
+    def literal(self, p: Poly, op: str) -> object:
+        if p.is_constant():
+            return _sign_ok(p.constant_value(), op)
+        pid = self.ids.get(p)
+        if pid is None:
+            pid = self.ids[p] = len(self.polys)
+            self.polys.append(p)
+        return (_LIT, pid, _OPS[op])
+
+    def nnf(self, f: Formula, positive: bool = True) -> object:
+        if isinstance(f, Rel):
+            return self.literal(f.poly, f.op if positive else NEGATED[f.op])
+        if isinstance(f, Const):
+            return f.value == positive
+        if isinstance(f, Not):
+            return self.nnf(f.arg, not positive)
+        if isinstance(f, Implies):
+            return self.nnf(Or((Not(f.lhs), f.rhs)), positive)
+        if isinstance(f, Iff):
+            a, b = f.lhs, f.rhs
+            both = Or((And((a, b)), And((Not(a), Not(b)))))
+            return self.nnf(both, positive)
+        if isinstance(f, (And, Or)):
+            conj = isinstance(f, And) == positive
+            kids = [self.nnf(a, positive) for a in f.args]
+            return _combine(_AND if conj else _OR, kids)
+        raise NotSupportedError("quantifiers must form one prefix block", f)
+
+
+def _sign_ok(v: Fraction, op: str) -> bool:
+    return {">": v > 0, ">=": v >= 0, "<": v < 0, "<=": v <= 0, "=": v == 0, "!=": v != 0}[op]
+
+
+def _combine(tag: int, kids: list) -> object:
+    absorbing = tag == _OR  # True absorbs an 'or', False absorbs an 'and'
+    flat: list = []
+    for k in kids:
+        if k is absorbing:
+            return absorbing
+        if k is (not absorbing):
+            continue
+        if isinstance(k, tuple) and k[0] == tag:
+            flat.extend(k[1])
+        else:
+            flat.append(k)
+    if not flat:
+        return not absorbing
+    return flat[0] if len(flat) == 1 else (tag, tuple(flat))
+
+
+def _literal_status(op: int, mn: int, mx: int) -> bool | None:
+    """Truth of ``p op 0`` on a box from min and max Bernstein coefficient (None: undecided)."""
+    if op == _GT:
+        return True if mn > 0 else (False if mx <= 0 else None)
+    if op == _GE:
+        return True if mn >= 0 else (False if mx < 0 else None)
+    if op == _LT:
+        return True if mx < 0 else (False if mn >= 0 else None)
+    if op == _LE:
+        return True if mx <= 0 else (False if mn > 0 else None)
+    if op == _EQ:  # on a full-dimensional box only the zero polynomial vanishes everywhere
+        return True if mn == 0 == mx else (False if mn > 0 or mx < 0 else None)
+    return True if mn > 0 or mx < 0 else (False if mn == 0 and mx == 0 else None)
+
+
+def _simplify(node: object, ranges: Mapping[int, tuple[int, int]]) -> object:
+    """Three-valued truth of a residual formula on a box: True, False, or the still undecided part."""
+    if node[0] == _LIT:  # type: ignore[index]
+        mn, mx = ranges[node[1]]  # type: ignore[index]
+        st = _literal_status(node[2], mn, mx)  # type: ignore[index]
+        return node if st is None else st
+    tag, kids = node  # type: ignore[misc]
+    absorbing = tag == _OR
+    kept = []
+    changed = False
+    for k in kids:
+        r = _simplify(k, ranges)
+        if r is absorbing:
+            return absorbing
+        if r is (not absorbing):
+            changed = True
+            continue
+        if r is not k:
+            changed = True
+        kept.append(r)
+    if not changed:
+        return node
+    if not kept:
+        return not absorbing
+    return _combine(tag, kept)
+
+
+def _residual_polys(node: object, acc: set[int]) -> set[int]:
+    if node[0] == _LIT:  # type: ignore[index]
+        acc.add(node[1])  # type: ignore[index]
+    else:
+        for k in node[1]:  # type: ignore[index]
+            _residual_polys(k, acc)
+    return acc
+
+
+def _truth_from_signs(node: object, signs: Mapping[int, int]) -> bool:
+    if node is True or node is False:
+        return node  # type: ignore[return-value]
+    if node[0] == _LIT:  # type: ignore[index]
+        s = signs[node[1]]  # type: ignore[index]
+        return _literal_status(node[2], s, s) is True  # type: ignore[index]
+    if node[0] == _AND:  # type: ignore[index]
+        return all(_truth_from_signs(k, signs) for k in node[1])  # type: ignore[index]
+    return any(_truth_from_signs(k, signs) for k in node[1])  # type: ignore[index]
+
+
+# ---------------------------------------------------------------------------- the search
+class _Piece:
+    """A quantified sub-box above a free box, with the tensors of the polynomials still undecided."""
+
+    __slots__ = ("yk", "yd", "residual", "tensors", "active", "ranges")
+
+    def __init__(self, yk: tuple[int, ...], yd: tuple[int, ...], residual: object,
+                 tensors: dict[int, list[int]], active: tuple[int, ...]):
+        self.yk, self.yd = yk, yd
+        self.residual = residual
+        self.tensors = tensors
+        self.active = active
+        self.ranges: dict[int, tuple[int, int]] = {}
+
+
+class _Node:
+    __slots__ = ("depth", "xk", "xd", "pieces")
+
+    def __init__(self, depth: int, xk: tuple[int, ...], xd: tuple[int, ...], pieces: list[_Piece]):
+        self.depth, self.xk, self.xd, self.pieces = depth, xk, xd, pieces
+
+
+class _Search:
+    def __init__(self, residual: object, polys: list[Poly], box: Box, free: list[str], quantified: list[str],
+                 limits: BoxLimits, split: str, progress: ProgressCallback | None, time_budget: float | None,
+                 complement: bool = False):
+        self.box = box
+        self.complement = complement
+        self.free, self.quantified = free, quantified
+        self.axes = free + quantified
+        self.nx = len(free)
+        self.limits = limits
+        self.split = split
+        self.progress = progress
+        self.time_budget = time_budget
+        self.polys = polys
+        self.widths = [box[v][1] - box[v][0] for v in self.axes]
+        self.layout: list[list[tuple[int, int, int] | None]] = []
+        self.masks: list[int] = []
+        self.has_equations = False
+        self.residual = residual
+        self._root_tensors: dict[int, list[int]] = {}
+        for pid, p in enumerate(polys):
+            pv = p.variables()
+            local = [v for v in self.axes if v in pv]
+            t = bernstein_coefficients(p, box, local)
+            self._root_tensors[pid] = list(t.coeffs)
+            lay: list[tuple[int, int, int] | None] = [None] * len(self.axes)
+            mask = 0
+            for li, v in enumerate(local):
+                a = self.axes.index(v)
+                if t.degrees[li]:
+                    lay[a] = axis_layout(t.shape, li)
+                    mask |= 1 << a
+            self.layout.append(lay)
+            self.masks.append(mask)
+        self.has_equations = self._mentions_equation(residual)
+        self.free_mask = (1 << self.nx) - 1
+        self.examined = 0
+        self.decided = 0
+        self.max_depth_seen = 0
+        self.max_pieces_seen = 1
+        self.miranda = 0
+
+    @staticmethod
+    def _mentions_equation(node: object) -> bool:
+        if node is True or node is False:
+            return False
+        if node[0] == _LIT:  # type: ignore[index]
+            return node[2] == _EQ  # type: ignore[index]
+        return any(_Search._mentions_equation(k) for k in node[1])  # type: ignore[index]
+
+    # -- one piece
+    def _evaluate(self, pc: _Piece) -> object:
+        """Simplify the piece's residual with its coefficient ranges; drop tensors no longer needed."""
+        tensors = pc.tensors
+        ranges = {pid: (min(tensors[pid]), max(tensors[pid])) for pid in pc.active}
+        r = _simplify(pc.residual, ranges)
+        if r is True or r is False:
+            return r
+        if r is not pc.residual:
+            active = tuple(sorted(_residual_polys(r, set())))
+            pc.tensors = {pid: tensors[pid] for pid in active}
+            pc.active = active
+            pc.residual = r
+        pc.ranges = ranges
+        return r
+
+    def _mask(self, pc: _Piece) -> int:
+        m = 0
+        for pid in pc.active:
+            m |= self.masks[pid]
+        return m
+
+    def _split_piece_tensors(self, pc: _Piece, axis: int) -> tuple[dict[int, list[int]], dict[int, list[int]]]:
+        left: dict[int, list[int]] = {}
+        right: dict[int, list[int]] = {}
+        for pid in pc.active:
+            c = pc.tensors[pid]
+            lay = self.layout[pid][axis]
+            if lay is None:
+                left[pid] = right[pid] = c
+            else:
+                lc, rc = split_coefficients(c, *lay)
+                left[pid] = reduce_content(lc)[0]
+                right[pid] = reduce_content(rc)[0]
+        return left, right
+
+    def _choose_axis(self, pieces: Sequence[_Piece], candidates: int, depths: Sequence[int], offset: int) -> int:
+        """Axis to halve among ``candidates`` (bitmask): largest normalized coefficient variation, or widest."""
+        axes = [a for a in range(len(self.axes)) if candidates >> a & 1]
+        width = {a: self.widths[a] / (1 << depths[a - offset]) for a in axes}
+        if self.split == "variation":
+            score = dict.fromkeys(axes, 0.0)
+            for pc in pieces[:8]:
+                for pid in pc.active:
+                    mn, mx = pc.ranges.get(pid, (0, 0))
+                    if mx <= mn:
+                        continue
+                    c = pc.tensors[pid]
+                    lay_p = self.layout[pid]
+                    for a in axes:
+                        lay = lay_p[a]
+                        if lay is not None:
+                            score[a] += (lay[1] - 1) * axis_variation(c, *lay) / (mx - mn)
+            best = max(axes, key=lambda a: (score[a], width[a], -a))
+            if score[best] > 0:
+                return best
+        return max(axes, key=lambda a: (width[a], -a))
+
+    def _equation_certificate(self, node: object, pc: _Piece) -> bool:
+        """Poincare-Miranda: the equations have opposite signs on opposite faces of the quantified box."""
+        if node[0] == _OR:  # type: ignore[index]
+            return any(self._equation_certificate(k, pc) for k in node[1])  # type: ignore[index]
+        eqs = [node] if node[0] == _LIT else list(node[1])  # type: ignore[index]
+        if not all(e[0] == _LIT and e[2] == _EQ for e in eqs) or len(eqs) > len(self.quantified):
+            return False
+        options: list[list[int]] = []
+        for _, pid, _ in eqs:
+            c = pc.tensors[pid]
+            opts = []
+            for a in range(self.nx, len(self.axes)):
+                lay = self.layout[pid][a]
+                if lay is None:
+                    continue
+                rows = gather_rows(c, *lay)
+                lo_mn, lo_mx, hi_mn, hi_mx = min(rows[0]), max(rows[0]), min(rows[-1]), max(rows[-1])
+                if (lo_mx <= 0 <= hi_mn) or (hi_mx <= 0 <= lo_mn):
+                    opts.append(a)
+            if not opts:
+                return False
+            options.append(opts)
+
+        def assign(i: int, used: frozenset[int]) -> bool:
+            return i == len(options) or any(assign(i + 1, used | {a}) for a in options[i] if a not in used)
+
+        if assign(0, frozenset()):
+            self.miranda += 1
+            return True
+        return False
+
+    # -- one free box
+    def _examine(self, node: _Node) -> tuple[bool | None, list[_Piece]]:
+        """Decide the free box from its pieces, refining quantified pieces down to the free box's scale."""
+        fresh = node.pieces
+        kept: list[_Piece] = []
+        limits = self.limits
+        while True:
+            for pc in fresh:
+                self.examined += 1
+                r = self._evaluate(pc)
+                if r is True:
+                    return _INNER, []
+                if r is False:
+                    continue
+                if self.has_equations and self.quantified and self._equation_certificate(r, pc):
+                    return _INNER, []
+                kept.append(pc)
+            if not kept:
+                return _OUTSIDE, []
+            if not self.quantified:
+                return _UNDECIDED, kept
+            xmask = 0
+            for pc in kept:
+                xmask |= self._mask(pc)
+            xmask &= self.free_mask
+            xscale = min((node.xd[a] for a in range(self.nx) if xmask >> a & 1), default=None)
+            fresh, rest = [], []
+            count = len(kept)
+            for pc in kept:
+                ymask = self._mask(pc) >> self.nx << self.nx
+                ymin = min((pc.yd[a - self.nx] for a in range(self.nx, len(self.axes)) if ymask >> a & 1),
+                           default=None)
+                if (ymin is not None and count < limits.max_pieces and ymin < limits.max_depth
+                        and (xscale is None or ymin < xscale) and self.examined < limits.max_boxes):
+                    a = self._choose_axis([pc], ymask, pc.yd, self.nx)
+                    j = a - self.nx
+                    lt, rt = self._split_piece_tensors(pc, a)
+                    yd = pc.yd[:j] + (pc.yd[j] + 1,) + pc.yd[j + 1:]
+                    fresh.append(_Piece(pc.yk[:j] + (2 * pc.yk[j],) + pc.yk[j + 1:], yd, pc.residual, lt, pc.active))
+                    fresh.append(_Piece(pc.yk[:j] + (2 * pc.yk[j] + 1,) + pc.yk[j + 1:], yd, pc.residual, rt,
+                                        pc.active))
+                    count += 1
+                else:
+                    rest.append(pc)
+            if not fresh:
+                self.max_pieces_seen = max(self.max_pieces_seen, len(kept))
+                return _UNDECIDED, kept
+            kept = rest
+
+    def _split_node(self, node: _Node, pieces: list[_Piece]) -> list[_Node] | None:
+        xmask = 0
+        for pc in pieces:
+            xmask |= self._mask(pc)
+        xmask &= self.free_mask
+        if not xmask or node.depth >= self.limits.max_depth:
+            return None
+        a = self._choose_axis(pieces, xmask, node.xd, 0)
+        lp, rp = [], []
+        for pc in pieces:
+            lt, rt = self._split_piece_tensors(pc, a)
+            lp.append(_Piece(pc.yk, pc.yd, pc.residual, lt, pc.active))
+            rp.append(_Piece(pc.yk, pc.yd, pc.residual, rt, pc.active))
+        xd = node.xd[:a] + (node.xd[a] + 1,) + node.xd[a + 1:]
+        k = node.xk[a]
+        return [_Node(node.depth + 1, node.xk[:a] + (2 * k,) + node.xk[a + 1:], xd, lp),
+                _Node(node.depth + 1, node.xk[:a] + (2 * k + 1,) + node.xk[a + 1:], xd, rp)]
+
+    def _corner_mixed(self, node: _Node, pieces: list[_Piece]) -> bool:
+        """Vertex test: corner coefficients are exact values, so differing corner truths prove a boundary box."""
+        pc = pieces[0]
+        seen: set[bool] = set()
+        for corner in range(1 << self.nx):
+            signs = {}
+            for pid in pc.active:
+                c = pc.tensors[pid]
+                idx = 0
+                lay_p = self.layout[pid]
+                for a in range(self.nx):
+                    lay = lay_p[a]
+                    if lay is not None and corner >> a & 1:
+                        idx += (lay[1] - 1) * lay[2]
+                v = c[idx]
+                signs[pid] = (v > 0) - (v < 0)
+            seen.add(_truth_from_signs(pc.residual, signs))
+            if len(seen) == 2:
+                return True
+        return False
+
+    # -- the whole run
+    def run(self) -> dict:
+        limits = self.limits
+        start = time.perf_counter()
+        D = limits.max_depth
+        total = 1 << D
+        inner_num = 0
+        undec_num = total
+        tol = limits.tolerance
+        inner: list[_Node] = []
+        final: list[tuple[_Node, list[_Piece]]] = []
+        root_piece = _Piece((0,) * len(self.quantified), (0,) * len(self.quantified), self.residual,
+                            dict(self._root_tensors), tuple(range(len(self.polys))))
+        queue: deque[_Node] = deque()
+        stopped_by = "complete"
+        root = _Node(0, (0,) * self.nx, (0,) * self.nx, [root_piece])
+        if self.residual is True or self.residual is False:
+            if self.residual != self.complement:
+                inner.append(root)
+                inner_num = total
+            undec_num = 0
+            self.decided = 1
+        else:
+            queue.append(root)
+        last_report = start
+        steps = 0
+        while queue:
+            now = time.perf_counter()
+            if self.time_budget is not None and now - start >= self.time_budget:
+                stopped_by = "time_budget"
+                break
+            if self.examined >= limits.max_boxes:
+                stopped_by = "max_boxes"
+                break
+            if tol and undec_num * tol.denominator <= tol.numerator * total:
+                stopped_by = "tolerance"
+                break
+            if self.progress is not None and now - last_report >= _PROGRESS_EVERY:
+                last_report = now
+                self._report(now - start, inner_num, undec_num, total)
+            node = queue.popleft()
+            steps += 1
+            if node.depth > self.max_depth_seen:
+                self.max_depth_seen = node.depth
+            verdict, pieces = self._examine(node)
+            if self.complement and verdict is not _UNDECIDED:
+                verdict = _OUTSIDE if verdict is _INNER else _INNER
+            vol = 1 << (D - node.depth)
+            if verdict is _INNER:
+                inner.append(node)
+                inner_num += vol
+                undec_num -= vol
+                self.decided += 1
+            elif verdict is _OUTSIDE:
+                undec_num -= vol
+                self.decided += 1
+            else:
+                children = self._split_node(node, pieces)
+                if children is None:
+                    final.append((node, pieces))
+                    if stopped_by == "complete":
+                        stopped_by = "max_depth"
+                else:
+                    queue.extend(children)
+        elapsed = time.perf_counter() - start
+        leftovers = [(n, n.pieces) for n in queue]
+        undecided = final + leftovers
+        if self.progress is not None:
+            self._report(elapsed, inner_num, undec_num, total)
+        mixed = 0
+        if not self.quantified and len(undecided) * (1 << self.nx) <= 1 << 20:
+            mixed = sum(1 for n, ps in final if self._corner_mixed(n, ps))
+        return self._output(inner, [n for n, _ in undecided], inner_num, undec_num, total, elapsed,
+                            stopped_by, mixed)
+
+    def _report(self, elapsed: float, inner_num: int, undec_num: int, total: int) -> None:
+        vol = self._free_volume()
+        assert self.progress is not None
+        self.progress({"boxes_decided": self.decided, "boxes_examined": self.examined,
+                       "inner_volume": float(vol * Fraction(inner_num, total)),
+                       "undecided_volume": float(vol * Fraction(undec_num, total)),
+                       "depth": self.max_depth_seen, "elapsed": elapsed})
+
+    def _free_volume(self) -> Fraction:
+        return box_volume({v: self.box[v] for v in self.free})
+
+    def _node_box(self, node: _Node) -> dict:
+        iv = {}
+        for a, v in enumerate(self.free):
+            lo, hi = self.box[v]
+            w = (hi - lo) / (1 << node.xd[a])
+            iv[v] = (lo + w * node.xk[a], lo + w * (node.xk[a] + 1))
+        return _box_json(iv)
+
+    def _output(self, inner: list[_Node], undecided: list[_Node], inner_num: int, undec_num: int, total: int,
+                elapsed: float, stopped_by: str, mixed: int) -> dict:
+        vol = self._free_volume()
+        vi = vol * Fraction(inner_num, total)
+        vu = vol * Fraction(undec_num, total)
+        ratio = vi / (vi + vu) if vi + vu else Fraction(1)  # an empty set is approximated exactly
+        return {
+            "inner": [self._node_box(n) for n in inner],
+            "undecided": [self._node_box(n) for n in undecided],
+            "volume": {"inner": _frac_text(vi), "undecided": _frac_text(vu), "outer": _frac_text(vi + vu),
+                       "box": _frac_text(vol), "ratio": _frac_text(ratio),
+                       "approx": {"inner": float(vi), "undecided": float(vu), "outer": float(vi + vu),
+                                  "box": float(vol), "ratio": float(ratio)}},
+            "depth": self.max_depth_seen,
+            "boxes_examined": self.examined,
+            "variables": list(self.free),
+            "quantified": list(self.quantified),
+            "stopped_by": stopped_by,
+            "stats": {"seconds": elapsed,
+                      "boxes_decided": self.decided,
+                      "boxes_decided_per_second": self.decided / elapsed if elapsed > 0 else 0.0,
+                      "boxes_examined_per_second": self.examined / elapsed if elapsed > 0 else 0.0,
+                      "inner_boxes": len(inner), "undecided_boxes": len(undecided),
+                      "undecided_proven_mixed": mixed,
+                      "polynomials": len(self.polys), "split_rule": self.split,
+                      "max_pieces": self.max_pieces_seen, "miranda_certificates": self.miranda},
+        }
+
+
+# ---------------------------------------------------------------------------- public entry points
+def _prepare(formula: str | Formula, box: Mapping[str, Sequence[object]]
+             ) -> tuple[str | None, list[str], list[str], Box, object, list[Poly]]:
+    if isinstance(formula, str):
+        f = parse_formula(formula)
+    elif isinstance(formula, (Rel, Const, Not, And, Or, Implies, Iff, Quantified)):
+        f = normalize_atoms(formula)
+    else:
+        raise InvalidInputError("formula must be a string or a cad.formula AST", formula)
+    exact = parse_box(box)
+    kind, qvars, matrix = _prenex(f)
+    for v in qvars:
+        if v not in exact:
+            raise InvalidInputError(f"quantified variable {v!r} needs bounds in the box", v)
+    missing = sorted(free_variables(f) - set(exact))
+    if missing:
+        raise InvalidInputError(f"variables without box bounds: {', '.join(missing)}", missing)
+    free = [v for v in exact if v not in qvars]
+    comp = _Compiler()
+    # forall y: psi is the complement of exists y: not psi, so only the existential search is needed
+    residual = comp.nnf(matrix, positive=kind != "forall")
+    return kind, free, list(qvars), exact, residual, comp.polys
+
+
+def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], limits: BoxLimits = BoxLimits(),
+                progress: ProgressCallback | None = None, time_budget: float | None = None,
+                split: str = "variation") -> dict:
+    """Inner boxes (formula certified true on each) and undecided boxes covering the rest of the set in ``box``.
+
+    ``box`` maps every variable (free and quantified) to ``[lo, hi]`` (numbers or exact strings);
+    ``split`` is ``"variation"`` (halve the direction of largest Bernstein coefficient variation) or
+    ``"widest"``.  Limits stop the refinement (reported as ``stopped_by``), they never raise.
+    """
+    if split not in _SPLIT_RULES:
+        raise InvalidInputError(f"split must be one of {_SPLIT_RULES}, got {split!r}", split)
+    if time_budget is not None and (isinstance(time_budget, bool) or not isinstance(time_budget, (int, float))
+                                    or not time_budget > 0):
+        raise InvalidInputError(f"time_budget must be a positive number of seconds, got {time_budget!r}", time_budget)
+    if not isinstance(limits, BoxLimits):
+        raise InvalidInputError("limits must be a BoxLimits", limits)
+    limits = limits.validated()
+    kind, free, qvars, exact, residual, polys = _prepare(formula, box)
+    setup = time.perf_counter()
+    search = _Search(residual, polys, exact, free, qvars, limits, split, progress, time_budget,
+                     complement=kind == "forall")
+    out = search.run()
+    out["quantifier"] = kind
+    out["stats"]["setup_seconds"] = time.perf_counter() - setup - out["stats"]["seconds"]
+    out["limits"] = {"max_depth": limits.max_depth, "max_boxes": limits.max_boxes,
+                     "tolerance": _frac_text(limits.tolerance), "max_pieces": limits.max_pieces,
+                     "time_budget": time_budget}
+    return out
+
+
+def certify_box(formula: str | Formula, box: Mapping[str, Sequence[object]]) -> bool | None:
+    """Truth of a formula on every point of a box from one Bernstein range test (None: undecided)."""
+    kind, free, qvars, exact, residual, polys = _prepare(formula, box)
+    if residual is True or residual is False:
+        return residual  # type: ignore[return-value]
+    search = _Search(residual, polys, exact, free, qvars, BoxLimits(max_depth=0, max_boxes=1), "widest", None, None)
+    verdict, _ = search._examine(_Node(0, (0,) * len(free), (0,) * len(free),
+                                       [_Piece((0,) * len(qvars), (0,) * len(qvars), residual,
+                                               dict(search._root_tensors), tuple(range(len(polys))))]))
+    if verdict is _UNDECIDED:
+        return None
+    inner = verdict is _INNER
+    return (not inner) if kind == "forall" else inner

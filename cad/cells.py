@@ -1,0 +1,217 @@
+"""Cylindrical cells as plain data, and exact membership of rational points.
+
+A cell is ``{"dimension", "conditions", "sample"}``; a condition on variable v is either
+``{"var", "lower", "upper", "lower_closed", "upper_closed"}`` or ``{"var", "equals"}``, where a
+bound is ``{"poly", "index", "approx"}``: the index-th distinct real root in v of ``poly`` once
+the earlier variables are replaced by their values.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from functools import cmp_to_key, lru_cache
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .algebraic import Coordinate, compare, real_roots
+from .errors import InvalidInputError
+from .flintbridge import make_context, to_flint, to_univariate, to_fmpq, univariate_factors
+from .formula import parse_polynomial
+from .poly import Poly
+
+
+@lru_cache(maxsize=4096)
+def _parsed(text: str) -> Poly:
+    return parse_polynomial(text)
+
+
+def _roots_in(poly_text: str, var: str, prefix: tuple[tuple[str, Fraction], ...]) -> list[Coordinate] | None:
+    """Distinct real roots in ``var`` of poly after substituting ``prefix``; None if it vanishes."""
+    return _roots_cached(poly_text, var, prefix)
+
+
+@lru_cache(maxsize=65536)
+def _roots_cached(poly_text: str, var: str, prefix: tuple[tuple[str, Fraction], ...]) -> list[Coordinate] | None:
+    p = _parsed(poly_text)
+    used = p.variables()
+    values = {v: x for v, x in prefix if v in used}
+    q = p.substitute(values) if values else p
+    if q.is_zero():
+        return None
+    extra = q.variables() - {var}
+    if extra:
+        raise InvalidInputError(f"bound {poly_text} depends on {sorted(extra)} not fixed before {var}")
+    if q.is_constant():
+        return []
+    ctx = make_context([var])
+    uni = to_univariate(to_flint(q, ctx), 0)
+    roots: list[Coordinate] = []
+    for h in univariate_factors(uni):
+        roots.extend(real_roots(h))
+    roots.sort(key=cmp_to_key(compare))
+    return roots
+
+
+def _root_value(bound: Mapping[str, Any], var: str, prefix: tuple[tuple[str, Fraction], ...]) -> Coordinate | None:
+    roots = _roots_in(bound["poly"], var, prefix)
+    k = int(bound["index"])
+    if roots is None or k < 1 or k > len(roots):
+        return None
+    return roots[k - 1]
+
+
+def condition_holds(cond: Mapping[str, Any], x: Fraction, prefix: tuple[tuple[str, Fraction], ...]) -> bool:
+    """Exact truth of one cell condition at the rational value x (earlier values in prefix)."""
+    var = cond["var"]
+    if cond.get("equals") is not None:
+        r = _root_value(cond["equals"], var, prefix)
+        return r is not None and compare(x, r) == 0
+    lo = cond.get("lower")
+    hi = cond.get("upper")
+    if lo is not None:
+        r = _root_value(lo, var, prefix)
+        if r is None:
+            return False
+        c = compare(x, r)
+        if c < 0 or (c == 0 and not cond.get("lower_closed", False)):
+            return False
+    if hi is not None:
+        r = _root_value(hi, var, prefix)
+        if r is None:
+            return False
+        c = compare(x, r)
+        if c > 0 or (c == 0 and not cond.get("upper_closed", False)):
+            return False
+    return True
+
+
+def cell_contains(cell: Mapping[str, Any], point: Mapping[str, Fraction]) -> bool:
+    """Whether the rational point lies in the cell (exact)."""
+    prefix: list[tuple[str, Fraction]] = []
+    for cond in cell["conditions"]:
+        v = cond["var"]
+        x = point[v]
+        if not condition_holds(cond, x, tuple(prefix)):
+            return False
+        prefix.append((v, x))
+    return True
+
+
+def contains(cells: Sequence[Mapping[str, Any]], variables: Sequence[str],
+             points: Sequence[Mapping[str, Any]]) -> list[bool]:
+    """Exact membership of rational points in the union of cells."""
+    out = []
+    for pt in points:
+        p = coerce_point(pt, variables)
+        out.append(any(cell_contains(c, p) for c in cells))
+    return out
+
+
+def coerce_point(pt: Mapping[str, Any], variables: Sequence[str]) -> dict[str, Fraction]:
+    """A point with exact rational coordinates; strings and numbers are read as exact decimals."""
+    missing = [v for v in variables if v not in pt]
+    if missing:
+        raise InvalidInputError(f"point {dict(pt)!r} lacks a value for {missing}", missing)
+    out: dict[str, Fraction] = {}
+    for v in variables:
+        out[v] = exact_number(pt[v], v)
+    return out
+
+
+def exact_number(x: Any, name: str = "value") -> Fraction:
+    """Exact rational from an int, Fraction, decimal string or float (floats via their shortest repr)."""
+    from .formula import parse_number_text
+
+    if isinstance(x, bool):
+        raise InvalidInputError(f"{name}: expected a number, got {x!r}", x)
+    if isinstance(x, (int, Fraction)):
+        return Fraction(x)
+    if isinstance(x, float):
+        if x != x or x in (float("inf"), float("-inf")):
+            raise InvalidInputError(f"{name}: {x!r} is not a finite number", x)
+        return Fraction(repr(x))
+    if isinstance(x, str):
+        try:
+            return parse_number_text(x)
+        except ValueError as err:
+            raise InvalidInputError(f"{name}: {x!r} is not a rational number", x) from err
+    raise InvalidInputError(f"{name}: expected a number, got {type(x).__name__}", x)
+
+
+# ---------------------------------------------------------------------------- floats for plotting
+def contains_float(cells: Sequence[Mapping[str, Any]], variables: Sequence[str],
+                   points: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
+    """Vectorised float membership: 1 inside, 0 outside, -1 too close to a boundary to call.
+
+    Floats here only label approximations for plotting; exact answers come from :func:`contains`.
+    """
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != len(variables):
+        raise InvalidInputError("points must be an array of shape (m, number of variables)")
+    result = np.zeros(len(pts), dtype=int)
+    uncertain = np.zeros(len(pts), dtype=bool)
+    for cell in cells:
+        inside = np.ones(len(pts), dtype=bool)
+        unsure = np.zeros(len(pts), dtype=bool)
+        for j, cond in enumerate(cell["conditions"]):
+            x = pts[:, j]
+            prefix = pts[:, :j]
+            if cond.get("equals") is not None:
+                r = _float_root(cond["equals"], variables[:j], cond["var"], prefix)
+                near = np.abs(x - r) <= tolerance * (1 + np.abs(r))
+                unsure |= near & inside
+                inside &= False
+                continue
+            for key, sgn in (("lower", 1), ("upper", -1)):
+                b = cond.get(key)
+                if b is None:
+                    continue
+                r = _float_root(b, variables[:j], cond["var"], prefix)
+                d = sgn * (x - r)
+                near = np.abs(x - r) <= tolerance * (1 + np.abs(r))
+                unsure |= near & inside
+                inside &= (d > 0) & ~np.isnan(r)
+        result[inside & ~unsure] = 1
+        uncertain |= unsure
+    result[(result == 0) & uncertain] = -1
+    return result
+
+
+def _float_root(bound: Mapping[str, Any], prev_vars: Sequence[str], var: str, prefix: np.ndarray) -> np.ndarray:
+    p = _parsed(bound["poly"])
+    k = int(bound["index"])
+    out = np.full(len(prefix), np.nan)
+    coeffs = p.coefficients(var)
+    deg = max(coeffs)
+    for i in range(len(prefix)):
+        vals = {v: prefix[i, j] for j, v in enumerate(prev_vars)}
+        c = [float(_eval_float(coeffs.get(d, Poly()), vals)) for d in range(deg, -1, -1)]
+        while c and c[0] == 0:
+            c.pop(0)
+        if len(c) < 2:
+            continue
+        rr = np.roots(c)
+        real = np.sort(rr[np.abs(rr.imag) <= 1e-9 * (1 + np.abs(rr.real))].real)
+        if len(real):
+            uniq = [real[0]]
+            for r in real[1:]:
+                if abs(r - uniq[-1]) > 1e-9 * (1 + abs(r)):
+                    uniq.append(r)
+            if k <= len(uniq):
+                out[i] = uniq[k - 1]
+    return out
+
+
+def _eval_float(p: Poly, vals: Mapping[str, float]) -> float:
+    total = 0.0
+    for mono, c in p.terms.items():
+        t = float(c)
+        for v, e in mono:
+            t *= vals[v] ** e
+        total += t
+    return total
+
+
+__all__ = ["cell_contains", "contains", "contains_float", "coerce_point", "exact_number", "condition_holds",
+           "to_fmpq"]

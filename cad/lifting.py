@@ -1,0 +1,360 @@
+"""Lifting with Lazard valuations, partial (Collins–Hong) evaluation of the formula over stacks.
+
+Over a sample point alpha of a cell of level j, each factor f of level j+1 is replaced by its
+Lazard residue (f itself restricted to the fibre when f does not vanish identically there);
+the real roots of the residues are isolated exactly and ordered, giving the stack of sectors
+(rational sample points) and sections (algebraic sample points). Signs come from exact
+rational arithmetic, from certified ball arithmetic, or from exact arithmetic in Q(theta).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from fractions import Fraction
+from functools import cmp_to_key
+from typing import Callable, Optional
+
+from flint import fmpq, fmpq_mpoly, fmpq_mpoly_ctx, fmpq_poly
+
+from .algebraic import (
+    Coordinate, KPoly, NumberField, RealAlgebraic, Rep, between, compare, eval_fmpq_poly_arb,
+    extend_field, is_root_exact, kpoly_ball, kpoly_eval_rational, kpoly_trim, real_roots,
+)
+from .errors import BudgetExceededError, CannotDecideError
+from .flintbridge import arb_sign, fraction, to_fmpq, to_univariate, univariate_factors, working_precision
+from .projection import ProjectionSet
+
+
+@dataclass
+class RootInfo:
+    """A root in a stack: its value and the (factor id, index) pairs that describe it."""
+
+    value: Coordinate
+    describers: list[tuple[int, int]]  # (factor id of this level, 1-based index among its real roots)
+    nullified_describers: list[tuple[int, int, tuple[int, ...]]]
+
+
+class Cell:
+    """A cell of the CAD tree; level j means j coordinates are fixed."""
+
+    __slots__ = ("level", "parent", "coord", "kind", "lower", "upper", "root", "signs", "truth",
+                 "children", "_field", "position", "nullified")
+
+    def __init__(self, level: int, parent: Optional["Cell"], coord: Coordinate | None, kind: str):
+        self.level = level
+        self.parent = parent
+        self.coord = coord
+        self.kind = kind  # 'root', 'sector', 'section'
+        self.lower: RootInfo | None = None
+        self.upper: RootInfo | None = None
+        self.root: RootInfo | None = None
+        self.signs: list[int] = []
+        self.truth: bool | None = None
+        self.children: list[Cell] | None = None
+        self._field: tuple[NumberField | None, list[Rep]] | None = None
+        self.position = 0
+        self.nullified: dict[int, tuple[int, ...]] = {}
+
+    def coords(self) -> list[Coordinate]:
+        out: list[Coordinate] = []
+        c: Cell | None = self
+        while c is not None and c.level > 0:
+            assert c.coord is not None
+            out.append(c.coord)
+            c = c.parent
+        return out[::-1]
+
+    def path(self) -> list["Cell"]:
+        out: list[Cell] = []
+        c: Cell | None = self
+        while c is not None and c.level > 0:
+            out.append(c)
+            c = c.parent
+        return out[::-1]
+
+    def field(self) -> tuple[NumberField | None, list[Rep]]:
+        """Q(theta) containing every coordinate, and each coordinate in it."""
+        if self._field is None:
+            if self.level == 0:
+                self._field = (None, [])
+            else:
+                assert self.parent is not None and self.coord is not None
+                K, reps = self.parent.field()
+                if isinstance(self.coord, Fraction):
+                    self._field = (K, [*reps, self.coord])
+                else:
+                    self._field = extend_field(K, reps, self.coord)
+        return self._field
+
+    @property
+    def dimension(self) -> int:
+        return sum(1 for c in self.path() if c.kind == "sector")
+
+
+# ---------------------------------------------------------------------------- residues
+def _rational_residue(f: fmpq_mpoly, names: tuple[str, ...], values: list[Fraction], k: int
+                      ) -> tuple[fmpq_poly, tuple[int, ...]]:
+    """Lazard residue of f at a rational point of level k-1, as a polynomial in x_k."""
+    nu: list[int] = []
+    g = f
+    for i, v in enumerate(values):
+        q = to_fmpq(v)
+        order = 0
+        cur = g
+        while True:
+            s = cur.subs({names[i]: q})
+            if not s.is_zero():
+                g = s
+                break
+            cur = cur.derivative(names[i])
+            order += 1
+        nu.append(order)
+    return to_univariate(g, k - 1), tuple(nu)
+
+
+def _field_residue(f: fmpq_mpoly, K: NumberField, reps: list[Rep], k: int
+                   ) -> tuple[KPoly, tuple[int, ...]]:
+    """Lazard residue of f at an algebraic point (coordinates in Q(theta)), in K[x_k]."""
+    nu = [0] * len(reps)
+    # exponent tuple (x_1..x_k) -> element of K; rational coordinates are constant elements
+    terms: dict[tuple[int, ...], fmpq_poly] = {e: fmpq_poly([c]) for e, c in f.to_dict().items()}
+    powers: dict[tuple[int, int], fmpq_poly] = {}
+
+    def power(i: int, e: int) -> fmpq_poly:
+        key = (i, e)
+        if key not in powers:
+            r = reps[i]
+            if isinstance(r, Fraction):
+                powers[key] = fmpq_poly([to_fmpq(r) ** e])
+            else:
+                powers[key] = fmpq_poly([1]) if e == 0 else K.mul(power(i, e - 1), r)
+        return powers[key]
+
+    for i in range(len(reps)):
+        order = 0
+        cur = terms
+        while True:
+            new: dict[tuple[int, ...], fmpq_poly] = {}
+            for e, c in cur.items():
+                ee = e[:i] + (0,) + e[i + 1:]
+                val = K.mul(c, power(i, e[i])) if e[i] else c
+                new[ee] = K.reduce(new.get(ee, fmpq_poly(0)) + val)
+            new = {e: c for e, c in new.items() if not c.is_zero()}
+            if new:
+                terms = new
+                break
+            # identically zero on the fibre: differentiate in x_i (Lazard valuation)
+            der: dict[tuple[int, ...], fmpq_poly] = {}
+            for e, c in cur.items():
+                if e[i]:
+                    ee = e[:i] + (e[i] - 1,) + e[i + 1:]
+                    der[ee] = der.get(ee, fmpq_poly(0)) + c * e[i]
+            cur = {e: c for e, c in der.items() if not c.is_zero()}
+            order += 1
+        nu[i] = order
+    deg = max((e[k - 1] for e in terms), default=0)
+    out: KPoly = [fmpq_poly(0) for _ in range(deg + 1)]
+    for e, c in terms.items():
+        out[e[k - 1]] = out[e[k - 1]] + c
+    return kpoly_trim(out), tuple(nu)
+
+
+def _norm(K: NumberField, R: KPoly) -> fmpq_poly:
+    """Res_t(m(t), R(t, x)): a rational polynomial vanishing at every root of R."""
+    ctx = fmpq_mpoly_ctx.get(("t", "x"), "lex")
+    d: dict[tuple[int, int], fmpq] = {}
+    for j, c in enumerate(R):
+        for i, a in enumerate(c.coeffs()):
+            if a:
+                d[(i, j)] = d.get((i, j), fmpq(0)) + a
+    Rm = ctx.from_dict(d)
+    mm = ctx.from_dict({(i, 0): fmpq(a) for i, a in enumerate(K.theta.coeffs) if a})
+    if Rm.degrees()[0] == 0:
+        res = Rm
+    else:
+        res = mm.resultant(Rm, "t")
+    coeffs: dict[int, fmpq] = {}
+    for e, c in res.to_dict().items():
+        coeffs[e[1]] = c
+    if not coeffs:
+        return fmpq_poly(0)
+    return fmpq_poly([coeffs.get(i, fmpq(0)) for i in range(max(coeffs) + 1)])
+
+
+# ---------------------------------------------------------------------------- signs
+def _sign_rational_poly_at(p: fmpq_poly, x: Coordinate) -> int:
+    if isinstance(x, Fraction):
+        v = p(to_fmpq(x))
+        return (v > 0) - (v < 0)
+    for it in range(300):
+        with working_precision(64 + 16 * it):
+            s = arb_sign(eval_fmpq_poly_arb(p, x.ball()))
+        if s is not None:
+            return s
+        x.refine(8)
+    raise CannotDecideError(f"sign of {p} at {x} not certified")
+
+
+def _sign_kpoly_at(K: NumberField, p: KPoly, x: Coordinate) -> int:
+    if isinstance(x, Fraction):
+        return K.sign(kpoly_eval_rational(K, p, x))
+    for it in range(300):
+        with working_precision(64 + 16 * it):
+            s = arb_sign(kpoly_ball(K, p, x.ball()))
+        if s is not None:
+            return s
+        x.refine(8)
+        K.theta.refine(8)
+    raise CannotDecideError(f"sign of a polynomial at {x} not certified")
+
+
+def _maybe_root(K: NumberField, p: KPoly, x: Coordinate) -> bool:
+    """Exact test that x is a root of p in K[x], trying cheap ball arithmetic first."""
+    if isinstance(x, Fraction):
+        return kpoly_eval_rational(K, p, x).is_zero()
+    for it in range(3):
+        with working_precision(64 + 64 * it):
+            if arb_sign(kpoly_ball(K, p, x.ball())) is not None:
+                return False
+        x.refine(16)
+        K.theta.refine(16)
+    return is_root_exact(K, p, x)
+
+
+# ---------------------------------------------------------------------------- lifting
+class Lifter:
+    """Builds stacks over cells for the projection set ``pset``."""
+
+    def __init__(self, pset: ProjectionSet, deadline: float | None, cell_budget: int | None,
+                 sections: bool = True, progress: Callable[[dict], None] | None = None):
+        self.pset = pset
+        self.names = pset.ctx.names()
+        self.deadline = deadline
+        self.cell_budget = cell_budget
+        self.sections = sections
+        self.cells = 0
+        self.progress = progress
+        self._last_progress = time.monotonic()
+        self._root_cache: dict[tuple, Coordinate] = {}
+
+    def _tick(self, level: int) -> None:
+        self.cells += 1
+        if self.cell_budget is not None and self.cells > self.cell_budget:
+            raise BudgetExceededError("cell_budget", self.cell_budget,
+                                      f"cell_budget of {self.cell_budget} cells exceeded")
+        now = time.monotonic()
+        if self.deadline is not None and now > self.deadline:
+            raise BudgetExceededError("time_budget", self.deadline, "time_budget exceeded during lifting")
+        if self.progress and now - self._last_progress > 0.5:
+            self._last_progress = now
+            self.progress({"phase": "lifting", "level": level, "cells": self.cells})
+
+    def _canon(self, c: Coordinate) -> Coordinate:
+        if isinstance(c, Fraction):
+            return c
+        key = c.key()
+        hit = self._root_cache.get(key)
+        if hit is None:
+            self._root_cache[key] = c
+            return c
+        return hit
+
+    def lift(self, cell: Cell) -> list[Cell]:
+        """The stack over ``cell``: sectors and sections of level cell.level + 1."""
+        k = cell.level + 1
+        factors = self.pset.levels[k]
+        coords = cell.coords()
+        rational = all(isinstance(c, Fraction) for c in coords)
+        K: NumberField | None = None
+        reps: list[Rep] = []
+        if not rational:
+            K, reps = cell.field()
+        residues: list = []
+        nullified: dict[int, tuple[int, ...]] = {}
+        roots_of: list[list[tuple]] = []
+        values: dict[tuple, Coordinate] = {}
+        for fac in factors:
+            if rational:
+                R, nu = _rational_residue(fac.poly, self.names, coords, k)  # type: ignore[arg-type]
+                residues.append(R)
+                mine = []
+                for h in univariate_factors(R):
+                    for r in real_roots(h):
+                        r = self._canon(r)
+                        key = _key(r)
+                        values[key] = r
+                        mine.append(key)
+            else:
+                assert K is not None
+                R, nu = _field_residue(fac.poly, K, reps, k)
+                residues.append(R)
+                mine = []
+                if len(R) > 1:
+                    N = _norm(K, R)
+                    for h in univariate_factors(N):
+                        for r in real_roots(h):
+                            r = self._canon(r)
+                            if _maybe_root(K, R, r):
+                                key = _key(r)
+                                values[key] = r
+                                mine.append(key)
+            if any(nu):
+                nullified[fac.id] = nu
+            roots_of.append(mine)
+        # order the distinct roots
+        distinct = list(values.values())
+        distinct.sort(key=cmp_to_key(compare))
+        infos: list[RootInfo] = []
+        pos = {_key(r): i for i, r in enumerate(distinct)}
+        for r in distinct:
+            infos.append(RootInfo(r, [], []))
+        for fid, mine in enumerate(roots_of):
+            ordered = sorted(mine, key=lambda key: pos[key])
+            for idx, key in enumerate(ordered):
+                if fid in nullified:
+                    infos[pos[key]].nullified_describers.append((fid, idx + 1, nullified[fid]))
+                else:
+                    infos[pos[key]].describers.append((fid, idx + 1))
+        root_sets = [set(m) for m in roots_of]
+        # build the stack
+        stack: list[Cell] = []
+        prev: RootInfo | None = None
+        for i in range(len(infos) + 1):
+            nxt = infos[i] if i < len(infos) else None
+            x = between(prev.value if prev else None, nxt.value if nxt else None)
+            sec = Cell(k, cell, x, "sector")
+            sec.lower, sec.upper = prev, nxt
+            sec.nullified = nullified
+            sec.signs = [
+                0 if fid in nullified else
+                (_sign_rational_poly_at(residues[fid], x) if rational
+                 else _sign_kpoly_at(K, residues[fid], x))  # type: ignore[arg-type]
+                for fid in range(len(factors))
+            ]
+            self._tick(k)
+            stack.append(sec)
+            if nxt is not None and self.sections:
+                sc = Cell(k, cell, nxt.value, "section")
+                sc.root = nxt
+                sc.nullified = nullified
+                key = _key(nxt.value)
+                sc.signs = [
+                    0 if (fid in nullified or key in root_sets[fid]) else
+                    (_sign_rational_poly_at(residues[fid], nxt.value) if rational
+                     else _sign_kpoly_at(K, residues[fid], nxt.value))  # type: ignore[arg-type]
+                    for fid in range(len(factors))
+                ]
+                self._tick(k)
+                stack.append(sc)
+            prev = nxt
+        for i, c in enumerate(stack):
+            c.position = i
+        return stack
+
+
+def _key(r: Coordinate) -> tuple:
+    return ("q", r) if isinstance(r, Fraction) else ("a",) + r.key()
+
+
+__all__ = ["Cell", "Lifter", "RootInfo", "fraction", "RealAlgebraic"]

@@ -1,0 +1,339 @@
+"""Preprocessing before projection: negation normal form, prenex form, simplification.
+
+Simplification keeps the formula equivalent over the reals: relations on the same polynomial are
+merged, and a linear relation implied by the other linear relations of a conjunction (certified by
+an exact Farkas combination found by linear programming) is dropped.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from fractions import Fraction
+from typing import Mapping
+
+from .formula import (
+    FALSE, NEGATED, TRUE, And, Const, Formula, Iff, Implies, Not, Or, Quantified, Rel, conj, disj,
+    normalize_atoms, sign_satisfies,
+)
+from .poly import Poly
+
+# sign sets of the relations: bit 0 negative, bit 1 zero, bit 2 positive
+_MASK = {"<": 1, "=": 2, ">": 4, "<=": 3, ">=": 6, "!=": 5}
+_OP = {v: k for k, v in _MASK.items()}
+
+
+def to_nnf(f: Formula, negate: bool = False) -> Formula:
+    """Negation normal form: only and/or over relations and quantifiers; implies/iff expanded."""
+    if isinstance(f, Rel):
+        return Rel(f.poly, NEGATED[f.op]) if negate else f
+    if isinstance(f, Const):
+        return Const(f.value != negate)
+    if isinstance(f, Not):
+        return to_nnf(f.arg, not negate)
+    if isinstance(f, And):
+        args = [to_nnf(a, negate) for a in f.args]
+        return disj(args) if negate else conj(args)
+    if isinstance(f, Or):
+        args = [to_nnf(a, negate) for a in f.args]
+        return conj(args) if negate else disj(args)
+    if isinstance(f, Implies):
+        return to_nnf(Or((Not(f.lhs), f.rhs)), negate)
+    if isinstance(f, Iff):
+        both = And((f.lhs, f.rhs))
+        neither = And((Not(f.lhs), Not(f.rhs)))
+        return to_nnf(Or((both, neither)), negate)
+    if isinstance(f, Quantified):
+        kind = f.kind if not negate else ("forall" if f.kind == "exists" else "exists")
+        return Quantified(kind, f.variables, to_nnf(f.body, negate))
+    raise TypeError(f)
+
+
+def prenex(f: Formula) -> tuple[list[tuple[str, list[str]]], Formula]:
+    """Prenex form of an NNF formula: quantifier blocks (outermost first) and the matrix."""
+    used: set[str] = set()
+    counter = itertools.count()
+
+    def fresh(v: str, avoid: set[str]) -> str:
+        while True:
+            name = f"{v}_{next(counter)}"
+            if name not in avoid:
+                return name
+
+    from .formula import free_variables
+
+    all_free = free_variables(f)
+
+    def go(g: Formula) -> tuple[list[tuple[str, str]], Formula]:
+        if isinstance(g, Quantified):
+            prefix = []
+            body = g.body
+            ren: dict[str, Poly] = {}
+            for v in g.variables:
+                if v in used or v in all_free:
+                    nv = fresh(v, used | all_free)
+                    ren[v] = Poly.var(nv)
+                    v = nv
+                used.add(v)
+                prefix.append((g.kind, v))
+            if ren:
+                body = substitute_formula(body, ren)
+            inner, m = go(body)
+            return prefix + inner, m
+        if isinstance(g, (And, Or)):
+            prefix = []
+            args = []
+            for a in g.args:
+                p, m = go(a)
+                prefix += p
+                args.append(m)
+            return prefix, (conj(args) if isinstance(g, And) else disj(args))
+        return [], g
+
+    pairs, matrix = go(f)
+    blocks: list[tuple[str, list[str]]] = []
+    for kind, v in pairs:
+        if blocks and blocks[-1][0] == kind:
+            blocks[-1][1].append(v)
+        else:
+            blocks.append((kind, [v]))
+    # a quantified variable that does not occur is dropped (the quantifier is vacuous over R)
+    from .formula import free_variables as fv
+
+    occurring = fv(matrix)
+    blocks = [(k, [v for v in vs if v in occurring]) for k, vs in blocks]
+    blocks = [(k, vs) for k, vs in blocks if vs]
+    merged: list[tuple[str, list[str]]] = []
+    for k, vs in blocks:
+        if merged and merged[-1][0] == k:
+            merged[-1][1].extend(vs)
+        else:
+            merged.append((k, vs))
+    return merged, matrix
+
+
+def substitute_formula(f: Formula, values: Mapping[str, Poly | Fraction]) -> Formula:
+    """Replace variables by polynomials or numbers in every relation."""
+    if isinstance(f, Rel):
+        return Rel(f.poly.substitute(values), f.op)
+    if isinstance(f, Const):
+        return f
+    if isinstance(f, Not):
+        return Not(substitute_formula(f.arg, values))
+    if isinstance(f, And):
+        return And(tuple(substitute_formula(a, values) for a in f.args))
+    if isinstance(f, Or):
+        return Or(tuple(substitute_formula(a, values) for a in f.args))
+    if isinstance(f, Implies):
+        return Implies(substitute_formula(f.lhs, values), substitute_formula(f.rhs, values))
+    if isinstance(f, Iff):
+        return Iff(substitute_formula(f.lhs, values), substitute_formula(f.rhs, values))
+    if isinstance(f, Quantified):
+        inner = {k: v for k, v in values.items() if k not in f.variables}
+        return Quantified(f.kind, f.variables, substitute_formula(f.body, inner))
+    raise TypeError(f)
+
+
+# ---------------------------------------------------------------------------- simplification
+def simplify(f: Formula, variables: set[str], deadline: float | None = None) -> Formula:
+    """An equivalent NNF matrix with merged relations and without implied linear relations."""
+    f = normalize_atoms(f)
+    return _simp(f, deadline)
+
+
+def _simp(f: Formula, deadline: float | None) -> Formula:
+    if isinstance(f, And):
+        args = [_simp(a, deadline) for a in f.args]
+        g = conj(args)
+        if not isinstance(g, And):
+            return g
+        return _simplify_conjunction(list(g.args), deadline)
+    if isinstance(f, Or):
+        args = [_simp(a, deadline) for a in f.args]
+        g = disj(args)
+        if not isinstance(g, Or):
+            return g
+        return _simplify_disjunction(list(g.args))
+    return f
+
+
+def _merge_relations(rels: list[Rel], conjunction: bool) -> list[Formula] | Const:
+    by_poly: dict[Poly, int] = {}
+    order: list[Poly] = []
+    for r in rels:
+        m = _MASK[r.op]
+        if r.poly not in by_poly:
+            by_poly[r.poly] = m
+            order.append(r.poly)
+        else:
+            by_poly[r.poly] = (by_poly[r.poly] & m) if conjunction else (by_poly[r.poly] | m)
+    out: list[Formula] = []
+    for p in order:
+        m = by_poly[p]
+        if m == 0:
+            if conjunction:
+                return FALSE
+            continue
+        if m == 7:
+            if not conjunction:
+                return TRUE
+            continue
+        out.append(Rel(p, _OP[m]))
+    return out
+
+
+def _simplify_disjunction(args: list[Formula]) -> Formula:
+    rels = [a for a in args if isinstance(a, Rel)]
+    rest = [a for a in args if not isinstance(a, Rel)]
+    merged = _merge_relations(rels, conjunction=False)
+    if isinstance(merged, Const):
+        return merged
+    return disj(merged + rest)
+
+
+def _simplify_conjunction(args: list[Formula], deadline: float | None) -> Formula:
+    rels = [a for a in args if isinstance(a, Rel)]
+    rest = [a for a in args if not isinstance(a, Rel)]
+    merged = _merge_relations(rels, conjunction=True)
+    if isinstance(merged, Const):
+        return merged
+    rels2 = [r for r in merged if isinstance(r, Rel)]
+    rels2 = drop_implied_linear(rels2, deadline)
+    if rels2 is None:
+        return FALSE
+    return conj(list(rels2) + rest)
+
+
+# ---------------------------------------------------------------------------- exact linear programming
+def _linear_form(p: Poly) -> tuple[dict[str, Fraction], Fraction] | None:
+    """(a, b) with p = a.x + b when p has degree <= 1."""
+    if p.degree() > 1:
+        return None
+    a: dict[str, Fraction] = {}
+    b = Fraction(0)
+    for mono, c in p.terms.items():
+        if not mono:
+            b = c
+        else:
+            a[mono[0][0]] = c
+    return a, b
+
+
+def drop_implied_linear(rels: list[Rel], deadline: float | None = None) -> list[Rel] | None:
+    """Remove linear inequalities implied by the other linear ones (exact Farkas certificates).
+
+    Returns None when the linear relations are certified infeasible.
+    """
+    lin: list[tuple[int, dict[str, Fraction], Fraction, bool]] = []  # a.x <= c form, strict flag
+    for i, r in enumerate(rels):
+        lf = _linear_form(r.poly)
+        if lf is None or r.op not in ("<", "<=", ">", ">="):
+            continue
+        a, b = lf
+        if r.op in (">", ">="):  # a.x + b > 0  <=>  -a.x < b
+            lin.append((i, {k: -v for k, v in a.items()}, b, r.op == ">"))
+        else:  # a.x + b < 0  <=>  a.x < -b
+            lin.append((i, dict(a), -b, r.op == "<"))
+    if len(lin) < 2:
+        return rels
+    drop: set[int] = set()
+    for idx, (i, a, c, strict) in enumerate(lin):
+        if deadline is not None and time.monotonic() > deadline:
+            break
+        others = [(j, aa, cc, ss) for (j, aa, cc, ss) in lin if j != i and j not in drop]
+        if not others:
+            continue
+        cert = _farkas(a, c, strict, others)
+        if cert:
+            drop.add(i)
+    return [r for k, r in enumerate(rels) if k not in drop]
+
+
+def _farkas(a: dict[str, Fraction], c: Fraction, strict: bool,
+            others: list[tuple[int, dict[str, Fraction], Fraction, bool]]) -> bool:
+    """Whether a.x <= c (or < c) follows from the others: y >= 0 with sum y_j a_j = a, y.c <= c."""
+    names = sorted(set(a) | {k for _, aa, _, _ in others for k in aa})
+    m = len(others)
+    # minimise sum y_j c_j subject to sum y_j a_j = a, y >= 0 (exact simplex, Bland's rule)
+    A = [[others[j][1].get(v, Fraction(0)) for j in range(m)] for v in names]
+    rhs = [a.get(v, Fraction(0)) for v in names]
+    cost = [others[j][2] for j in range(m)]
+    sol = _simplex_min(A, rhs, cost)
+    if sol is None:
+        return False
+    y, val = sol
+    if val < c:
+        return True
+    if val == c:
+        if not strict:
+            return True
+        return any(y[j] > 0 and others[j][3] for j in range(m))
+    return False
+
+
+def _simplex_min(A: list[list[Fraction]], b: list[Fraction], cost: list[Fraction]
+                 ) -> tuple[list[Fraction], Fraction] | None:
+    """min cost.y s.t. A y = b, y >= 0 (two-phase simplex in exact arithmetic); None if infeasible
+    or unbounded."""
+    rows = len(A)
+    n = len(cost)
+    # make b >= 0
+    A = [row[:] for row in A]
+    b = b[:]
+    for i in range(rows):
+        if b[i] < 0:
+            A[i] = [-x for x in A[i]]
+            b[i] = -b[i]
+    # tableau with artificials
+    T = [A[i] + [Fraction(1) if k == i else Fraction(0) for k in range(rows)] + [b[i]] for i in range(rows)]
+    basis = [n + i for i in range(rows)]
+    total = n + rows
+
+    def pivot(r: int, col: int) -> None:
+        pv = T[r][col]
+        T[r] = [x / pv for x in T[r]]
+        for i in range(rows):
+            if i != r and T[i][col] != 0:
+                f = T[i][col]
+                T[i] = [x - f * y for x, y in zip(T[i], T[r])]
+        basis[r] = col
+
+    def run(obj: list[Fraction], allowed: int) -> bool:
+        for _ in range(500):
+            # reduced costs
+            red = []
+            for col in range(allowed):
+                z = sum(obj[basis[i]] * T[i][col] for i in range(rows))
+                red.append(obj[col] - z)
+            enter = next((col for col in range(allowed) if red[col] < 0 and col not in basis), None)
+            if enter is None:
+                return True
+            ratios = [(T[i][-1] / T[i][enter], basis[i], i) for i in range(rows) if T[i][enter] > 0]
+            if not ratios:
+                return False  # unbounded
+            _, _, r = min(ratios)
+            pivot(r, enter)
+        return False
+
+    phase1 = [Fraction(0)] * n + [Fraction(1)] * rows
+    if not run(phase1, total):
+        return None
+    if sum(T[i][-1] for i in range(rows) if basis[i] >= n) != 0:
+        return None
+    # drive artificial variables out of the basis where possible
+    for i in range(rows):
+        if basis[i] >= n:
+            col = next((c for c in range(n) if T[i][c] != 0), None)
+            if col is not None:
+                pivot(i, col)
+    obj = cost + [Fraction(0)] * rows
+    if not run(obj, n):
+        return None
+    y = [Fraction(0)] * n
+    for i in range(rows):
+        if basis[i] < n:
+            y[basis[i]] = T[i][-1]
+    return y, sum(cost[j] * y[j] for j in range(n))
+
+
+__all__ = ["to_nnf", "prenex", "simplify", "substitute_formula", "drop_implied_linear", "sign_satisfies"]

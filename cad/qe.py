@@ -1,0 +1,615 @@
+"""The quantifier-elimination facade: formula in, exact cells and an equivalent formula out.
+
+>>> r = qe("forall x: x^2 + b*x + c > 0", variables=["b", "c"])
+>>> r.formula
+'b^2 - 4*c < 0'
+>>> r.contains([{"b": 0, "c": 1}, {"b": 3, "c": 1}])
+[True, False]
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from fractions import Fraction
+from typing import Any, Callable, Mapping, Sequence
+
+from .algebraic import Coordinate, coord_text
+from .cells import coerce_point, contains as cells_contain, contains_float as cells_contain_float, exact_number
+from .errors import InvalidInputError, NotSupportedError
+from .flintbridge import from_flint, make_context, to_flint
+from .formula import (
+    FALSE, TRUE, And, Const, Formula, Or, Quantified, Rel, conj, evaluate_at, free_variables,
+    parse_formula, to_text,
+)
+from .lifting import Cell, Lifter, RootInfo
+from .preprocess import prenex, simplify, to_nnf
+from .projection import ProjectionSet, project
+from .solution import solution_formula
+
+
+@dataclass
+class QeOptions:
+    """Limits and switches of one computation."""
+
+    time_budget: float | None = None        # seconds
+    cell_budget: int | None = None          # cells built during lifting
+    full_dimensional_only: bool = False     # strict formulas only: sectors only, no lower-dimensional cells
+    simplify: bool = True                   # preprocessing (redundant relations, merging)
+    solution_formula: bool = True
+    merge: bool = True                      # merge adjacent true cells
+
+    @staticmethod
+    def coerce(o: "QeOptions | Mapping[str, Any] | None") -> "QeOptions":
+        if o is None:
+            return QeOptions()
+        if isinstance(o, QeOptions):
+            return o
+        known = set(QeOptions.__dataclass_fields__)
+        bad = set(o) - known
+        if bad:
+            raise InvalidInputError(f"unknown options {sorted(bad)}", sorted(bad))
+        return QeOptions(**dict(o))
+
+
+@dataclass
+class QeResult:
+    """Exact answer of :func:`qe`: cells over the free variables and an equivalent formula."""
+
+    free_variables: list[str]
+    parameters: list[str]
+    truth: bool | None
+    cells: list[dict]
+    formula: str | None
+    formula_status: str
+    stats: dict = field(default_factory=dict)
+    input_formula: str = ""
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @staticmethod
+    def from_dict(d: Mapping[str, Any]) -> "QeResult":
+        keys = QeResult.__dataclass_fields__
+        return QeResult(**{k: d[k] for k in keys if k in d})
+
+    def contains(self, points: Sequence[Mapping[str, Any]]) -> list[bool]:
+        """Exact membership of rational points (strings and numbers read as exact decimals)."""
+        if self.truth is not None:
+            return [self.truth for _ in points]
+        return cells_contain(self.cells, self.free_variables, points)
+
+    def contains_float(self, points) -> Any:
+        """Float membership for plotting: 1 inside, 0 outside, -1 too close to call."""
+        return cells_contain_float(self.cells, self.free_variables, points)
+
+    def instantiate(self, values: Mapping[str, Any]) -> "QeResult":
+        """Cells over the remaining variables once the leading parameters take rational values."""
+        return instantiate(self, values)
+
+
+# ---------------------------------------------------------------------------- variable order
+def brown_order(formula: Formula, names: Sequence[str]) -> list[str]:
+    """Brown's heuristic: project first the variable of lowest degree, then lowest total degree
+    of its terms, then fewest terms containing it; the CAD order is the reverse."""
+    rels = [a for a in _atoms(formula)]
+
+    def key(v: str) -> tuple[int, int, int]:
+        deg = max((r.poly.degree(v) for r in rels), default=0)
+        tdeg = 0
+        nterms = 0
+        for r in rels:
+            for mono, _ in r.poly:
+                if any(x == v for x, _ in mono):
+                    nterms += 1
+                    tdeg = max(tdeg, sum(e for _, e in mono))
+        return (deg, tdeg, nterms)
+
+    projected_first = sorted(names, key=lambda v: (key(v), v))
+    return projected_first[::-1]
+
+
+def _atoms(f: Formula) -> list[Rel]:
+    from .formula import atoms
+
+    return atoms(f)
+
+
+# ---------------------------------------------------------------------------- main entry
+def qe(formula: str | Formula, variables: Sequence[str] | None = None,
+       parameters: Sequence[str] | None = None, options: QeOptions | Mapping[str, Any] | None = None,
+       progress: Callable[[dict], None] | None = None) -> QeResult:
+    """Eliminate the quantifiers of ``formula``; return the exact set of its free variables."""
+    opts = QeOptions.coerce(options)
+    t0 = time.monotonic()
+    deadline = None if opts.time_budget is None else t0 + float(opts.time_budget)
+    f = parse_formula(formula) if isinstance(formula, str) else formula
+    input_text = to_text(f)
+    blocks, matrix = prenex(to_nnf(f))
+    free = free_variables(f)
+    params = list(parameters or [])
+    order_given = list(variables or [])
+    for name in params + order_given:
+        if not isinstance(name, str) or not name.isidentifier():
+            raise InvalidInputError(f"{name!r} is not a variable name", name)
+    if len(set(params + order_given)) != len(params + order_given):
+        raise InvalidInputError("a variable is listed twice in variables/parameters", params + order_given)
+    bound = [v for _, vs in blocks for v in vs]
+    clash = [v for v in params + order_given if v in bound]
+    if clash:
+        raise InvalidInputError(f"{clash} are quantified, so they cannot be free variables", clash)
+    if variables is not None:
+        missing = sorted(free - set(params) - set(order_given))
+        if missing:
+            raise InvalidInputError(f"variables {missing} occur free but are missing from the variable order",
+                                    missing)
+        rest = order_given
+    else:
+        rest = brown_order(matrix, sorted(free - set(params)))
+    free_order = params + rest
+    stats: dict[str, Any] = {"variable_order": free_order + bound, "heuristic": None if variables is not None
+                             else "brown"}
+    t_pre = time.monotonic()
+    if opts.simplify:
+        matrix = simplify(matrix, set(free_order + bound), deadline)
+    stats["seconds_preprocessing"] = round(time.monotonic() - t_pre, 6)
+    order = free_order + bound
+    nfree = len(free_order)
+
+    if opts.full_dimensional_only and any(r.op not in ("<", ">", "!=") for r in _atoms(matrix)):
+        raise NotSupportedError("full_dimensional_only needs a formula of strict inequalities (<, >, !=) only")
+
+    if isinstance(matrix, Const) or not order:
+        truth_const = matrix.value if isinstance(matrix, Const) else evaluate_at(matrix, {})
+        return _constant_result(truth_const, free_order, params, input_text, stats, t0)
+
+    ctx = make_context(order)
+    pset = ProjectionSet(ctx, len(order))
+    atom_data: dict[int, tuple[int, list[tuple[int, int, int]]]] = {}
+    for r in _atoms(matrix):
+        if id(r) in atom_data:
+            continue
+        fp = to_flint(r.poly, ctx)
+        c, facs = fp.factor()
+        sgn = 1 if c > 0 else -1
+        items = []
+        for g, e in facs:
+            if g.is_constant():
+                if g.to_dict() and list(g.to_dict().values())[0] < 0 and e % 2:
+                    sgn = -sgn
+                continue
+            from .flintbridge import canonical
+
+            cg = canonical(g)
+            # canonical may flip the sign: keep track of it
+            ratio = list((g * 1).to_dict().values())[0] / list(cg.to_dict().values())[0]
+            if ratio < 0 and e % 2:
+                sgn = -sgn
+            lvl_id = pset.add(cg)
+            assert lvl_id is not None
+            items.append((lvl_id[0], lvl_id[1], e))
+        atom_data[id(r)] = (sgn, items)
+    t_proj = time.monotonic()
+    project(pset, deadline, progress, check=_deadline_check(deadline))
+    stats["seconds_projection"] = round(time.monotonic() - t_proj, 6)
+    stats["projection_factors"] = pset.count()
+    stats["projection_factors_per_level"] = {order[k - 1]: len(pset.levels[k]) for k in range(1, len(order) + 1)}
+
+    quant = [None] * (nfree + 1) + [kind for kind, vs in blocks for _ in vs]  # quant[level]
+    lifter = Lifter(pset, deadline, opts.cell_budget, sections=not opts.full_dimensional_only,
+                    progress=progress)
+    t_lift = time.monotonic()
+    root = Cell(0, None, None, "root")
+    _build(root, matrix, atom_data, lifter, quant, len(order), nfree)
+    stats["seconds_lifting"] = round(time.monotonic() - t_lift, 6)
+    stats["cells_built"] = lifter.cells
+
+    if nfree == 0:
+        return _constant_result(bool(root.truth), free_order, params, input_text, stats, t0)
+
+    t_out = time.monotonic()
+    describe = _Describer(pset, order)
+    cells = _output_cells(root, nfree, describe, opts.merge, free_order)
+    stats["seconds_cells"] = round(time.monotonic() - t_out, 6)
+    formula_text: str | None = None
+    status = "not requested"
+    if opts.solution_formula:
+        t_f = time.monotonic()
+        if progress:
+            progress({"phase": "formula", "level": nfree, "cells": lifter.cells})
+        formula_text, status = solution_formula(root, pset, nfree, describe.text)
+        if opts.full_dimensional_only and formula_text is not None:
+            status = "exact on the full-dimensional cells only (full_dimensional_only)"
+        stats["seconds_formula"] = round(time.monotonic() - t_f, 6)
+    stats["cells_true"] = len(cells)
+    stats["seconds_total"] = round(time.monotonic() - t0, 6)
+    truth = None
+    return QeResult(free_order, params, truth, cells, formula_text, status, stats, input_text)
+
+
+def _deadline_check(deadline: float | None) -> Callable[[], None]:
+    from .errors import BudgetExceededError
+
+    def check() -> None:
+        if deadline is not None and time.monotonic() > deadline:
+            raise BudgetExceededError("time_budget", deadline, "time_budget exceeded during projection")
+
+    return check
+
+
+def _constant_result(truth: bool, free_order: list[str], params: list[str], text: str, stats: dict,
+                     t0: float) -> QeResult:
+    stats["seconds_total"] = round(time.monotonic() - t0, 6)
+    if not free_order:
+        return QeResult([], params, truth, [], "true" if truth else "false", "exact", stats, text)
+    cells = []
+    if truth:
+        cells = [{"dimension": len(free_order),
+                  "conditions": [_unbounded(v) for v in free_order],
+                  "sample": [{"var": v, "exact": "0", "approx": 0.0} for v in free_order]}]
+    return QeResult(free_order, params, None, cells, "true" if truth else "false", "exact", stats, text)
+
+
+def _unbounded(v: str) -> dict:
+    return {"var": v, "lower": None, "upper": None, "lower_closed": False, "upper_closed": False}
+
+
+# ---------------------------------------------------------------------------- partial CAD
+def _eval3(f: Formula, signs_of: Callable[[int], int | None]) -> bool | None:
+    """Three-valued truth of an NNF formula from the atom signs known so far."""
+    if isinstance(f, Rel):
+        s = signs_of(id(f))
+        return None if s is None else f.holds(s)
+    if isinstance(f, Const):
+        return f.value
+    if isinstance(f, And):
+        unknown = False
+        for a in f.args:
+            v = _eval3(a, signs_of)
+            if v is False:
+                return False
+            if v is None:
+                unknown = True
+        return None if unknown else True
+    if isinstance(f, Or):
+        unknown = False
+        for a in f.args:
+            v = _eval3(a, signs_of)
+            if v is True:
+                return True
+            if v is None:
+                unknown = True
+        return None if unknown else False
+    raise TypeError(f"unexpected node {type(f).__name__} in the matrix")
+
+
+def _build(cell: Cell, matrix: Formula, atom_data: dict, lifter: Lifter, quant: list, n: int, nfree: int) -> bool:
+    path = cell.path()
+    j = cell.level
+
+    def sign_of(aid: int) -> int | None:
+        sgn, items = atom_data[aid]
+        s = sgn
+        unknown = False
+        for lvl, fid, e in items:
+            if lvl > j:
+                unknown = True
+                continue
+            v = path[lvl - 1].signs[fid]
+            if v == 0:
+                return 0
+            if v < 0 and e % 2:
+                s = -s
+        return None if unknown else s
+
+    t = _eval3(matrix, sign_of)
+    if t is not None:
+        cell.truth = t
+        return t
+    if j == n:
+        raise AssertionError("formula undecided at a full-dimensional sample point")
+    children = lifter.lift(cell)
+    cell.children = children
+    q = quant[j + 1]
+    if q == "exists":
+        res = False
+        for ch in children:
+            if _build(ch, matrix, atom_data, lifter, quant, n, nfree):
+                res = True
+                break
+    elif q == "forall":
+        res = True
+        for ch in children:
+            if not _build(ch, matrix, atom_data, lifter, quant, n, nfree):
+                res = False
+                break
+    else:
+        res = False
+        for ch in children:
+            if _build(ch, matrix, atom_data, lifter, quant, n, nfree):
+                res = True
+    if j >= nfree:
+        cell.children = None  # quantified stacks are not part of the answer: free the memory
+    cell.truth = res
+    return res
+
+
+# ---------------------------------------------------------------------------- output cells
+class _Describer:
+    """Texts of projection factors (and of the derivatives used at nullified points)."""
+
+    def __init__(self, pset: ProjectionSet, order: list[str]):
+        self.pset = pset
+        self.order = order
+        self._cache: dict[tuple, str] = {}
+
+    def text(self, level: int, fid: int, nu: tuple[int, ...] = ()) -> str:
+        key = (level, fid, nu)
+        if key not in self._cache:
+            p = self.pset.levels[level][fid].poly
+            names = p.context().names()
+            for i, k in enumerate(nu):
+                for _ in range(k):
+                    p = p.derivative(names[i])
+            self._cache[key] = str(from_flint(p))
+        return self._cache[key]
+
+    def bound(self, level: int, info: RootInfo) -> tuple[frozenset, float]:
+        cands = {(self.text(level, fid), idx) for fid, idx in info.describers}
+        if not cands:
+            cands = {(self.text(level, fid, nu), idx) for fid, idx, nu in info.nullified_describers}
+        return frozenset(cands), float(info.value)
+
+
+def _pick(cands: frozenset) -> tuple[str, int]:
+    return min(cands, key=lambda c: (len(c[0]), c[0], c[1]))
+
+
+class _Piece:
+    """A run of consecutive true cells of one stack with the same description above them."""
+
+    __slots__ = ("kind", "lower", "upper", "lower_closed", "upper_closed", "equals", "sub", "sample_cell",
+                 "first", "last", "dimension")
+
+    def __init__(self) -> None:
+        self.kind = "interval"
+        self.lower: tuple[frozenset, float] | None = None
+        self.upper: tuple[frozenset, float] | None = None
+        self.lower_closed = False
+        self.upper_closed = False
+        self.equals: tuple[frozenset, float] | None = None
+        self.sub: list["_Piece"] | None = None  # None: every value of the later variables
+        self.sample_cell: Cell | None = None
+        self.first = 0
+        self.last = 0
+        self.dimension = 0
+
+
+def _pieces(cell: Cell, nfree: int, describe: _Describer, merge: bool) -> list[_Piece] | None:
+    """Description of the true part over ``cell`` (None means: all of the cylinder)."""
+    if cell.children is None or cell.level >= nfree:
+        return None
+    out: list[_Piece] = []
+    k = cell.level + 1
+    for ch in cell.children:
+        if not ch.truth:
+            continue
+        sub = _pieces(ch, nfree, describe, merge)
+        p = _Piece()
+        p.first = p.last = ch.position
+        p.sample_cell = ch
+        p.sub = sub
+        p.dimension = (1 if ch.kind == "sector" else 0) + _sub_dimension(sub, nfree - k)
+        if ch.kind == "section":
+            assert ch.root is not None
+            b = describe.bound(k, ch.root)
+            p.kind = "equals"
+            p.equals = b
+        else:
+            p.lower = describe.bound(k, ch.lower) if ch.lower else None
+            p.upper = describe.bound(k, ch.upper) if ch.upper else None
+        if merge and out and out[-1].last + 1 == p.first:
+            m = _merge(out[-1], p)
+            if m is not None:
+                out[-1] = m
+                continue
+        out.append(p)
+    return out
+
+
+def _sub_dimension(sub: list[_Piece] | None, remaining: int) -> int:
+    if sub is None:
+        return remaining
+    return max((p.dimension for p in sub), default=0)
+
+
+def _same_sub(a: list[_Piece] | None, b: list[_Piece] | None) -> list[_Piece] | None | bool:
+    """Merged common description of two neighbouring subtrees, or False if they differ."""
+    if a is None or b is None:
+        return None if (a is None and b is None) else False
+    if len(a) != len(b):
+        return False
+    merged: list[_Piece] = []
+    for x, y in zip(a, b):
+        if x.kind != y.kind or x.lower_closed != y.lower_closed or x.upper_closed != y.upper_closed:
+            return False
+        m = _Piece()
+        m.kind = x.kind
+        m.lower_closed, m.upper_closed = x.lower_closed, x.upper_closed
+        m.first, m.last = x.first, x.last
+        m.dimension = max(x.dimension, y.dimension)
+        m.sample_cell = x.sample_cell if x.dimension >= y.dimension else y.sample_cell
+        for attr in ("lower", "upper", "equals"):
+            u, v = getattr(x, attr), getattr(y, attr)
+            if (u is None) != (v is None):
+                return False
+            if u is not None:
+                inter = u[0] & v[0]
+                if not inter:
+                    return False
+                setattr(m, attr, (inter, u[1]))
+        sub = _same_sub(x.sub, y.sub)
+        if sub is False:
+            return False
+        m.sub = sub  # type: ignore[assignment]
+        merged.append(m)
+    return merged
+
+
+def _merge(a: _Piece, b: _Piece) -> _Piece | None:
+    sub = _same_sub(a.sub, b.sub)
+    if sub is False:
+        return None
+    m = _Piece()
+    m.kind = "interval"
+    # lower end from a, upper end from b
+    if a.kind == "equals":
+        m.lower, m.lower_closed = a.equals, True
+    else:
+        m.lower, m.lower_closed = a.lower, a.lower_closed
+    if b.kind == "equals":
+        m.upper, m.upper_closed = b.equals, True
+    else:
+        m.upper, m.upper_closed = b.upper, b.upper_closed
+    m.sub = sub  # type: ignore[assignment]
+    m.first, m.last = a.first, b.last
+    m.dimension = max(a.dimension, b.dimension)
+    m.sample_cell = a.sample_cell if a.dimension >= b.dimension else b.sample_cell
+    return m
+
+
+def _bound_json(b: tuple[frozenset, float] | None) -> dict | None:
+    if b is None:
+        return None
+    poly, idx = _pick(b[0])
+    return {"poly": poly, "index": idx, "approx": b[1]}
+
+
+def _output_cells(root: Cell, nfree: int, describe: _Describer, merge: bool, names: list[str]) -> list[dict]:
+    if root.children is None:
+        if root.truth:
+            return [{"dimension": nfree, "conditions": [_unbounded(v) for v in names],
+                     "sample": [{"var": v, "exact": "0", "approx": 0.0} for v in names]}]
+        return []
+    top = _pieces(root, nfree, describe, merge) or []
+    out: list[dict] = []
+
+    def walk(pieces: list[_Piece], conds: list[dict]) -> None:
+        for p in pieces:
+            lvl = len(conds)
+            v = names[lvl]
+            if p.kind == "equals":
+                c = {"var": v, "equals": _bound_json(p.equals)}
+            else:
+                c = {"var": v, "lower": _bound_json(p.lower), "upper": _bound_json(p.upper),
+                     "lower_closed": p.lower_closed, "upper_closed": p.upper_closed}
+            here = conds + [c]
+            if p.sub is None:
+                full = here + [_unbounded(w) for w in names[lvl + 1:]]
+                assert p.sample_cell is not None
+                coords = p.sample_cell.coords()
+                sample = [_sample_entry(names[i], coords[i]) for i in range(len(coords))]
+                sample += [{"var": w, "exact": "0", "approx": 0.0} for w in names[len(coords):]]
+                out.append({"dimension": p.dimension, "conditions": full, "sample": sample})
+            else:
+                walk(p.sub, here)
+
+    walk(top, [])
+    return out
+
+
+def _sample_entry(v: str, c: Coordinate) -> dict:
+    return {"var": v, "exact": coord_text(c), "approx": float(c)}
+
+
+# ---------------------------------------------------------------------------- instantiation
+def instantiate(res: QeResult, values: Mapping[str, Any]) -> QeResult:
+    """Restrict a result to given values of its leading parameters, without a new decomposition."""
+    from .formula import parse_formula as _pf
+
+    names = res.free_variables
+    given = list(values)
+    lead = names[: len(given)]
+    if set(given) != set(lead):
+        raise InvalidInputError(f"instantiate needs values for the leading variables {lead} "
+                                f"(the parameters, in order); got {given}", given)
+    point = {v: exact_number(values[v], v) for v in lead}
+    rest = names[len(lead):]
+    from .cells import condition_holds
+
+    cells: list[dict] = []
+    for cell in res.cells:
+        prefix: list[tuple[str, Fraction]] = []
+        ok = True
+        for cond in cell["conditions"][: len(lead)]:
+            if not condition_holds(cond, point[cond["var"]], tuple(prefix)):
+                ok = False
+                break
+            prefix.append((cond["var"], point[cond["var"]]))
+        if not ok:
+            continue
+        conds = [_substitute_condition(c, point) for c in cell["conditions"][len(lead):]]
+        dim = sum(1 for c in conds if c.get("equals") is None)
+        cells.append({"dimension": dim, "conditions": conds,
+                      "sample": _instantiated_sample(conds, point, rest)})
+    formula = res.formula
+    if formula is not None and res.formula_status.startswith("exact"):
+        from .formula import normalize_atoms
+        from .preprocess import substitute_formula
+
+        formula = to_text(normalize_atoms(substitute_formula(_pf(formula), point)))
+    truth = None
+    if not rest:
+        truth = bool(cells)
+    stats = {"instantiated": {v: str(point[v]) for v in lead}}
+    return QeResult(rest, [], truth, cells if rest else [], formula, res.formula_status, stats, res.input_formula)
+
+
+def _substitute_condition(cond: dict, point: Mapping[str, Fraction]) -> dict:
+    from .formula import parse_polynomial
+
+    out = dict(cond)
+    for key in ("lower", "upper", "equals"):
+        b = cond.get(key)
+        if b is not None:
+            p = parse_polynomial(b["poly"]).substitute(point)
+            out[key] = {"poly": str(p), "index": b["index"], "approx": b["approx"]}
+    return out
+
+
+def _instantiated_sample(conds: list[dict], point: Mapping[str, Fraction], names: list[str]) -> list[dict]:
+    """A sample point of an instantiated cell (exact where the earlier coordinates are rational)."""
+    from .algebraic import between
+    from .cells import _root_value
+
+    prefix: list[tuple[str, Fraction]] = []
+    sample = []
+    exact_ok = True
+    for cond in conds:
+        v = cond["var"]
+        if not exact_ok:
+            sample.append({"var": v, "exact": None, "approx": None})
+            continue
+        pre = tuple(prefix)
+        if cond.get("equals") is not None:
+            r = _root_value(cond["equals"], v, pre)
+            if r is None:
+                exact_ok = False
+                sample.append({"var": v, "exact": None, "approx": None})
+                continue
+            sample.append(_sample_entry(v, r))
+            if isinstance(r, Fraction):
+                prefix.append((v, r))
+            else:
+                exact_ok = False
+            continue
+        lo = _root_value(cond["lower"], v, pre) if cond.get("lower") else None
+        hi = _root_value(cond["upper"], v, pre) if cond.get("upper") else None
+        x = between(lo, hi)
+        sample.append(_sample_entry(v, x))
+        prefix.append((v, x))
+    return sample
+
+
+__all__ = ["qe", "QeOptions", "QeResult", "brown_order", "instantiate", "conj", "TRUE", "FALSE", "Or",
+           "Quantified", "coerce_point"]
