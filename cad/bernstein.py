@@ -223,6 +223,16 @@ def split_coefficients(c: Sequence[int], outer: int, m: int, inner: int) -> tupl
     """Integer coefficients of both halves along one axis (each equal to 2^(m-1) times the true ones)."""
     if m == 1:
         return list(c), list(c)
+    if m == 2:
+        # linear along the axis: halves are (2 b0, b0 + b1) and (b0 + b1, 2 b1)
+        if outer == 1:
+            b0, b1 = c[:inner], c[inner:]
+            s = list(map(add, b0, b1))
+            return [x << 1 for x in b0] + s, s + [x << 1 for x in b1]
+        b0, b1 = gather_rows(c, outer, 2, inner)
+        s = list(map(add, b0, b1))
+        return (scatter_rows(([x << 1 for x in b0], s), outer, 2, inner),
+                scatter_rows((s, [x << 1 for x in b1]), outer, 2, inner))
     left, right = split_rows(gather_rows(c, outer, m, inner))
     return scatter_rows(left, outer, m, inner), scatter_rows(right, outer, m, inner)
 

@@ -16,11 +16,12 @@ of ``Y'``), outside when every part of ``X x Y`` is certified false.  ``forall``
 
 >>> out = approximate("x^2 + y^2 < 1", {"x": ("-1", "1"), "y": ("-1", "1")}, BoxLimits(max_depth=6))
 >>> out["volume"]["inner"], out["stopped_by"]
-('3/2', 'max_depth')
+('2', 'max_depth')
 """
 
 from __future__ import annotations
 
+import heapq
 import math
 import time
 from collections import deque
@@ -45,7 +46,10 @@ _GT, _GE, _LT, _LE, _EQ, _NE = range(6)
 _LIT, _AND, _OR = 0, 1, 2
 _INNER, _OUTSIDE, _UNDECIDED = 1, 0, None
 _SPLIT_RULES = ("variation", "widest")
+_ORDERS = ("mixed", "breadth")
 _PROGRESS_EVERY = 0.5  # seconds between progress reports
+_EXACT_VARIATION_SIZE = 32  # larger nonlinear tensors score directions by the cheaper root estimate
+_REDUCE_BITS = 128  # divide a tensor by its content once its corner coefficients outgrow this
 
 
 @dataclass(frozen=True)
@@ -250,8 +254,10 @@ def _literal_status(op: int, mn: int, mx: int) -> bool | None:
 def _simplify(node: object, ranges: Mapping[int, tuple[int, int]]) -> object:
     """Three-valued truth of a residual formula on a box: True, False, or the still undecided part."""
     if node[0] == _LIT:  # type: ignore[index]
-        mn, mx = ranges[node[1]]  # type: ignore[index]
-        st = _literal_status(node[2], mn, mx)  # type: ignore[index]
+        rg = ranges.get(node[1])  # type: ignore[index]
+        if rg is None:
+            return node
+        st = _literal_status(node[2], rg[0], rg[1])  # type: ignore[index]
         return node if st is None else st
     tag, kids = node  # type: ignore[misc]
     absorbing = tag == _OR
@@ -283,6 +289,30 @@ def _residual_polys(node: object, acc: set[int]) -> set[int]:
     return acc
 
 
+def _feasible_fraction(node: object, ranges: Mapping[int, tuple[int, int]], negate: bool) -> float:
+    """Heuristic share of the box satisfying the residual: the satisfied part of each coefficient range."""
+    if node[0] == _LIT:  # type: ignore[index]
+        mn, mx = ranges[node[1]]  # type: ignore[index]
+        op = node[2]  # type: ignore[index]
+        if op == _EQ or op == _NE or mx <= mn:
+            share = 0.0 if op == _EQ else 1.0
+        elif op in (_GT, _GE):
+            share = mx / (mx - mn)
+        else:
+            share = -mn / (mx - mn)
+        return 1.0 - share if negate else share
+    parts = [_feasible_fraction(k, ranges, negate) for k in node[1]]  # type: ignore[index]
+    if (node[0] == _AND) != negate:  # type: ignore[index]
+        return math.prod(parts)
+    return max(parts)
+
+
+import os
+_ALPHA = float(os.environ.get("BOX_ALPHA", "0"))
+def _dive_key(score: float, depth: int, nx: int) -> float:
+    return -score * 2.0 ** (-_ALPHA * depth / max(nx, 1))
+
+
 def _truth_from_signs(node: object, signs: Mapping[int, int]) -> bool:
     if node is True or node is False:
         return node  # type: ignore[return-value]
@@ -310,17 +340,22 @@ class _Piece:
 
 
 class _Node:
-    __slots__ = ("depth", "xk", "xd", "pieces")
+    """A free box (dyadic cell ``xk / 2^xd`` of the unit box per axis) with its quantified pieces."""
 
-    def __init__(self, depth: int, xk: tuple[int, ...], xd: tuple[int, ...], pieces: list[_Piece]):
+    __slots__ = ("depth", "xk", "xd", "pieces", "done", "signs")
+
+    def __init__(self, depth: int, xk: tuple[int, ...], xd: tuple[int, ...], pieces: list[_Piece], signs: int = 0):
         self.depth, self.xk, self.xd, self.pieces = depth, xk, xd, pieces
+        self.done = False
+        self.signs = signs  # single equation p = 0: bit 1 if p > 0 on some X x piece, bit 2 if p < 0
 
 
 class _Search:
     def __init__(self, residual: object, polys: list[Poly], box: Box, free: list[str], quantified: list[str],
                  limits: BoxLimits, split: str, progress: ProgressCallback | None, time_budget: float | None,
-                 complement: bool = False):
+                 complement: bool = False, order: str = "mixed"):
         self.box = box
+        self.order = order
         self.complement = complement
         self.free, self.quantified = free, quantified
         self.axes = free + quantified
@@ -330,17 +365,20 @@ class _Search:
         self.progress = progress
         self.time_budget = time_budget
         self.polys = polys
-        self.widths = [box[v][1] - box[v][0] for v in self.axes]
+        self.residual = residual
+        self.widths = [float(box[v][1] - box[v][0]) for v in self.axes]
+        self._grid = [(box[v][0].numerator, box[v][0].denominator, (box[v][1] - box[v][0]).numerator,
+                       (box[v][1] - box[v][0]).denominator) for v in free]
+        # Affine polynomials keep no tensor: their Bernstein coefficients are the corner values, whose
+        # extremes have a closed form.  Others keep the tensor over their own variables.
+        self.affine: list[tuple[int, list[tuple[int, int]]] | None] = []
         self.layout: list[list[tuple[int, int, int] | None]] = []
         self.masks: list[int] = []
-        self.has_equations = False
-        self.residual = residual
-        self._root_tensors: dict[int, list[int]] = {}
+        self.root_variation: list[list[tuple[int, float]]] = []
+        self.root_tensors: dict[int, list[int]] = {}
         for pid, p in enumerate(polys):
-            pv = p.variables()
-            local = [v for v in self.axes if v in pv]
+            local = [v for v in self.axes if v in p.variables()]
             t = bernstein_coefficients(p, box, local)
-            self._root_tensors[pid] = list(t.coeffs)
             lay: list[tuple[int, int, int] | None] = [None] * len(self.axes)
             mask = 0
             for li, v in enumerate(local):
@@ -350,7 +388,22 @@ class _Search:
                     mask |= 1 << a
             self.layout.append(lay)
             self.masks.append(mask)
+            c = list(t.coeffs)
+            # (axis, degree * max coefficient difference along it) on the root box, relative to the largest
+            var = [(a, (la[1] - 1) * axis_variation(c, *la)) for a, la in enumerate(lay) if la]
+            top = max((x for _, x in var), default=1) or 1
+            self.root_variation.append([(a, x / top) for a, x in var])
+            if p.degree() == 1:
+                # p = scale * (e0 + sum e_a t_a) on the unit box: e0 is the corner coefficient at t = 0
+                strides = {a: la[2] for a, la in enumerate(lay) if la}
+                self.affine.append((c[0], [(a, c[s] - c[0]) for a, s in strides.items()]))
+            else:
+                self.affine.append(None)
+                self.root_tensors[pid] = c
         self.has_equations = self._mentions_equation(residual)
+        single = isinstance(residual, tuple) and residual[0] == _LIT and residual[2] == _EQ and quantified
+        self.single_equation: int | None = residual[1] if single else None  # type: ignore[index]
+        self.sign_change = 0
         self.free_mask = (1 << self.nx) - 1
         self.examined = 0
         self.decided = 0
@@ -366,20 +419,80 @@ class _Search:
             return node[2] == _EQ  # type: ignore[index]
         return any(_Search._mentions_equation(k) for k in node[1])  # type: ignore[index]
 
-    # -- one piece
-    def _evaluate(self, pc: _Piece) -> object:
+    def root_piece(self) -> _Piece:
+        ny = len(self.quantified)
+        return _Piece((0,) * ny, (0,) * ny, self.residual, dict(self.root_tensors), tuple(range(len(self.polys))))
+
+    # -- ranges
+    def _affine_range(self, pid: int, k: tuple[int, ...], d: tuple[int, ...], fixed: int = -1,
+                      side: int = 0) -> tuple[int, int]:
+        """Extremes of 2^M (e0 + sum e_a t_a) over the dyadic box (axis ``fixed`` pinned to one face)."""
+        e0, terms = self.affine[pid]  # type: ignore[misc]
+        top = max(d)
+        lo = hi = e0 << top
+        for a, e in terms:
+            sh = top - d[a]
+            if a == fixed:
+                v = (e * (k[a] + side)) << sh
+                lo += v
+                hi += v
+            elif e > 0:
+                lo += (e * k[a]) << sh
+                hi += (e * (k[a] + 1)) << sh
+            else:
+                lo += (e * (k[a] + 1)) << sh
+                hi += (e * k[a]) << sh
+        return lo, hi
+
+    def _tensor(self, pc: _Piece, pid: int) -> list[int]:
+        """The piece's coefficients of a polynomial, finishing a deferred de Casteljau split if needed."""
+        t = pc.tensors[pid]
+        if type(t) is list:
+            return t
+        holder, side = t
+        if holder[2] is None:
+            lc, rc = split_coefficients(holder[0], *holder[1])
+            # each split adds (degree) bits; dividing out the content now and then keeps them small
+            if max(abs(lc[0]), abs(lc[-1])).bit_length() > _REDUCE_BITS:
+                lc = reduce_content(lc)[0]
+            if max(abs(rc[0]), abs(rc[-1])).bit_length() > _REDUCE_BITS:
+                rc = reduce_content(rc)[0]
+            holder[0], holder[2], holder[3] = None, lc, rc
+        c = holder[2 + side]
+        pc.tensors[pid] = c
+        return c
+
+    def _evaluate(self, pc: _Piece, k: tuple[int, ...], d: tuple[int, ...]) -> object:
         """Simplify the piece's residual with its coefficient ranges; drop tensors no longer needed."""
-        tensors = pc.tensors
-        ranges = {pid: (min(tensors[pid]), max(tensors[pid])) for pid in pc.active}
-        r = _simplify(pc.residual, ranges)
+        ranges: dict[int, tuple[int, int]] = {}
+        affine = self.affine
+        need = []
+        for pid in pc.active:
+            if affine[pid] is None:
+                need.append(pid)
+            else:
+                ranges[pid] = self._affine_range(pid, k, d)
+        residual = pc.residual
+        if need and ranges:
+            # the affine atoms are cheap: they may decide the box before any tensor is subdivided
+            residual = _simplify(residual, ranges)
+            if residual is True or residual is False:
+                return residual
+            if residual is not pc.residual:
+                live = _residual_polys(residual, set())
+                need = [pid for pid in need if pid in live]
+        for pid in need:
+            c = self._tensor(pc, pid)
+            ranges[pid] = (min(c), max(c))
+        r = _simplify(residual, ranges)
+        pc.ranges = ranges
         if r is True or r is False:
             return r
         if r is not pc.residual:
             active = tuple(sorted(_residual_polys(r, set())))
-            pc.tensors = {pid: tensors[pid] for pid in active}
+            pc.tensors = {pid: pc.tensors[pid] for pid in active if pid in pc.tensors}
             pc.active = active
             pc.residual = r
-        pc.ranges = ranges
         return r
 
     def _mask(self, pc: _Piece) -> int:
@@ -388,32 +501,44 @@ class _Search:
             m |= self.masks[pid]
         return m
 
-    def _split_piece_tensors(self, pc: _Piece, axis: int) -> tuple[dict[int, list[int]], dict[int, list[int]]]:
-        left: dict[int, list[int]] = {}
-        right: dict[int, list[int]] = {}
-        for pid in pc.active:
-            c = pc.tensors[pid]
+    def _split_piece_tensors(self, pc: _Piece, axis: int) -> tuple[dict, dict]:
+        """Tensors of both halves; the de Casteljau work is deferred until a half needs its coefficients."""
+        left: dict = {}
+        right: dict = {}
+        for pid in pc.tensors:
+            c = self._tensor(pc, pid)
             lay = self.layout[pid][axis]
             if lay is None:
                 left[pid] = right[pid] = c
             else:
-                lc, rc = split_coefficients(c, *lay)
-                left[pid] = reduce_content(lc)[0]
-                right[pid] = reduce_content(rc)[0]
+                holder = [c, lay, None, None]
+                left[pid], right[pid] = (holder, 0), (holder, 1)
         return left, right
 
-    def _choose_axis(self, pieces: Sequence[_Piece], candidates: int, depths: Sequence[int], offset: int) -> int:
+    def _choose_axis(self, pieces: Sequence[_Piece], candidates: int, xd: tuple[int, ...]) -> int:
         """Axis to halve among ``candidates`` (bitmask): largest normalized coefficient variation, or widest."""
         axes = [a for a in range(len(self.axes)) if candidates >> a & 1]
-        width = {a: self.widths[a] / (1 << depths[a - offset]) for a in axes}
+        first = xd + pieces[0].yd
+        width = {a: self.widths[a] / (1 << first[a]) for a in axes}
         if self.split == "variation":
             score = dict.fromkeys(axes, 0.0)
             for pc in pieces[:8]:
+                depths = xd + pc.yd
                 for pid in pc.active:
+                    c = self._tensor(pc, pid) if pid in pc.tensors else None
+                    if c is None or len(c) > _EXACT_VARIATION_SIZE:
+                        # the root variation shrinks as 2^-d_a along a: exact for affine polynomials
+                        # (whose range width is the sum of these), an estimate for large tensors
+                        rv = self.root_variation[pid]
+                        v = [x / (1 << depths[a]) for a, x in rv]
+                        total = sum(v)
+                        for (a, _), x in zip(rv, v):
+                            if a in score:
+                                score[a] += x / total
+                        continue
                     mn, mx = pc.ranges.get(pid, (0, 0))
                     if mx <= mn:
                         continue
-                    c = pc.tensors[pid]
                     lay_p = self.layout[pid]
                     for a in axes:
                         lay = lay_p[a]
@@ -424,23 +549,29 @@ class _Search:
                 return best
         return max(axes, key=lambda a: (width[a], -a))
 
-    def _equation_certificate(self, node: object, pc: _Piece) -> bool:
+    def _face_range(self, pid: int, pc: _Piece, k: tuple[int, ...], d: tuple[int, ...], axis: int,
+                    side: int) -> tuple[int, int]:
+        if self.affine[pid] is not None:
+            return self._affine_range(pid, k, d, axis, side)
+        rows = gather_rows(self._tensor(pc, pid), *self.layout[pid][axis])  # type: ignore[misc]
+        row = rows[-1] if side else rows[0]
+        return min(row), max(row)
+
+    def _equation_certificate(self, node: object, pc: _Piece, k: tuple[int, ...], d: tuple[int, ...]) -> bool:
         """Poincare-Miranda: the equations have opposite signs on opposite faces of the quantified box."""
         if node[0] == _OR:  # type: ignore[index]
-            return any(self._equation_certificate(k, pc) for k in node[1])  # type: ignore[index]
+            return any(self._equation_certificate(ch, pc, k, d) for ch in node[1])  # type: ignore[index]
         eqs = [node] if node[0] == _LIT else list(node[1])  # type: ignore[index]
         if not all(e[0] == _LIT and e[2] == _EQ for e in eqs) or len(eqs) > len(self.quantified):
             return False
         options: list[list[int]] = []
         for _, pid, _ in eqs:
-            c = pc.tensors[pid]
             opts = []
             for a in range(self.nx, len(self.axes)):
-                lay = self.layout[pid][a]
-                if lay is None:
+                if self.layout[pid][a] is None:
                     continue
-                rows = gather_rows(c, *lay)
-                lo_mn, lo_mx, hi_mn, hi_mx = min(rows[0]), max(rows[0]), min(rows[-1]), max(rows[-1])
+                lo_mn, lo_mx = self._face_range(pid, pc, k, d, a, 0)
+                hi_mn, hi_mx = self._face_range(pid, pc, k, d, a, 1)
                 if (lo_mx <= 0 <= hi_mn) or (hi_mx <= 0 <= lo_mn):
                     opts.append(a)
             if not opts:
@@ -464,12 +595,20 @@ class _Search:
         while True:
             for pc in fresh:
                 self.examined += 1
-                r = self._evaluate(pc)
+                k, d = node.xk + pc.yk, node.xd + pc.yd
+                r = self._evaluate(pc, k, d)
                 if r is True:
                     return _INNER, []
                 if r is False:
+                    if self.single_equation is not None:
+                        # p keeps one sign on X x piece: with both signs somewhere above X, every x has a root
+                        mn, mx = pc.ranges[self.single_equation]
+                        node.signs |= 1 if mn > 0 else 2
+                        if node.signs == 3:
+                            self.sign_change += 1
+                            return _INNER, []
                     continue
-                if self.has_equations and self.quantified and self._equation_certificate(r, pc):
+                if self.has_equations and self.quantified and self._equation_certificate(r, pc, k, d):
                     return _INNER, []
                 kept.append(pc)
             if not kept:
@@ -480,7 +619,7 @@ class _Search:
             for pc in kept:
                 xmask |= self._mask(pc)
             xmask &= self.free_mask
-            xscale = min((node.xd[a] for a in range(self.nx) if xmask >> a & 1), default=None)
+            xscale = max((node.xd[a] for a in range(self.nx) if xmask >> a & 1), default=None)
             fresh, rest = [], []
             count = len(kept)
             for pc in kept:
@@ -489,7 +628,7 @@ class _Search:
                            default=None)
                 if (ymin is not None and count < limits.max_pieces and ymin < limits.max_depth
                         and (xscale is None or ymin < xscale) and self.examined < limits.max_boxes):
-                    a = self._choose_axis([pc], ymask, pc.yd, self.nx)
+                    a = self._choose_axis([pc], ymask, node.xd)
                     j = a - self.nx
                     lt, rt = self._split_piece_tensors(pc, a)
                     yd = pc.yd[:j] + (pc.yd[j] + 1,) + pc.yd[j + 1:]
@@ -511,7 +650,7 @@ class _Search:
         xmask &= self.free_mask
         if not xmask or node.depth >= self.limits.max_depth:
             return None
-        a = self._choose_axis(pieces, xmask, node.xd, 0)
+        a = self._choose_axis(pieces, xmask, node.xd)
         lp, rp = [], []
         for pc in pieces:
             lt, rt = self._split_piece_tensors(pc, a)
@@ -519,24 +658,28 @@ class _Search:
             rp.append(_Piece(pc.yk, pc.yd, pc.residual, rt, pc.active))
         xd = node.xd[:a] + (node.xd[a] + 1,) + node.xd[a + 1:]
         k = node.xk[a]
-        return [_Node(node.depth + 1, node.xk[:a] + (2 * k,) + node.xk[a + 1:], xd, lp),
-                _Node(node.depth + 1, node.xk[:a] + (2 * k + 1,) + node.xk[a + 1:], xd, rp)]
+        return [_Node(node.depth + 1, node.xk[:a] + (2 * k,) + node.xk[a + 1:], xd, lp, node.signs),
+                _Node(node.depth + 1, node.xk[:a] + (2 * k + 1,) + node.xk[a + 1:], xd, rp, node.signs)]
 
     def _corner_mixed(self, node: _Node, pieces: list[_Piece]) -> bool:
         """Vertex test: corner coefficients are exact values, so differing corner truths prove a boundary box."""
         pc = pieces[0]
         seen: set[bool] = set()
+        top = max(node.xd, default=0)
         for corner in range(1 << self.nx):
             signs = {}
             for pid in pc.active:
-                c = pc.tensors[pid]
-                idx = 0
-                lay_p = self.layout[pid]
-                for a in range(self.nx):
-                    lay = lay_p[a]
-                    if lay is not None and corner >> a & 1:
-                        idx += (lay[1] - 1) * lay[2]
-                v = c[idx]
+                aff = self.affine[pid]
+                if aff is not None:
+                    v = aff[0] << top
+                    for a, e in aff[1]:
+                        v += (e * (node.xk[a] + (corner >> a & 1))) << (top - node.xd[a])
+                else:
+                    idx = 0
+                    for a, lay in enumerate(self.layout[pid]):
+                        if lay is not None and corner >> a & 1:
+                            idx += (lay[1] - 1) * lay[2]
+                    v = self._tensor(pc, pid)[idx]
                 signs[pid] = (v > 0) - (v < 0)
             seen.add(_truth_from_signs(pc.residual, signs))
             if len(seen) == 2:
@@ -549,27 +692,27 @@ class _Search:
         start = time.perf_counter()
         D = limits.max_depth
         total = 1 << D
-        inner_num = 0
-        undec_num = total
+        self.inner_num = 0
+        self.undec_num = total
         tol = limits.tolerance
-        inner: list[_Node] = []
-        final: list[tuple[_Node, list[_Piece]]] = []
-        root_piece = _Piece((0,) * len(self.quantified), (0,) * len(self.quantified), self.residual,
-                            dict(self._root_tensors), tuple(range(len(self.polys))))
-        queue: deque[_Node] = deque()
+        self.inner_nodes: list[_Node] = []
+        final: list[_Node] = []
+        self.queue: deque[_Node] = deque()
+        self.heap: list[tuple[float, int, int, _Node]] = []
+        self.seq = 0
         stopped_by = "complete"
-        root = _Node(0, (0,) * self.nx, (0,) * self.nx, [root_piece])
+        root = _Node(0, (0,) * self.nx, (0,) * self.nx, [self.root_piece()])
         if self.residual is True or self.residual is False:
             if self.residual != self.complement:
-                inner.append(root)
-                inner_num = total
-            undec_num = 0
+                self.inner_nodes.append(root)
+                self.inner_num = total
+            self.undec_num = 0
             self.decided = 1
         else:
-            queue.append(root)
+            self._admit(root)
         last_report = start
-        steps = 0
-        while queue:
+        turn = 0
+        while self.queue:
             now = time.perf_counter()
             if self.time_budget is not None and now - start >= self.time_budget:
                 stopped_by = "time_budget"
@@ -577,65 +720,107 @@ class _Search:
             if self.examined >= limits.max_boxes:
                 stopped_by = "max_boxes"
                 break
-            if tol and undec_num * tol.denominator <= tol.numerator * total:
+            if tol and self.undec_num * tol.denominator <= tol.numerator * total:
                 stopped_by = "tolerance"
+                break
+            node = self._next(turn)
+            turn += 1
+            if node is None:
                 break
             if self.progress is not None and now - last_report >= _PROGRESS_EVERY:
                 last_report = now
-                self._report(now - start, inner_num, undec_num, total)
-            node = queue.popleft()
-            steps += 1
-            if node.depth > self.max_depth_seen:
-                self.max_depth_seen = node.depth
-            verdict, pieces = self._examine(node)
-            if self.complement and verdict is not _UNDECIDED:
-                verdict = _OUTSIDE if verdict is _INNER else _INNER
-            vol = 1 << (D - node.depth)
-            if verdict is _INNER:
-                inner.append(node)
-                inner_num += vol
-                undec_num -= vol
-                self.decided += 1
-            elif verdict is _OUTSIDE:
-                undec_num -= vol
-                self.decided += 1
-            else:
-                children = self._split_node(node, pieces)
-                if children is None:
-                    final.append((node, pieces))
-                    if stopped_by == "complete":
-                        stopped_by = "max_depth"
-                else:
-                    queue.extend(children)
+                self._report(now - start)
+            children = self._split_node(node, node.pieces)
+            if children is None:
+                final.append(node)
+                if stopped_by == "complete":
+                    stopped_by = "max_depth"
+                continue
+            node.pieces = []  # the children own the coefficients now
+            for child in children:
+                self._admit(child)
         elapsed = time.perf_counter() - start
-        leftovers = [(n, n.pieces) for n in queue]
+        leftovers = [n for n in self.queue if not n.done]
         undecided = final + leftovers
         if self.progress is not None:
-            self._report(elapsed, inner_num, undec_num, total)
+            self._report(elapsed)
         mixed = 0
-        if not self.quantified and len(undecided) * (1 << self.nx) <= 1 << 20:
-            mixed = sum(1 for n, ps in final if self._corner_mixed(n, ps))
-        return self._output(inner, [n for n, _ in undecided], inner_num, undec_num, total, elapsed,
+        if not self.quantified and len(final) * (1 << self.nx) <= 1 << 20:
+            mixed = sum(1 for n in final if self._corner_mixed(n, n.pieces))
+        return self._output(self.inner_nodes, undecided, self.inner_num, self.undec_num, total, elapsed,
                             stopped_by, mixed)
 
-    def _report(self, elapsed: float, inner_num: int, undec_num: int, total: int) -> None:
+    def _admit(self, node: _Node) -> None:
+        """Examine a new box: account its volume if decided, else queue it for subdivision."""
+        if node.depth > self.max_depth_seen:
+            self.max_depth_seen = node.depth
+        verdict, pieces = self._examine(node)
+        if self.complement and verdict is not _UNDECIDED:
+            verdict = _OUTSIDE if verdict is _INNER else _INNER
+        if verdict is _UNDECIDED:
+            node.pieces = pieces
+            self.queue.append(node)
+            if self.order == "mixed":
+                score = max(_feasible_fraction(pc.residual, pc.ranges, self.complement) for pc in pieces)
+                self.seq += 1
+                key = _dive_key(score, node.depth, self.nx)
+                heapq.heappush(self.heap, (key, -node.depth, self.seq, node))
+            return
+        vol = 1 << (self.limits.max_depth - node.depth)
+        self.undec_num -= vol
+        self.decided += 1
+        if verdict is _INNER:
+            self.inner_nodes.append(node)
+            self.inner_num += vol
+
+    def _next(self, turn: int) -> _Node | None:
+        """Alternate breadth first (uniform refinement) with best first (dive where the set is most likely)."""
+        if self.order == "mixed" and turn & 1:
+            while self.heap:
+                node = heapq.heappop(self.heap)[3]
+                if not node.done:
+                    node.done = True
+                    return node
+        while self.queue:
+            node = self.queue.popleft()
+            if not node.done:
+                node.done = True
+                return node
+        return None
+
+    def _report(self, elapsed: float) -> None:
         vol = self._free_volume()
+        total = 1 << self.limits.max_depth
         assert self.progress is not None
         self.progress({"boxes_decided": self.decided, "boxes_examined": self.examined,
-                       "inner_volume": float(vol * Fraction(inner_num, total)),
-                       "undecided_volume": float(vol * Fraction(undec_num, total)),
+                       "inner_volume": float(vol * Fraction(self.inner_num, total)),
+                       "undecided_volume": float(vol * Fraction(self.undec_num, total)),
                        "depth": self.max_depth_seen, "elapsed": elapsed})
 
     def _free_volume(self) -> Fraction:
         return box_volume({v: self.box[v] for v in self.free})
 
     def _node_box(self, node: _Node) -> dict:
-        iv = {}
+        exact: dict = {}
+        approx: dict = {}
         for a, v in enumerate(self.free):
-            lo, hi = self.box[v]
-            w = (hi - lo) / (1 << node.xd[a])
-            iv[v] = (lo + w * node.xk[a], lo + w * (node.xk[a] + 1))
-        return _box_json(iv)
+            ln, ld, wn, wd = self._grid[a]
+            d, k = node.xd[a], node.xk[a]
+            # lo + w k / 2^d over the common denominator ld * wd * 2^d, reduced once per bound
+            den = ld * wd << d
+            base = ln * wd << d
+            pair = []
+            fl = []
+            for kk in (k, k + 1):
+                num = base + wn * kk * ld
+                g = math.gcd(num, den)
+                n_, d_ = num // g, den // g
+                pair.append(str(n_) if d_ == 1 else f"{n_}/{d_}")
+                fl.append(n_ / d_)
+            exact[v] = pair
+            approx[v] = fl
+        exact["approx"] = approx
+        return exact
 
     def _output(self, inner: list[_Node], undecided: list[_Node], inner_num: int, undec_num: int, total: int,
                 elapsed: float, stopped_by: str, mixed: int) -> dict:
@@ -662,7 +847,8 @@ class _Search:
                       "inner_boxes": len(inner), "undecided_boxes": len(undecided),
                       "undecided_proven_mixed": mixed,
                       "polynomials": len(self.polys), "split_rule": self.split,
-                      "max_pieces": self.max_pieces_seen, "miranda_certificates": self.miranda},
+                      "max_pieces": self.max_pieces_seen, "miranda_certificates": self.miranda,
+                      "sign_change_certificates": self.sign_change},
         }
 
 
@@ -692,15 +878,19 @@ def _prepare(formula: str | Formula, box: Mapping[str, Sequence[object]]
 
 def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], limits: BoxLimits = BoxLimits(),
                 progress: ProgressCallback | None = None, time_budget: float | None = None,
-                split: str = "variation") -> dict:
+                split: str = "variation", order: str = "mixed") -> dict:
     """Inner boxes (formula certified true on each) and undecided boxes covering the rest of the set in ``box``.
 
     ``box`` maps every variable (free and quantified) to ``[lo, hi]`` (numbers or exact strings);
     ``split`` is ``"variation"`` (halve the direction of largest Bernstein coefficient variation) or
-    ``"widest"``.  Limits stop the refinement (reported as ``stopped_by``), they never raise.
+    ``"widest"``; ``order`` is ``"mixed"`` (alternate breadth first with best first by the satisfied share
+    of the coefficient ranges, which finds inner boxes of thin sets early) or ``"breadth"``.  A run that
+    is not stopped early gives the same boxes in either order.  Limits stop the refinement (reported as ``stopped_by``), they never raise.
     """
     if split not in _SPLIT_RULES:
         raise InvalidInputError(f"split must be one of {_SPLIT_RULES}, got {split!r}", split)
+    if order not in _ORDERS:
+        raise InvalidInputError(f"order must be one of {_ORDERS}, got {order!r}", order)
     if time_budget is not None and (isinstance(time_budget, bool) or not isinstance(time_budget, (int, float))
                                     or not time_budget > 0):
         raise InvalidInputError(f"time_budget must be a positive number of seconds, got {time_budget!r}", time_budget)
@@ -710,7 +900,7 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
     kind, free, qvars, exact, residual, polys = _prepare(formula, box)
     setup = time.perf_counter()
     search = _Search(residual, polys, exact, free, qvars, limits, split, progress, time_budget,
-                     complement=kind == "forall")
+                     complement=kind == "forall", order=order)
     out = search.run()
     out["quantifier"] = kind
     out["stats"]["setup_seconds"] = time.perf_counter() - setup - out["stats"]["seconds"]
@@ -726,9 +916,7 @@ def certify_box(formula: str | Formula, box: Mapping[str, Sequence[object]]) -> 
     if residual is True or residual is False:
         return residual  # type: ignore[return-value]
     search = _Search(residual, polys, exact, free, qvars, BoxLimits(max_depth=0, max_boxes=1), "widest", None, None)
-    verdict, _ = search._examine(_Node(0, (0,) * len(free), (0,) * len(free),
-                                       [_Piece((0,) * len(qvars), (0,) * len(qvars), residual,
-                                               dict(search._root_tensors), tuple(range(len(polys))))]))
+    verdict, _ = search._examine(_Node(0, (0,) * len(free), (0,) * len(free), [search.root_piece()]))
     if verdict is _UNDECIDED:
         return None
     inner = verdict is _INNER

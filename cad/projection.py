@@ -74,7 +74,8 @@ def lazard_projection(polys: list[fmpq_mpoly], k: int) -> list[fmpq_mpoly]:
 
 def project(pset: ProjectionSet, deadline: float | None = None,
             progress: Callable[[dict], None] | None = None,
-            check: Callable[[], None] | None = None) -> ProjectionSet:
+            check: Callable[[], None] | None = None,
+            pair_filter: Callable[[int, fmpq_mpoly, fmpq_mpoly], bool] | None = None) -> ProjectionSet:
     """Close pset under the Lazard projection, from level n down to level 2."""
     for k in range(pset.n, 1, -1):
         polys = [f.poly for f in pset.levels[k]]
@@ -94,6 +95,8 @@ def project(pset: ProjectionSet, deadline: float | None = None,
         for f, h in combinations(polys, 2):
             if check:
                 check()
+            if pair_filter is not None and not pair_filter(k, f, h):
+                continue
             for q in irreducible_factors(resultant(f, h, g)):
                 pset.add(q, f"resultant of level {k}")
     return pset

@@ -23,6 +23,7 @@ from .formula import (
     parse_formula, to_text,
 )
 from .lifting import Cell, Lifter, RootInfo
+from .linear import LinearPlan, linear_conjunction
 from .preprocess import prenex, simplify, to_nnf
 from .projection import ProjectionSet, project
 from .solution import solution_formula
@@ -163,6 +164,25 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
         truth_const = matrix.value if isinstance(matrix, Const) else evaluate_at(matrix, {})
         return _constant_result(truth_const, free_order, params, input_text, stats, t0)
 
+    pair_filter = None
+    linear_formula: str | None = None
+    quant_kinds = [kind for kind, vs in blocks for _ in vs]
+    lin = linear_conjunction(matrix, quant_kinds) if opts.simplify else None
+    if lin is not None:
+        plan = LinearPlan(lin, order)
+        if plan.infeasible:
+            matrix = FALSE
+        else:
+            matrix = plan.augmented(matrix)
+            stats["linear_plan"] = {"implied_relations": len(plan.implied)}
+            # the feasible set is exactly the Fourier-Motzkin projection onto the free variables
+            linear_formula = to_text(plan.projection_formula(nfree))
+
+            def pair_filter(level: int, f: Any, g: Any) -> bool:
+                return plan.pair_needed(level, from_flint(f), from_flint(g))
+    if isinstance(matrix, Const):
+        return _constant_result(matrix.value, free_order, params, input_text, stats, t0)
+
     ctx = make_context(order)
     pset = ProjectionSet(ctx, len(order))
     atom_data: dict[int, tuple[int, list[tuple[int, int, int]]]] = {}
@@ -190,7 +210,7 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
             items.append((lvl_id[0], lvl_id[1], e))
         atom_data[id(r)] = (sgn, items)
     t_proj = time.monotonic()
-    project(pset, deadline, progress, check=_deadline_check(deadline))
+    project(pset, deadline, progress, check=_deadline_check(deadline), pair_filter=pair_filter)
     stats["seconds_projection"] = round(time.monotonic() - t_proj, 6)
     stats["projection_factors"] = pset.count()
     stats["projection_factors_per_level"] = {order[k - 1]: len(pset.levels[k]) for k in range(1, len(order) + 1)}
@@ -217,7 +237,10 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
         t_f = time.monotonic()
         if progress:
             progress({"phase": "formula", "level": nfree, "cells": lifter.cells})
-        formula_text, status = solution_formula(root, pset, nfree, describe.text)
+        if linear_formula is not None:
+            formula_text, status = linear_formula, "exact"
+        else:
+            formula_text, status = solution_formula(root, pset, nfree, describe.text)
         if opts.full_dimensional_only and formula_text is not None:
             status = "exact on the full-dimensional cells only (full_dimensional_only)"
         stats["seconds_formula"] = round(time.monotonic() - t_f, 6)

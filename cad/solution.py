@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import Callable
 
+import numpy as np
+
 from .flintbridge import from_flint
 from .lifting import Cell
 from .projection import ProjectionSet
@@ -39,8 +41,8 @@ def solution_formula(root: Cell, pset: ProjectionSet, nfree: int,
     factors = [(lvl, f.id) for lvl in range(1, nfree + 1) for f in pset.levels[lvl]]
     m = len(factors)
     leaves = _leaves(root, nfree)
-    cubes_t = [_pad(c, m) for c, t in leaves if t]
-    cubes_f = [_pad(c, m) for c, t in leaves if not t]
+    cubes_t = list({_pad(c, m) for c, t in leaves if t})
+    cubes_f = list({_pad(c, m) for c, t in leaves if not t})
     if not cubes_t:
         return "false", "exact"
     if not cubes_f:
@@ -51,6 +53,7 @@ def solution_formula(root: Cell, pset: ProjectionSet, nfree: int,
     if clash:
         return None, ("unavailable: true and false cells share a sign vector of the projection factors "
                       "(the set is not projection-definable; derivative augmentation is not implemented)")
+    false_matrix = np.array(cubes_f, dtype=np.uint8).reshape(len(cubes_f), m)
     # order positions: try to drop high-level factors first, then low-level ones
     positions = sorted(range(m), key=lambda i: -factors[i][0])
     implicants: list[list[int]] = []
@@ -63,7 +66,7 @@ def solution_formula(root: Cell, pset: ProjectionSet, nfree: int,
                 continue
             old = imp[i]
             imp[i] = 7
-            if _meets_any(imp, cubes_f):
+            if _meets_any(imp, false_matrix):
                 imp[i] = old
         for i in positions:  # then widen single signs to two
             if imp[i] in (1, 2, 4):
@@ -71,7 +74,7 @@ def solution_formula(root: Cell, pset: ProjectionSet, nfree: int,
                     if wider and wider != imp[i] and (wider & imp[i]) == imp[i] and wider != 7:
                         old = imp[i]
                         imp[i] = wider
-                        if _meets_any(imp, cubes_f):
+                        if _meets_any(imp, false_matrix):
                             imp[i] = old
                         else:
                             break
@@ -104,8 +107,9 @@ def _inside(c: tuple[int, ...] | list[int], imp: list[int]) -> bool:
     return all((x & ~y) == 0 for x, y in zip(c, imp))
 
 
-def _meets_any(imp: list[int], cubes: list[tuple[int, ...]]) -> bool:
-    return any(all(x & y for x, y in zip(imp, c)) for c in cubes)
+def _meets_any(imp: list[int], cubes) -> bool:
+    """Whether the cube imp meets one of the cubes (rows of a uint8 matrix)."""
+    return bool(((cubes & np.array(imp, dtype=np.uint8)) != 0).all(axis=1).any())
 
 
 __all__ = ["solution_formula", "from_flint"]
