@@ -91,7 +91,7 @@ def real_roots(h: fmpz_poly) -> list[Coordinate]:
 class RealAlgebraic:
     """The ``index``-th real root of the irreducible polynomial with integer ``coeffs``."""
 
-    __slots__ = ("coeffs", "index", "lo", "hi", "_poly")
+    __slots__ = ("coeffs", "index", "lo", "hi", "_poly", "_ball")
 
     def __init__(self, coeffs: tuple[int, ...], index: int, lo: Fraction, hi: Fraction):
         self.coeffs = coeffs
@@ -99,6 +99,7 @@ class RealAlgebraic:
         self.lo = lo
         self.hi = hi
         self._poly: fmpz_poly | None = None
+        self._ball: arb | None = None
 
     @property
     def poly(self) -> fmpz_poly:
@@ -116,6 +117,7 @@ class RealAlgebraic:
     def refine(self, times: int = 1) -> None:
         """Halve the isolating interval ``times`` times."""
         h = self.poly
+        self._ball = None
         slo = _sign_at(h, self.lo)
         for _ in range(times):
             mid = (self.lo + self.hi) / 2
@@ -133,7 +135,9 @@ class RealAlgebraic:
             self.refine(4)
 
     def ball(self) -> arb:
-        return arb_of_interval(self.lo, self.hi)
+        if self._ball is None:
+            self._ball = arb_of_interval(self.lo, self.hi)
+        return self._ball
 
     def __float__(self) -> float:
         self.refine_to(Fraction(1, 2**60) * max(1, abs(self.lo)))

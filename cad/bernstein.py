@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from fractions import Fraction
-from itertools import chain, product
+from itertools import chain, pairwise, product
 from math import comb, gcd, prod
 from operator import add, sub
 from typing import Mapping, Sequence
@@ -51,18 +51,18 @@ class BernsteinTensor:
 def interval_transform_matrix(n: int, lo: Fraction, hi: Fraction) -> fmpq_mat:
     """Matrix sending power coefficients ``(p_0..p_n)`` in x to Bernstein coefficients on [lo, hi]."""
     w = hi - lo
-    # x = lo + w t: q_l = sum_{j >= l} C(j, l) lo^(j-l) w^l p_j  (power coefficients in t)
+    # x = lo + w t: q_k = sum_{j >= k} C(j, k) lo^(j-k) w^k p_j  (power coefficients in t)
     shift = fmpq_mat(n + 1, n + 1)
-    for l in range(n + 1):
-        wl = w ** l
-        for j in range(l, n + 1):
-            c = comb(j, l) * lo ** (j - l) * wl
-            shift[l, j] = fmpq(c.numerator, c.denominator)
-    # b_i = sum_{l <= i} C(i, l) / C(n, l) q_l
+    for k in range(n + 1):
+        wk = w ** k
+        for j in range(k, n + 1):
+            c = comb(j, k) * lo ** (j - k) * wk
+            shift[k, j] = fmpq(c.numerator, c.denominator)
+    # b_i = sum_{k <= i} C(i, k) / C(n, k) q_k
     to_bernstein = fmpq_mat(n + 1, n + 1)
     for i in range(n + 1):
-        for l in range(i + 1):
-            to_bernstein[i, l] = fmpq(comb(i, l), comb(n, l))
+        for k in range(i + 1):
+            to_bernstein[i, k] = fmpq(comb(i, k), comb(n, k))
     return to_bernstein * shift
 
 
@@ -73,7 +73,7 @@ def _mode_product(values: list, shape: Sequence[int], axis: int, matrix: fmpq_ma
     inner = prod(shape[axis + 1:])
     cols = outer * inner
     # gather fibres as the columns of an m x cols matrix
-    data = [None] * (m * cols)
+    data: list = [None] * (m * cols)
     for o in range(outer):
         for i in range(m):
             base = (o * m + i) * inner
@@ -81,7 +81,7 @@ def _mode_product(values: list, shape: Sequence[int], axis: int, matrix: fmpq_ma
             data[row_off: row_off + inner] = values[base: base + inner]
     mat = fmpq_mat(m, cols, data)
     entries = (matrix * mat).entries()
-    out = [None] * len(values)
+    out: list = [None] * len(values)
     for o in range(outer):
         for i in range(m):
             base = (o * m + i) * inner
@@ -122,7 +122,7 @@ def bernstein_coefficients(poly: Poly, box: Mapping[str, tuple[Fraction, Fractio
     degrees, power = dense_power_coefficients(poly, variables)
     shape = [n + 1 for n in degrees]
     values: list = [fmpq(c.numerator, c.denominator) for c in power]
-    for axis, (n, (lo, hi)) in enumerate(zip(degrees, intervals)):
+    for axis, (n, (lo, hi)) in enumerate(zip(degrees, intervals, strict=True)):
         if n:
             values = _mode_product(values, shape, axis, interval_transform_matrix(n, lo, hi))
     coeffs, scale = _integer_form([Fraction(int(c.p), int(c.q)) for c in values])
@@ -272,7 +272,7 @@ def axis_variation(c: Sequence[int], outer: int, m: int, inner: int) -> int:
 # ---------------------------------------------------------------------------- evaluation and back-conversion
 def evaluate_bernstein(t: BernsteinTensor, point: Mapping[str, Fraction]) -> Fraction:
     """Value of the Bernstein form at a point of the box (de Casteljau per axis, exact)."""
-    values: list[Fraction] = list(t.coeffs)
+    values: list = list(t.coeffs)
     shape = list(t.shape)
     for axis in range(len(shape) - 1, -1, -1):
         lo, hi = t.box[axis]
@@ -282,8 +282,8 @@ def evaluate_bernstein(t: BernsteinTensor, point: Mapping[str, Fraction]) -> Fra
         new: list[Fraction] = []
         for o in range(outer):
             fibre = values[o * m: (o + 1) * m]
-            for r in range(1, m):
-                fibre = [(1 - s) * a + s * b for a, b in zip(fibre, fibre[1:])]
+            for _ in range(1, m):
+                fibre = [(1 - s) * a + s * b for a, b in pairwise(fibre)]
             new.append(fibre[0])
         values = new
         shape[axis] = 1
@@ -294,7 +294,7 @@ def bernstein_to_poly(t: BernsteinTensor) -> Poly:
     """The polynomial (in the box variables) whose Bernstein coefficients over the box are ``t``."""
     shape = list(t.shape)
     values: list = [fmpq(c) for c in t.coeffs]
-    for axis, (n, (lo, hi)) in enumerate(zip(t.degrees, t.box)):
+    for axis, (n, (lo, hi)) in enumerate(zip(t.degrees, t.box, strict=True)):
         if n:
             values = _mode_product(values, shape, axis, interval_transform_matrix(n, lo, hi).inv())
     strides = [prod(shape[i + 1:]) for i in range(len(shape))]

@@ -2,17 +2,20 @@
 
 For a formula ``phi`` and a box ``A`` the search returns disjoint closed boxes on which ``phi`` is
 proven true everywhere (the inner approximation ``I``) and the boxes still undecided (``I`` plus
-them is the outer approximation ``O``, containing every feasible point of ``A``).  A box is decided
-from the exact Bernstein coefficients of the atoms' polynomials (their minimum and maximum bound the
-range), combined three-valued through the Boolean structure; undecided boxes are halved by exact
-de Casteljau subdivision of the coefficient tensors, breadth first, so ``depth`` is ``-log2`` of the
-relative volume of the smallest boxes.
+them is the outer approximation ``O``, which contains every feasible point of ``A``).  A box is
+decided from the exact Bernstein coefficients of the atoms' polynomials (their minimum and maximum
+enclose the range; affine polynomials use the closed form of their corner values), combined
+three-valued through the Boolean structure.  Undecided boxes are halved by exact de Casteljau
+subdivision of the integer coefficient tensors, so a box at depth ``d`` has relative volume ``2^-d``.
+The order alternates breadth first with a best-first dive; a run that ends on ``max_depth`` gives
+the same boxes in any order, early stops (``max_boxes``, ``time_budget``, ``tolerance``) do not.
 
-Existential (or universal) blocks ``exists y: psi(x, y)`` with bounded ``y`` approximate the
-projection: a free box ``X`` is inner when ``psi`` is certified on ``X x Y'`` for a sub-box ``Y'`` of
-the quantified box (or, for equations, when the Poincare-Miranda sign conditions hold on the faces
-of ``Y'``), outside when every part of ``X x Y`` is certified false.  ``forall`` is the dual
-(``forall y: psi`` is ``not exists y: not psi``) and quantifies over the box bounds of ``y``.
+Existential blocks ``exists y: psi(x, y)`` with bounded ``y`` approximate the projection: a free box
+``X`` is inner when ``psi`` is certified on ``X x Y'`` for a sub-box ``Y'`` of the quantified box,
+or, for equations, when the intermediate value theorem applies (``p > 0`` on one piece and ``p < 0``
+on another, or the Poincare-Miranda sign conditions on the faces of one piece); it is outside when
+every part of ``X x Y`` is certified false.  ``forall y: psi`` is ``not exists y: not psi``, with
+``y`` ranging over its box bounds.
 
 >>> out = approximate("x^2 + y^2 < 1", {"x": ("-1", "1"), "y": ("-1", "1")}, BoxLimits(max_depth=6))
 >>> out["volume"]["inner"], out["stopped_by"]
@@ -27,28 +30,53 @@ import time
 from collections import deque
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Mapping, Sequence, Union
 
-from .bernstein import axis_layout, axis_variation, bernstein_coefficients, gather_rows, reduce_content, \
-    split_coefficients
+from .bernstein import (
+    axis_layout,
+    axis_variation,
+    bernstein_coefficients,
+    gather_rows,
+    reduce_content,
+    split_coefficients,
+)
 from .errors import InvalidInputError, NotSupportedError
-from .formula import (NEGATED, And, Const, Formula, Iff, Implies, Not, Or, Quantified, Rel, free_variables,
-                      normalize_atoms, parse_formula, parse_number_text)
+from .formula import (
+    NEGATED,
+    And,
+    Const,
+    Formula,
+    Iff,
+    Implies,
+    Not,
+    Or,
+    Quantified,
+    Rel,
+    free_variables,
+    normalize_atoms,
+    parse_formula,
+    parse_number_text,
+)
 from .poly import Poly
 
 __all__ = ["BoxLimits", "approximate", "certify_box", "split_box", "box_volume", "parse_box"]
 
 Box = dict[str, tuple[Fraction, Fraction]]
 ProgressCallback = Callable[[dict], None]
+# a residual formula: True, False, a literal (0, poly id, op code) or (1 | 2, children) for and | or
+Residual = Union[bool, tuple]
+# a tensor, or one half of a deferred de Casteljau split: ([parent, layout, left, right], side)
+TensorSlot = Union[list[int], tuple[list, int]]
 
 _OPS = {">": 0, ">=": 1, "<": 2, "<=": 3, "=": 4, "!=": 5}
 _GT, _GE, _LT, _LE, _EQ, _NE = range(6)
 _LIT, _AND, _OR = 0, 1, 2
-_INNER, _OUTSIDE, _UNDECIDED = 1, 0, None
+_INNER, _OUTSIDE, _UNDECIDED = True, False, None  # verdicts on a free box
 _SPLIT_RULES = ("variation", "widest")
 _ORDERS = ("mixed", "breadth")
 _PROGRESS_EVERY = 0.5  # seconds between progress reports
 _EXACT_VARIATION_SIZE = 32  # larger nonlinear tensors score directions by the cheaper root estimate
+_DIVE_SIDE_POWER = 6  # measured on the 5- and 6-point quadrotor: finds inner boxes early, and large ones
 _REDUCE_BITS = 128  # divide a tensor by its content once its corner coefficients outgrow this
 
 
@@ -61,12 +89,13 @@ class BoxLimits:
     tolerance: Fraction = Fraction(0)
     max_pieces: int = 64
 
-    def validated(self) -> "BoxLimits":
+    def validated(self) -> BoxLimits:
+        """The same limits with an exact tolerance; InvalidInputError for values out of range."""
         for name in ("max_depth", "max_boxes", "max_pieces"):
             v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < (0 if name == "max_depth" else 1):
-                raise InvalidInputError(f"limit {name} must be a {'non-negative' if name == 'max_depth' else 'positive'}"
-                                        f" integer, got {v!r}", v)
+            least = 0 if name == "max_depth" else 1
+            if not isinstance(v, int) or isinstance(v, bool) or v < least:
+                raise InvalidInputError(f"limit {name} must be an integer >= {least}, got {v!r}", v)
         tol = _to_fraction(self.tolerance, "tolerance")
         if not 0 <= tol <= 1:
             raise InvalidInputError(f"tolerance must lie in [0, 1], got {tol}", self.tolerance)
@@ -186,7 +215,7 @@ class _Compiler:
         self.polys: list[Poly] = []
         self.ids: dict[Poly, int] = {}
 
-    def literal(self, p: Poly, op: str) -> object:
+    def literal(self, p: Poly, op: str) -> Residual:
         if p.is_constant():
             return _sign_ok(p.constant_value(), op)
         pid = self.ids.get(p)
@@ -195,7 +224,7 @@ class _Compiler:
             self.polys.append(p)
         return (_LIT, pid, _OPS[op])
 
-    def nnf(self, f: Formula, positive: bool = True) -> object:
+    def nnf(self, f: Formula, positive: bool = True) -> Residual:
         if isinstance(f, Rel):
             return self.literal(f.poly, f.op if positive else NEGATED[f.op])
         if isinstance(f, Const):
@@ -219,9 +248,9 @@ def _sign_ok(v: Fraction, op: str) -> bool:
     return {">": v > 0, ">=": v >= 0, "<": v < 0, "<=": v <= 0, "=": v == 0, "!=": v != 0}[op]
 
 
-def _combine(tag: int, kids: list) -> object:
+def _combine(tag: int, kids: list[Residual]) -> Residual:
     absorbing = tag == _OR  # True absorbs an 'or', False absorbs an 'and'
-    flat: list = []
+    flat: list[Residual] = []
     for k in kids:
         if k is absorbing:
             return absorbing
@@ -251,17 +280,18 @@ def _literal_status(op: int, mn: int, mx: int) -> bool | None:
     return True if mn > 0 or mx < 0 else (False if mn == 0 and mx == 0 else None)
 
 
-def _simplify(node: object, ranges: Mapping[int, tuple[int, int]]) -> object:
+def _simplify(node: tuple, ranges: Mapping[int, tuple[int, int]]) -> Residual:
     """Three-valued truth of a residual formula on a box: True, False, or the still undecided part."""
-    if node[0] == _LIT:  # type: ignore[index]
-        rg = ranges.get(node[1])  # type: ignore[index]
+    if node[0] == _LIT:
+        rg = ranges.get(node[1])
         if rg is None:
             return node
-        st = _literal_status(node[2], rg[0], rg[1])  # type: ignore[index]
+        st = _literal_status(node[2], rg[0], rg[1])
         return node if st is None else st
-    tag, kids = node  # type: ignore[misc]
+    tag: int = node[0]
+    kids: tuple = node[1]
     absorbing = tag == _OR
-    kept = []
+    kept: list[Residual] = []
     changed = False
     for k in kids:
         r = _simplify(k, ranges)
@@ -280,20 +310,21 @@ def _simplify(node: object, ranges: Mapping[int, tuple[int, int]]) -> object:
     return _combine(tag, kept)
 
 
-def _residual_polys(node: object, acc: set[int]) -> set[int]:
-    if node[0] == _LIT:  # type: ignore[index]
-        acc.add(node[1])  # type: ignore[index]
+def _residual_polys(node: tuple, acc: set[int]) -> set[int]:
+    """Ids of the polynomials an undecided residual still mentions."""
+    if node[0] == _LIT:
+        acc.add(node[1])
     else:
-        for k in node[1]:  # type: ignore[index]
+        for k in node[1]:
             _residual_polys(k, acc)
     return acc
 
 
-def _feasible_fraction(node: object, ranges: Mapping[int, tuple[int, int]], negate: bool) -> float:
+def _feasible_fraction(node: tuple, ranges: Mapping[int, tuple[int, int]], negate: bool) -> float:
     """Heuristic share of the box satisfying the residual: the satisfied part of each coefficient range."""
-    if node[0] == _LIT:  # type: ignore[index]
-        mn, mx = ranges[node[1]]  # type: ignore[index]
-        op = node[2]  # type: ignore[index]
+    if node[0] == _LIT:
+        mn, mx = ranges[node[1]]
+        op = node[2]
         if op == _EQ or op == _NE or mx <= mn:
             share = 0.0 if op == _EQ else 1.0
         elif op in (_GT, _GE):
@@ -301,27 +332,25 @@ def _feasible_fraction(node: object, ranges: Mapping[int, tuple[int, int]], nega
         else:
             share = -mn / (mx - mn)
         return 1.0 - share if negate else share
-    parts = [_feasible_fraction(k, ranges, negate) for k in node[1]]  # type: ignore[index]
-    if (node[0] == _AND) != negate:  # type: ignore[index]
+    parts = [_feasible_fraction(k, ranges, negate) for k in node[1]]
+    if (node[0] == _AND) != negate:
         return math.prod(parts)
     return max(parts)
 
 
-import os
-_ALPHA = float(os.environ.get("BOX_ALPHA", "0"))
 def _dive_key(score: float, depth: int, nx: int) -> float:
-    return -score * 2.0 ** (-_ALPHA * depth / max(nx, 1))
+    """Best-first priority: satisfied share times (relative side length)^6, so dives favour big boxes."""
+    return -score * 2.0 ** (-_DIVE_SIDE_POWER * depth / max(nx, 1))
 
 
-def _truth_from_signs(node: object, signs: Mapping[int, int]) -> bool:
-    if node is True or node is False:
-        return node  # type: ignore[return-value]
-    if node[0] == _LIT:  # type: ignore[index]
-        s = signs[node[1]]  # type: ignore[index]
-        return _literal_status(node[2], s, s) is True  # type: ignore[index]
-    if node[0] == _AND:  # type: ignore[index]
-        return all(_truth_from_signs(k, signs) for k in node[1])  # type: ignore[index]
-    return any(_truth_from_signs(k, signs) for k in node[1])  # type: ignore[index]
+def _truth_from_signs(node: tuple, signs: Mapping[int, int]) -> bool:
+    """Exact truth of a residual at a point, from the signs of its polynomials there."""
+    if node[0] == _LIT:
+        s = signs[node[1]]
+        return _literal_status(node[2], s, s) is True
+    if node[0] == _AND:
+        return all(_truth_from_signs(k, signs) for k in node[1])
+    return any(_truth_from_signs(k, signs) for k in node[1])
 
 
 # ---------------------------------------------------------------------------- the search
@@ -330,8 +359,8 @@ class _Piece:
 
     __slots__ = ("yk", "yd", "residual", "tensors", "active", "ranges")
 
-    def __init__(self, yk: tuple[int, ...], yd: tuple[int, ...], residual: object,
-                 tensors: dict[int, list[int]], active: tuple[int, ...]):
+    def __init__(self, yk: tuple[int, ...], yd: tuple[int, ...], residual: tuple,
+                 tensors: dict[int, TensorSlot], active: tuple[int, ...]):
         self.yk, self.yd = yk, yd
         self.residual = residual
         self.tensors = tensors
@@ -351,7 +380,9 @@ class _Node:
 
 
 class _Search:
-    def __init__(self, residual: object, polys: list[Poly], box: Box, free: list[str], quantified: list[str],
+    """One approximation run: the compiled formula, root tensors, queues and counters."""
+
+    def __init__(self, residual: Residual, polys: list[Poly], box: Box, free: list[str], quantified: list[str],
                  limits: BoxLimits, split: str, progress: ProgressCallback | None, time_budget: float | None,
                  complement: bool = False, order: str = "mixed"):
         self.box = box
@@ -401,8 +432,9 @@ class _Search:
                 self.affine.append(None)
                 self.root_tensors[pid] = c
         self.has_equations = self._mentions_equation(residual)
-        single = isinstance(residual, tuple) and residual[0] == _LIT and residual[2] == _EQ and quantified
-        self.single_equation: int | None = residual[1] if single else None  # type: ignore[index]
+        self.single_equation: int | None = None
+        if isinstance(residual, tuple) and residual[0] == _LIT and residual[2] == _EQ and quantified:
+            self.single_equation = residual[1]
         self.sign_change = 0
         self.free_mask = (1 << self.nx) - 1
         self.examined = 0
@@ -412,22 +444,26 @@ class _Search:
         self.miranda = 0
 
     @staticmethod
-    def _mentions_equation(node: object) -> bool:
-        if node is True or node is False:
+    def _mentions_equation(node: Residual) -> bool:
+        if not isinstance(node, tuple):
             return False
-        if node[0] == _LIT:  # type: ignore[index]
-            return node[2] == _EQ  # type: ignore[index]
-        return any(_Search._mentions_equation(k) for k in node[1])  # type: ignore[index]
+        if node[0] == _LIT:
+            return node[2] == _EQ
+        return any(_Search._mentions_equation(k) for k in node[1])
 
     def root_piece(self) -> _Piece:
         ny = len(self.quantified)
-        return _Piece((0,) * ny, (0,) * ny, self.residual, dict(self.root_tensors), tuple(range(len(self.polys))))
+        assert isinstance(self.residual, tuple)
+        tensors: dict[int, TensorSlot] = dict(self.root_tensors)
+        return _Piece((0,) * ny, (0,) * ny, self.residual, tensors, tuple(range(len(self.polys))))
 
     # -- ranges
     def _affine_range(self, pid: int, k: tuple[int, ...], d: tuple[int, ...], fixed: int = -1,
                       side: int = 0) -> tuple[int, int]:
         """Extremes of 2^M (e0 + sum e_a t_a) over the dyadic box (axis ``fixed`` pinned to one face)."""
-        e0, terms = self.affine[pid]  # type: ignore[misc]
+        aff = self.affine[pid]
+        assert aff is not None
+        e0, terms = aff
         top = max(d)
         lo = hi = e0 << top
         for a, e in terms:
@@ -447,7 +483,7 @@ class _Search:
     def _tensor(self, pc: _Piece, pid: int) -> list[int]:
         """The piece's coefficients of a polynomial, finishing a deferred de Casteljau split if needed."""
         t = pc.tensors[pid]
-        if type(t) is list:
+        if isinstance(t, list):
             return t
         holder, side = t
         if holder[2] is None:
@@ -462,7 +498,7 @@ class _Search:
         pc.tensors[pid] = c
         return c
 
-    def _evaluate(self, pc: _Piece, k: tuple[int, ...], d: tuple[int, ...]) -> object:
+    def _evaluate(self, pc: _Piece, k: tuple[int, ...], d: tuple[int, ...]) -> Residual:
         """Simplify the piece's residual with its coefficient ranges; drop tensors no longer needed."""
         ranges: dict[int, tuple[int, int]] = {}
         affine = self.affine
@@ -475,9 +511,10 @@ class _Search:
         residual = pc.residual
         if need and ranges:
             # the affine atoms are cheap: they may decide the box before any tensor is subdivided
-            residual = _simplify(residual, ranges)
-            if residual is True or residual is False:
-                return residual
+            first = _simplify(residual, ranges)
+            if not isinstance(first, tuple):
+                return first
+            residual = first
             if residual is not pc.residual:
                 live = _residual_polys(residual, set())
                 need = [pid for pid in need if pid in live]
@@ -486,7 +523,7 @@ class _Search:
             ranges[pid] = (min(c), max(c))
         r = _simplify(residual, ranges)
         pc.ranges = ranges
-        if r is True or r is False:
+        if not isinstance(r, tuple):
             return r
         if r is not pc.residual:
             active = tuple(sorted(_residual_polys(r, set())))
@@ -501,10 +538,10 @@ class _Search:
             m |= self.masks[pid]
         return m
 
-    def _split_piece_tensors(self, pc: _Piece, axis: int) -> tuple[dict, dict]:
+    def _split_piece_tensors(self, pc: _Piece, axis: int) -> tuple[dict[int, TensorSlot], dict[int, TensorSlot]]:
         """Tensors of both halves; the de Casteljau work is deferred until a half needs its coefficients."""
-        left: dict = {}
-        right: dict = {}
+        left: dict[int, TensorSlot] = {}
+        right: dict[int, TensorSlot] = {}
         for pid in pc.tensors:
             c = self._tensor(pc, pid)
             lay = self.layout[pid][axis]
@@ -532,7 +569,7 @@ class _Search:
                         rv = self.root_variation[pid]
                         v = [x / (1 << depths[a]) for a, x in rv]
                         total = sum(v)
-                        for (a, _), x in zip(rv, v):
+                        for (a, _), x in zip(rv, v, strict=True):
                             if a in score:
                                 score[a] += x / total
                         continue
@@ -553,15 +590,17 @@ class _Search:
                     side: int) -> tuple[int, int]:
         if self.affine[pid] is not None:
             return self._affine_range(pid, k, d, axis, side)
-        rows = gather_rows(self._tensor(pc, pid), *self.layout[pid][axis])  # type: ignore[misc]
+        lay = self.layout[pid][axis]
+        assert lay is not None
+        rows = gather_rows(self._tensor(pc, pid), *lay)
         row = rows[-1] if side else rows[0]
         return min(row), max(row)
 
-    def _equation_certificate(self, node: object, pc: _Piece, k: tuple[int, ...], d: tuple[int, ...]) -> bool:
+    def _equation_certificate(self, node: tuple, pc: _Piece, k: tuple[int, ...], d: tuple[int, ...]) -> bool:
         """Poincare-Miranda: the equations have opposite signs on opposite faces of the quantified box."""
-        if node[0] == _OR:  # type: ignore[index]
-            return any(self._equation_certificate(ch, pc, k, d) for ch in node[1])  # type: ignore[index]
-        eqs = [node] if node[0] == _LIT else list(node[1])  # type: ignore[index]
+        if node[0] == _OR:
+            return any(self._equation_certificate(ch, pc, k, d) for ch in node[1])
+        eqs = [node] if node[0] == _LIT else list(node[1])
         if not all(e[0] == _LIT and e[2] == _EQ for e in eqs) or len(eqs) > len(self.quantified):
             return False
         options: list[list[int]] = []
@@ -608,6 +647,7 @@ class _Search:
                             self.sign_change += 1
                             return _INNER, []
                     continue
+                assert isinstance(r, tuple)
                 if self.has_equations and self.quantified and self._equation_certificate(r, pc, k, d):
                     return _INNER, []
                 kept.append(pc)
@@ -854,7 +894,7 @@ class _Search:
 
 # ---------------------------------------------------------------------------- public entry points
 def _prepare(formula: str | Formula, box: Mapping[str, Sequence[object]]
-             ) -> tuple[str | None, list[str], list[str], Box, object, list[Poly]]:
+             ) -> tuple[str | None, list[str], list[str], Box, Residual, list[Poly]]:
     if isinstance(formula, str):
         f = parse_formula(formula)
     elif isinstance(formula, (Rel, Const, Not, And, Or, Implies, Iff, Quantified)):
@@ -879,13 +919,27 @@ def _prepare(formula: str | Formula, box: Mapping[str, Sequence[object]]
 def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], limits: BoxLimits = BoxLimits(),
                 progress: ProgressCallback | None = None, time_budget: float | None = None,
                 split: str = "variation", order: str = "mixed") -> dict:
-    """Inner boxes (formula certified true on each) and undecided boxes covering the rest of the set in ``box``.
+    """Disjoint boxes I on which the formula holds everywhere, and U with {feasible points} in I + U.
 
-    ``box`` maps every variable (free and quantified) to ``[lo, hi]`` (numbers or exact strings);
-    ``split`` is ``"variation"`` (halve the direction of largest Bernstein coefficient variation) or
-    ``"widest"``; ``order`` is ``"mixed"`` (alternate breadth first with best first by the satisfied share
-    of the coefficient ranges, which finds inner boxes of thin sets early) or ``"breadth"``.  A run that
-    is not stopped early gives the same boxes in either order.  Limits stop the refinement (reported as ``stopped_by``), they never raise.
+    ``box`` maps every variable, free and quantified, to ``[lo, hi]`` (numbers, or exact strings such
+    as ``"-5/8"``; a float is read as the decimal it prints as).  The result is a JSON-ready dict::
+
+        {"inner": [BOX], "undecided": [BOX],
+         "volume": {"inner", "undecided", "outer", "box", "ratio": exact strings, "approx": {... floats}},
+         "depth": int, "boxes_examined": int, "variables": [free], "quantified": [bound],
+         "quantifier": "exists" | "forall" | None, "stopped_by": "complete" | "max_depth" | "max_boxes"
+         | "tolerance" | "time_budget", "limits": {...}, "stats": {"seconds", "boxes_decided",
+         "boxes_decided_per_second", ...}}
+
+    with ``BOX = {var: [lo, hi], "approx": {var: [float, float]}}`` over the free variables and
+    ``ratio = inner / (inner + undecided)`` (1 when both are empty: the set is certified empty).
+    Limits stop the refinement and are reported in ``stopped_by``; they never raise.
+
+    ``split`` is ``"variation"`` (halve the direction of largest normalized Bernstein coefficient
+    variation) or ``"widest"``.  ``order`` is ``"mixed"`` (alternate breadth first with a best-first
+    dive into boxes whose coefficient ranges are mostly satisfied, which finds inner boxes of thin sets
+    early) or ``"breadth"``.  ``progress(dict)`` is called about twice a second with
+    ``{"boxes_decided", "boxes_examined", "inner_volume", "undecided_volume", "depth", "elapsed"}``.
     """
     if split not in _SPLIT_RULES:
         raise InvalidInputError(f"split must be one of {_SPLIT_RULES}, got {split!r}", split)
@@ -913,8 +967,8 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
 def certify_box(formula: str | Formula, box: Mapping[str, Sequence[object]]) -> bool | None:
     """Truth of a formula on every point of a box from one Bernstein range test (None: undecided)."""
     kind, free, qvars, exact, residual, polys = _prepare(formula, box)
-    if residual is True or residual is False:
-        return residual  # type: ignore[return-value]
+    if not isinstance(residual, tuple):
+        return residual if kind != "forall" else not residual
     search = _Search(residual, polys, exact, free, qvars, BoxLimits(max_depth=0, max_boxes=1), "widest", None, None)
     verdict, _ = search._examine(_Node(0, (0,) * len(free), (0,) * len(free), [search.root_piece()]))
     if verdict is _UNDECIDED:

@@ -184,6 +184,19 @@ def univariate_factors(p: fmpq_poly) -> list[fmpz_poly]:
     return out
 
 
+def univariate_factors_with_multiplicity(p: fmpq_poly) -> tuple[int, list[tuple[fmpz_poly, int]]]:
+    """(sign of the leading coefficient, [(irreducible primitive factor, multiplicity)]) of p."""
+    if p.is_zero():
+        return 0, []
+    lc = p.coeffs()[-1]
+    sgn = 1 if lc > 0 else -1
+    if p.degree() < 1:
+        return sgn, []
+    z = primitive_integer(p)
+    _, facs = z.factor()
+    return sgn, [((g if g.leading_coefficient() > 0 else -g), int(e)) for g, e in facs if g.degree() >= 1]
+
+
 def arb_of_interval(lo: Fraction, hi: Fraction) -> arb:
     """A ball containing the closed interval [lo, hi]."""
     a = arb(to_fmpq(lo))

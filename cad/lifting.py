@@ -22,7 +22,10 @@ from .algebraic import (
     extend_field, is_root_exact, kpoly_ball, kpoly_eval_rational, kpoly_trim, real_roots,
 )
 from .errors import BudgetExceededError, CannotDecideError
-from .flintbridge import arb_sign, fraction, to_fmpq, to_univariate, univariate_factors, working_precision
+from .flintbridge import (
+    arb_sign, fraction, to_fmpq, to_univariate, univariate_factors, univariate_factors_with_multiplicity,
+    working_precision,
+)
 from .projection import ProjectionSet
 
 
@@ -273,18 +276,23 @@ class Lifter:
         residues: list = []
         nullified: dict[int, tuple[int, ...]] = {}
         roots_of: list[list[tuple]] = []
+        multiplicities: list[dict[tuple, int]] = []
         values: dict[tuple, Coordinate] = {}
         for fac in factors:
             if rational:
                 R, nu = _rational_residue(fac.poly, self.names, coords, k)  # type: ignore[arg-type]
-                residues.append(R)
+                lc_sign, facs = univariate_factors_with_multiplicity(R)
+                residues.append(lc_sign)
                 mine = []
-                for h in univariate_factors(R):
+                mult: dict[tuple, int] = {}
+                for h, e in facs:
                     for r in real_roots(h):
                         r = self._canon(r)
                         key = _key(r)
                         values[key] = r
                         mine.append(key)
+                        mult[key] = e
+                multiplicities.append(mult)
             else:
                 assert K is not None
                 R, nu = _field_residue(fac.poly, K, reps, k)
@@ -317,6 +325,20 @@ class Lifter:
                 else:
                     infos[pos[key]].describers.append((fid, idx + 1))
         root_sets = [set(m) for m in roots_of]
+        if rational:
+            # the sign of a rational residue on the line follows from its roots and multiplicities
+            sector_signs: list[list[int]] = []
+            for fid in range(len(factors)):
+                s = residues[fid]
+                per = [0] * (len(infos) + 1)
+                per[len(infos)] = s
+                mult = multiplicities[fid]
+                for i in range(len(infos) - 1, -1, -1):
+                    e = mult.get(_key(infos[i].value), 0)
+                    if e % 2:
+                        s = -s
+                    per[i] = s
+                sector_signs.append(per)
         # build the stack
         stack: list[Cell] = []
         prev: RootInfo | None = None
@@ -326,12 +348,11 @@ class Lifter:
             sec = Cell(k, cell, x, "sector")
             sec.lower, sec.upper = prev, nxt
             sec.nullified = nullified
-            sec.signs = [
-                0 if fid in nullified else
-                (_sign_rational_poly_at(residues[fid], x) if rational
-                 else _sign_kpoly_at(K, residues[fid], x))  # type: ignore[arg-type]
-                for fid in range(len(factors))
-            ]
+            if rational:
+                sec.signs = [0 if fid in nullified else sector_signs[fid][i] for fid in range(len(factors))]
+            else:
+                sec.signs = [0 if fid in nullified else _sign_kpoly_at(K, residues[fid], x)  # type: ignore[arg-type]
+                             for fid in range(len(factors))]
             self._tick(k)
             stack.append(sec)
             if nxt is not None and self.sections:
@@ -339,12 +360,15 @@ class Lifter:
                 sc.root = nxt
                 sc.nullified = nullified
                 key = _key(nxt.value)
-                sc.signs = [
-                    0 if (fid in nullified or key in root_sets[fid]) else
-                    (_sign_rational_poly_at(residues[fid], nxt.value) if rational
-                     else _sign_kpoly_at(K, residues[fid], nxt.value))  # type: ignore[arg-type]
-                    for fid in range(len(factors))
-                ]
+                if rational:
+                    sc.signs = [0 if (fid in nullified or key in root_sets[fid]) else sector_signs[fid][i + 1]
+                                for fid in range(len(factors))]
+                else:
+                    sc.signs = [
+                        0 if (fid in nullified or key in root_sets[fid]) else
+                        _sign_kpoly_at(K, residues[fid], nxt.value)  # type: ignore[arg-type]
+                        for fid in range(len(factors))
+                    ]
                 self._tick(k)
                 stack.append(sc)
             prev = nxt
