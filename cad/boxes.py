@@ -741,15 +741,15 @@ class _Search:
         self.heap: list[tuple[float, int, int, _Node]] = []
         self.seq = 0
         stopped_by = "complete"
-        root = _Node(0, (0,) * self.nx, (0,) * self.nx, [self.root_piece()])
-        if self.residual is True or self.residual is False:
+        zeros = (0,) * self.nx
+        if not isinstance(self.residual, tuple):
             if self.residual != self.complement:
-                self.inner_nodes.append(root)
+                self.inner_nodes.append(_Node(0, zeros, zeros, []))
                 self.inner_num = total
             self.undec_num = 0
             self.decided = 1
         else:
-            self._admit(root)
+            self._admit(_Node(0, zeros, zeros, [self.root_piece()]))
         last_report = start
         turn = 0
         while self.queue:
@@ -785,8 +785,9 @@ class _Search:
         if self.progress is not None:
             self._report(elapsed)
         mixed = 0
-        if not self.quantified and len(final) * (1 << self.nx) <= 1 << 20:
-            mixed = sum(1 for n in final if self._corner_mixed(n, n.pieces))
+        # the vertex test costs 2^n corner evaluations per box: only for moderate outputs
+        if not self.quantified and len(undecided) * (1 << self.nx) <= 1 << 20:
+            mixed = sum(1 for n in undecided if self._corner_mixed(n, n.pieces))
         return self._output(self.inner_nodes, undecided, self.inner_num, self.undec_num, total, elapsed,
                             stopped_by, mixed)
 

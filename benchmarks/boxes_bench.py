@@ -1,0 +1,169 @@
+"""Benchmark of the certified box approximation (cad.boxes).
+
+For each problem: boxes decided per second, and the time of the first complete run (breadth first,
+max_depth increased two at a time) whose inner/outer volume ratio reaches 0.9 and 0.95.  For the
+5- and 6-point quadrotor problems, which are far from converging in a minute, the time to the first
+certified inner box and the ratio reached within the time cap.  CAD timings (cad.qe) are printed
+beside them for the small problems when the CAD facade is available.
+
+    python benchmarks/boxes_bench.py [--cap SECONDS] [--problems ../shared/benchmarks/problems.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from fractions import Fraction
+from math import comb
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from cad.boxes import BoxLimits, approximate  # noqa: E402
+from cad.errors import CadError  # noqa: E402
+from cad.poly import Poly  # noqa: E402
+
+DEFAULT_PROBLEMS = (ROOT / ".." / "shared" / "benchmarks" / "problems.json").resolve()
+CONVERGING = ["dabbene_henrion_2d", "vehicle_chapter_deg3_2d", "quadrotor_theta_3d"]
+CAD_SMALL = ["dabbene_henrion_2d", "vehicle_chapter_deg3_2d"]
+THRESHOLDS = (Fraction(9, 10), Fraction(95, 100))
+
+
+def quadrotor_formula(n_free: int = 5, elevate: int = 16) -> tuple[str, dict]:
+    """Tilt and level-flight thrust bounds on x(t) with control points (0, 0, 0, a1..a_n, 2, 2, 2), T = 10.
+
+    x'' has the polygon d_i = n(n-1)/T^2 (P_{i+2} - 2 P_{i+1} + P_i), elevated to degree 16 for
+    -3.222 < x'' < 1.682; u1 = m sqrt(x''^2 + g^2) <= 1.05 m g bounds the Bernstein coefficients of
+    x''^2 below (1.05^2 - 1) g^2.
+    """
+    names = [f"a{i}" for i in range(1, n_free + 1)]
+    P = [Poly.const(0)] * 3 + [Poly.var(v) for v in names] + [Poly.const(2)] * 3
+    n = len(P) - 1
+    d = [(P[i + 2] - 2 * P[i + 1] + P[i]) * Fraction(n * (n - 1), 100) for i in range(n - 1)]
+    m = n - 2
+    rels = []
+    for k in range(elevate + 1):
+        e = sum((d[i] * Fraction(comb(m, i) * comb(elevate - m, k - i), comb(elevate, k))
+                 for i in range(max(0, k - elevate + m), min(m, k) + 1)), Poly())
+        if not e.is_constant():
+            rels.append(f"-3.222 < {e} < 1.682")
+    g = Fraction(49, 5)
+    bound = (Fraction(21, 20) ** 2 - 1) * g * g
+    for k in range(2 * m + 1):
+        s = sum((d[i] * d[k - i] * Fraction(comb(m, i) * comb(m, k - i), comb(2 * m, k))
+                 for i in range(max(0, k - m), min(m, k) + 1)), Poly())
+        if not s.is_constant():
+            rels.append(f"{s} < {bound}")
+    return " and ".join(rels), {v: (Fraction(-20), Fraction(40)) for v in names}
+
+
+def exact_box(box: dict) -> dict:
+    return {v: (Fraction(str(lo)), Fraction(str(hi))) for v, (lo, hi) in box.items()}
+
+
+def time_to_ratios(formula: str, box: dict, cap: float) -> dict:
+    """Complete runs at growing depth until the ratio passes 0.95 or a run exceeds the cap."""
+    reached: dict[Fraction, tuple[int, float]] = {}
+    last: dict = {}
+    depth = 6
+    spent = 0.0
+    while spent < cap:
+        start = time.perf_counter()
+        out = approximate(formula, box, BoxLimits(max_depth=depth, max_boxes=10 ** 9), order="breadth",
+                          time_budget=max(cap - spent, 0.01))
+        seconds = time.perf_counter() - start
+        spent += seconds
+        if out["stopped_by"] == "time_budget":
+            break
+        ratio = Fraction(out["volume"]["ratio"])
+        last = {"depth": depth, "ratio": float(ratio), "seconds": seconds, "stats": out["stats"],
+                "examined": out["boxes_examined"]}
+        for t in THRESHOLDS:
+            if ratio >= t and t not in reached:
+                reached[t] = (depth, seconds)
+        if ratio >= THRESHOLDS[-1] or out["stopped_by"] == "complete":
+            break
+        depth += 2
+    return {"reached": reached, "last": last}
+
+
+def first_inner(formula: str, box: dict, cap: float) -> dict:
+    """Smallest box budget (doubling) giving a certified inner box, then a run of ``cap`` seconds."""
+    budget = 250
+    found = None
+    while found is None:
+        start = time.perf_counter()
+        out = approximate(formula, box, BoxLimits(max_depth=80, max_boxes=budget), time_budget=cap)
+        seconds = time.perf_counter() - start
+        if out["inner"]:
+            found = (budget, seconds)
+        elif out["stopped_by"] != "max_boxes" or seconds > cap:
+            break
+        budget *= 2
+    long = approximate(formula, box, BoxLimits(max_depth=80, max_boxes=10 ** 9), time_budget=cap)
+    return {"first": found, "long": long}
+
+
+def cad_seconds(formula: str, variables: list[str], cap: float) -> str:
+    try:
+        from cad.qe import QeOptions, qe
+    except ImportError:
+        return "cad.qe not available"
+    start = time.perf_counter()
+    try:
+        qe(formula, variables=variables, options=QeOptions(time_budget=cap))
+    except (CadError, ArithmeticError, ValueError) as err:  # a CAD failure is a benchmark result
+        return f"CAD failed: {type(err).__name__}"
+    return f"{time.perf_counter() - start:.2f} s"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cap", type=float, default=60.0, help="seconds per problem (default 60)")
+    ap.add_argument("--problems", type=Path, default=DEFAULT_PROBLEMS)
+    args = ap.parse_args(argv)
+    problems = {p["name"]: p for p in json.loads(args.problems.read_text())} if args.problems.exists() else {}
+    if not problems:
+        print(f"problems file {args.problems} not found: only the quadrotor control-point problems run")
+
+    print(f"{'problem':28s} {'decided/s':>10s} {'examined/s':>11s} {'ratio 0.9':>18s} {'ratio 0.95':>18s}  CAD")
+    for name in CONVERGING:
+        if name not in problems:
+            continue
+        p = problems[name]
+        res = time_to_ratios(p["formula"], exact_box(p["box"]), args.cap)
+        last = res["last"]
+        cells = []
+        for t in THRESHOLDS:
+            if t in res["reached"]:
+                depth, seconds = res["reached"][t]
+                cells.append(f"{seconds:7.2f} s (d={depth})")
+            else:
+                cells.append(f"not in {args.cap:.0f} s")
+        cad = cad_seconds(p["formula"], p["variables"], args.cap) if name in CAD_SMALL else "-"
+        stats = last.get("stats", {})
+        print(f"{name:28s} {stats.get('boxes_decided_per_second', 0):10.0f} "
+              f"{stats.get('boxes_examined_per_second', 0):11.0f} {cells[0]:>18s} {cells[1]:>18s}  {cad}")
+        if THRESHOLDS[-1] not in res["reached"] and last:
+            print(f"{'':28s} best complete run: depth {last['depth']}, ratio {last['ratio']:.4f}")
+
+    for n_free in (5, 6):
+        formula, box = quadrotor_formula(n_free)
+        res = first_inner(formula, box, args.cap)
+        long = res["long"]
+        st = long["stats"]
+        first = (f"first inner box after {res['first'][0]} boxes, {res['first'][1]:.2f} s"
+                 if res["first"] else "no inner box")
+        print(f"{f'quadrotor_{n_free}_points':28s} {st['boxes_decided_per_second']:10.0f} "
+              f"{st['boxes_examined_per_second']:11.0f}  {first}; in {st['seconds']:.0f} s: "
+              f"{len(long['inner'])} inner boxes, ratio {long['volume']['approx']['ratio']:.4f}, "
+              f"depth {long['depth']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,57 @@
+"""Exact Bézier trajectory algebra: curves with symbolic control points, control-polygon envelopes, real roots.
+
+No knowledge of flat systems or of HTTP; control points are :class:`cad.poly.Poly`.
+"""
+
+from .curve import (
+    BezierCurve,
+    bernstein,
+    bernstein_to_monomial,
+    de_casteljau,
+    de_casteljau_split,
+    derivative_points,
+    elevate_degree,
+    evaluate_on_curves,
+    monomial_to_bernstein,
+    product_points,
+)
+from .envelope import (
+    Envelope,
+    bezier_envelope,
+    control_polygon_value,
+    greville_abscissae,
+    min_max_box,
+    nairn_peters_lutterkort_constant,
+    polygon_distance_bound,
+    second_differences,
+)
+from .errors import BezierError, IncompatibleCurvesError, InvalidCurveError, NotNumericError
+from .realroots import RealAlgebraic, real_roots, value_at
+
+__all__ = [
+    "BezierCurve",
+    "bernstein",
+    "bernstein_to_monomial",
+    "de_casteljau",
+    "de_casteljau_split",
+    "derivative_points",
+    "elevate_degree",
+    "evaluate_on_curves",
+    "monomial_to_bernstein",
+    "product_points",
+    "Envelope",
+    "control_polygon_value",
+    "bezier_envelope",
+    "greville_abscissae",
+    "min_max_box",
+    "nairn_peters_lutterkort_constant",
+    "polygon_distance_bound",
+    "second_differences",
+    "BezierError",
+    "IncompatibleCurvesError",
+    "InvalidCurveError",
+    "NotNumericError",
+    "RealAlgebraic",
+    "real_roots",
+    "value_at",
+]

@@ -1,0 +1,467 @@
+r"""The constraint builder: from a trajectory request to the semi-algebraic system on Bézier control points.
+
+Each flat output y described in the request gets a Bézier curve of the given degree N on
+[0, T] with control points ``y_0 .. y_N``; initial and final derivative values fix the first
+and last ones (the chapter's procedure: y(0) fixes y_0, y'(0) then fixes y_1, ...).  Every
+constrained signal is a polynomial (or rational N/D) function of the flat outputs and
+their derivatives, hence a Bézier curve whose control points are polynomials in the free
+``y_j``; the bounds on those control points (optionally after degree elevation) form the
+system, and the interior points not kept are existentially quantified.
+
+>>> prob = build_problem({
+...     "model": "double_integrator", "horizon": "1",
+...     "flat_outputs": {"y": {"degree": 3, "initial": ["0", "0"], "final": ["1"]}},
+...     "constraints": [{"signal": "u", "lower": "-10", "upper": "10"}]})
+>>> prob.signals["u"]
+['6*y_2', '-12*y_2 + 6']
+>>> prob.formula
+'6*y_2 >= -10 and 6*y_2 <= 10 and -12*y_2 + 6 >= -10 and -12*y_2 + 6 <= 10'
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from fractions import Fraction
+from math import comb, factorial
+from typing import Any, Mapping
+
+from bezier.curve import BezierCurve, evaluate_on_curves
+from cad.formula import Expr
+from cad.poly import Poly
+
+from .errors import InvalidProblemError
+from .expressions import SignalContext, derivative_name
+from .registry import _NAME, RESERVED_NAMES, get_model, validate_model
+from .values import exact_number, fraction_text, read_polynomial
+
+__all__ = ["build_problem", "Problem", "parse_request", "ParsedRequest", "OutputSpec", "ConstraintSpec",
+           "MAX_DEGREE", "MAX_ELEVATION"]
+
+MAX_DEGREE = 64
+MAX_ELEVATION = 256
+
+_REQUEST_OUTPUT_KEYS = {"degree", "initial", "final", "bounds"}
+_CONSTRAINT_KEYS = {"signal", "lower", "upper", "strict", "elevate"}
+
+
+# ---------------------------------------------------------------------------- parsed request
+@dataclass
+class OutputSpec:
+    """One flat output of the request: its curve's control points (fixed values or free names)."""
+
+    name: str
+    degree: int
+    initial: list[Poly]
+    final: list[Poly]
+    bounds: dict[int, tuple[Poly | None, Poly | None]]
+    control_points: list[Poly] = field(default_factory=list)
+    free: list[str] = field(default_factory=list)
+
+    def curve(self, horizon: Fraction) -> BezierCurve:
+        return BezierCurve(self.control_points, horizon)
+
+
+@dataclass
+class ConstraintSpec:
+    """One constraint ``lower (<|<=) signal (<|<=) upper`` of the request."""
+
+    index: int
+    signal: str
+    expr: Expr
+    lower: Poly | None
+    upper: Poly | None
+    strict: bool
+    elevate: int
+
+    @property
+    def rational(self) -> bool:
+        return not self.expr.den.is_constant()
+
+
+@dataclass
+class ParsedRequest:
+    """A validated request: model, parameter values, horizon, flat-output curves and constraints."""
+
+    model: dict[str, Any]
+    values: dict[str, Fraction]
+    symbolic: list[str]
+    horizon: Fraction
+    outputs: dict[str, OutputSpec]
+    constraints: list[ConstraintSpec]
+    context: SignalContext
+
+
+def _require_dict(value: object, fld: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise InvalidProblemError("expected an object", fld, value)
+    return value
+
+
+def _require_list(value: object, fld: str) -> list[Any]:
+    if not isinstance(value, list):
+        raise InvalidProblemError("expected a list", fld, value)
+    return value
+
+
+def _count(value: object, fld: str, top: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= top:
+        raise InvalidProblemError(f"expected an integer in 0..{top}", fld, value)
+    return value
+
+
+def _model_of(request: Mapping[str, Any]) -> dict[str, Any]:
+    m = request.get("model")
+    if isinstance(m, str):
+        return get_model(m)
+    if isinstance(m, dict):
+        return validate_model(m, "model")
+    raise InvalidProblemError("model must be a built-in model name or a model object", "model", m)
+
+
+def _parameters(request: Mapping[str, Any], model: dict[str, Any],
+                numeric_symbolic: bool) -> tuple[dict[str, Fraction], list[str]]:
+    outputs = model["flat_outputs"]
+    taken = set(outputs) | set(model["signals"])
+    model_params = {p["name"]: p for p in model["parameters"]}
+
+    symbolic_in = _require_list(request.get("symbolic_parameters", []), "symbolic_parameters")
+    symbolic: list[str] = []
+    for i, s in enumerate(symbolic_in):
+        fld = f"symbolic_parameters.{i}"
+        if not isinstance(s, str) or not _NAME.match(s) or s in RESERVED_NAMES:
+            raise InvalidProblemError(f"a symbolic parameter must be an identifier, got {s!r}", fld, s)
+        if s in taken:
+            raise InvalidProblemError(f"{s!r} is a flat output or a signal of the model, not a parameter", fld, s)
+        head, sep, tail = s.rpartition("_")
+        if sep and head in outputs and tail.isdigit():
+            raise InvalidProblemError(f"{s!r} is the name of a control point", fld, s)
+        if s in symbolic:
+            raise InvalidProblemError(f"{s!r} is listed twice", fld, s)
+        symbolic.append(s)
+
+    given = _require_dict(request.get("parameters", {}), "parameters")
+    values: dict[str, Fraction] = {}
+    for name, p in model_params.items():
+        if p["default"] is not None:
+            values[name] = exact_number(p["default"], f"model.parameters.{name}.default")
+    for name, v in given.items():
+        if name not in model_params and name not in symbolic:
+            known = ", ".join(sorted(model_params)) or "none"
+            raise InvalidProblemError(f"unknown parameter {name!r} (model parameters: {known}; other names "
+                                      "must be listed in symbolic_parameters)", f"parameters.{name}", name)
+        values[name] = exact_number(v, f"parameters.{name}")
+    if numeric_symbolic:
+        # checking a trajectory: every symbolic parameter needs a value
+        for s in symbolic:
+            if s not in values or (s in model_params and s not in given):
+                raise InvalidProblemError(f"give a value to the symbolic parameter {s!r} in parameters",
+                                          f"parameters.{s}", s)
+        symbolic = []
+    else:
+        for s in symbolic:
+            values.pop(s, None)
+    for name in model_params:
+        if name not in values and name not in symbolic:
+            raise InvalidProblemError(f"parameter {name!r} has no default: give a value or list it in "
+                                      "symbolic_parameters", f"parameters.{name}", name)
+    return values, symbolic
+
+
+def _bound_poly(value: object, fld: str, values: Mapping[str, Fraction], symbolic: list[str]) -> Poly:
+    p = read_polynomial(value, fld).substitute(dict(values))
+    extra = p.variables() - set(symbolic)
+    if extra:
+        raise InvalidProblemError(f"unknown names {sorted(extra)}: a value here may only use parameters",
+                                  fld, value)
+    return p
+
+
+def _fix_control_points(spec: OutputSpec, horizon: Fraction, fld: str) -> None:
+    n, T = spec.degree, horizon
+    p, q = len(spec.initial), len(spec.final)
+    if p + q > n + 1:
+        raise InvalidProblemError(f"{p} initial and {q} final conditions fix {p + q} control points, but a "
+                                  f"curve of degree {n} has only {n + 1}", fld, n)
+    cps: list[Poly | None] = [None] * (n + 1)
+    # y^(i)(0) = N!/(N-i)!/T^i * Delta^i c_0 ; y^(i)(T) = N!/(N-i)!/T^i * nabla^i c_N
+    for i, v in enumerate(spec.initial):
+        target = v * (T ** i * Fraction(factorial(n - i), factorial(n)))
+        rest = sum(((-1) ** (i - k) * comb(i, k) * cps[k] for k in range(i)), Poly())
+        cps[i] = target - rest
+    for i, v in enumerate(spec.final):
+        target = v * (T ** i * Fraction(factorial(n - i), factorial(n)))
+        rest = sum(((-1) ** k * comb(i, k) * cps[n - k] for k in range(i)), Poly())
+        cps[n - i] = (target - rest) * (-1) ** i
+    spec.control_points = []
+    spec.free = []
+    for j, c in enumerate(cps):
+        if c is None:
+            name = f"{spec.name}_{j}"
+            spec.control_points.append(Poly.var(name))
+            spec.free.append(name)
+        else:
+            spec.control_points.append(c)
+
+
+def _output_spec(name: str, raw: object, fld: str, values: Mapping[str, Fraction], symbolic: list[str],
+                 degree: int | None, horizon: Fraction) -> OutputSpec:
+    d = _require_dict(raw if raw is not None else {}, fld)
+    extra = set(d) - _REQUEST_OUTPUT_KEYS
+    if extra:
+        raise InvalidProblemError(f"unknown keys {sorted(extra)} (expected {sorted(_REQUEST_OUTPUT_KEYS)})",
+                                  f"{fld}.{sorted(extra)[0]}", None)
+    if "degree" in d:
+        n = _count(d["degree"], f"{fld}.degree", MAX_DEGREE)
+        if degree is not None and degree != n:
+            raise InvalidProblemError(f"degree {n} but {degree + 1} control points were given", f"{fld}.degree", n)
+    elif degree is not None:
+        n = degree
+    else:
+        raise InvalidProblemError("the degree of the Bézier curve is required", f"{fld}.degree", None)
+    initial = [_bound_poly(v, f"{fld}.initial.{i}", values, symbolic)
+               for i, v in enumerate(_require_list(d.get("initial", []), f"{fld}.initial"))]
+    final = [_bound_poly(v, f"{fld}.final.{i}", values, symbolic)
+             for i, v in enumerate(_require_list(d.get("final", []), f"{fld}.final"))]
+    bounds: dict[int, tuple[Poly | None, Poly | None]] = {}
+    for key, box in _require_dict(d.get("bounds", {}), f"{fld}.bounds").items():
+        bf = f"{fld}.bounds.{key}"
+        k = str(key)
+        if k.startswith(f"{name}_"):
+            k = k[len(name) + 1:]
+        if not k.isdigit() or int(k) > n:
+            raise InvalidProblemError(f"a bound key must be a control point index 0..{n} or a name {name}_j",
+                                      bf, key)
+        pair = _require_list(box, bf)
+        if len(pair) != 2:
+            raise InvalidProblemError("a bound is a pair [lower, upper] (either may be null)", bf, box)
+        lo = None if pair[0] is None else _bound_poly(pair[0], f"{bf}.0", values, symbolic)
+        hi = None if pair[1] is None else _bound_poly(pair[1], f"{bf}.1", values, symbolic)
+        bounds[int(k)] = (lo, hi)
+    spec = OutputSpec(name, n, initial, final, bounds)
+    _fix_control_points(spec, horizon, fld)
+    for j in bounds:
+        if f"{name}_{j}" not in spec.free:
+            raise InvalidProblemError(f"control point {name}_{j} is fixed by the initial/final conditions; "
+                                      "bound only free control points", f"{fld}.bounds.{j}", j)
+    return spec
+
+
+def parse_request(request: Mapping[str, Any], numeric: bool = False,
+                  degrees: Mapping[str, int] | None = None) -> ParsedRequest:
+    """Validate a trajectory request.
+
+    ``numeric`` (trajectory check): symbolic parameters must have values. ``degrees`` gives
+    the degrees implied by numeric control points, for outputs the request may leave undescribed.
+    """
+    if not isinstance(request, Mapping):
+        raise InvalidProblemError("the request must be an object", None, request)
+    model = _model_of(request)
+    values, symbolic = _parameters(request, model, numeric)
+    horizon = exact_number(request.get("horizon", 1), "horizon")
+    if horizon <= 0:
+        raise InvalidProblemError("the horizon T must be positive", "horizon", request.get("horizon"))
+
+    outputs_in = _require_dict(request.get("flat_outputs", {}), "flat_outputs")
+    names = list(outputs_in) + [y for y in (degrees or {}) if y not in outputs_in]
+    outputs: dict[str, OutputSpec] = {}
+    for y in names:
+        fld = f"flat_outputs.{y}" if y in outputs_in else f"control_points.{y}"
+        if y not in model["flat_outputs"]:
+            known = ", ".join(model["flat_outputs"])
+            raise InvalidProblemError(f"{y!r} is not a flat output of the model ({known})", fld, y)
+        outputs[y] = _output_spec(y, outputs_in.get(y), fld, values, symbolic, (degrees or {}).get(y), horizon)
+
+    context = SignalContext(model, values, set(symbolic))
+    constraints: list[ConstraintSpec] = []
+    raw_constraints = _require_list(request.get("constraints"), "constraints")
+    if not raw_constraints:
+        raise InvalidProblemError("at least one constraint is needed", "constraints", raw_constraints)
+    for i, c in enumerate(raw_constraints):
+        fld = f"constraints.{i}"
+        c = _require_dict(c, fld)
+        extra = set(c) - _CONSTRAINT_KEYS
+        if extra:
+            raise InvalidProblemError(f"unknown keys {sorted(extra)} (expected {sorted(_CONSTRAINT_KEYS)})",
+                                      f"{fld}.{sorted(extra)[0]}", None)
+        text = c.get("signal")
+        if not isinstance(text, str) or not text.strip():
+            raise InvalidProblemError("signal must be a signal name or an expression", f"{fld}.signal", text)
+        expr = context.parse(text, f"{fld}.signal")
+        for y in SignalContext.outputs_of(expr):
+            if y not in outputs:
+                raise InvalidProblemError(f"the signal uses the flat output {y!r}, which the request does not "
+                                          f"describe (add flat_outputs.{y})", f"{fld}.signal", text)
+        lower = None if c.get("lower") is None else _bound_poly(c["lower"], f"{fld}.lower", values, symbolic)
+        upper = None if c.get("upper") is None else _bound_poly(c["upper"], f"{fld}.upper", values, symbolic)
+        if lower is None and upper is None:
+            raise InvalidProblemError("a constraint needs a lower or an upper bound", fld, c)
+        strict = c.get("strict", False)
+        if not isinstance(strict, bool):
+            raise InvalidProblemError("strict must be true or false", f"{fld}.strict", strict)
+        elevate = _count(c.get("elevate", 0), f"{fld}.elevate", MAX_ELEVATION)
+        constraints.append(ConstraintSpec(i, text, expr, lower, upper, strict, elevate))
+    return ParsedRequest(model, values, symbolic, horizon, outputs, constraints, context)
+
+
+# ---------------------------------------------------------------------------- signal curves
+def signal_curves(parsed: ParsedRequest, expr: Expr) -> tuple[BezierCurve, BezierCurve | None]:
+    """The Bézier curves of the numerator and (for a rational signal) the denominator of ``expr``."""
+    T = parsed.horizon
+    curves: dict[str, BezierCurve] = {}
+    for y, top in SignalContext.outputs_of(expr).items():
+        base = parsed.outputs[y].curve(T)
+        for k in range(top + 1):
+            curves[derivative_name(y, k)] = base.derivative(k)
+    num = evaluate_on_curves(expr.num, curves, T)
+    if expr.den.is_constant():
+        return num / expr.den.constant_value(), None
+    return num, evaluate_on_curves(expr.den, curves, T)
+
+
+# ---------------------------------------------------------------------------- the problem
+@dataclass(frozen=True)
+class Problem:
+    """The semi-algebraic description of the feasible control points, ready for :func:`cad.qe.qe`."""
+
+    model: str
+    horizon: Fraction
+    control_points: dict[str, list[str]]
+    signals: dict[str, list[str]]
+    denominators: dict[str, list[str]]
+    system: list[str]
+    formula: str
+    variables: list[str] | None
+    parameters: list[str]
+    free_variables: list[str]
+    quantified: list[str]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "model": self.model,
+            "horizon": fraction_text(self.horizon),
+            "control_points": {k: list(v) for k, v in self.control_points.items()},
+            "signals": {k: list(v) for k, v in self.signals.items()},
+            "denominators": {k: list(v) for k, v in self.denominators.items()},
+            "system": list(self.system),
+            "formula": self.formula,
+            "variables": None if self.variables is None else list(self.variables),
+            "parameters": list(self.parameters),
+            "free_variables": list(self.free_variables),
+            "quantified": list(self.quantified),
+        }
+
+
+class _System:
+    """Relations ``lhs op rhs`` in order, without duplicates, true constant ones dropped."""
+
+    def __init__(self) -> None:
+        self.texts: list[str] = []
+        self.variables: set[str] = set()
+        self._keys: set[tuple[frozenset[Any], str]] = set()
+
+    def add(self, lhs: Poly, op: str, rhs: Poly | int = 0) -> None:
+        diff = lhs - rhs
+        if diff.is_constant():
+            v = diff.constant_value()
+            holds = {">": v > 0, ">=": v >= 0, "<": v < 0, "<=": v <= 0}[op]
+            if holds:
+                return
+        scale, prim = diff.primitive_integer()
+        key_op = op if scale >= 0 else {">": "<", ">=": "<=", "<": ">", "<=": ">="}[op]
+        key = (frozenset(prim.terms.items()), key_op)
+        if key in self._keys:
+            return
+        self._keys.add(key)
+        self.texts.append(f"{lhs} {op} {rhs}")
+        self.variables |= diff.variables()
+
+
+def _add_constraint(system: _System, parsed: ParsedRequest,
+                    c: ConstraintSpec) -> tuple[BezierCurve, BezierCurve | None]:
+    num, den = signal_curves(parsed, c.expr)
+    r = c.elevate
+    gt, lt = (">", "<") if c.strict else (">=", "<=")
+    if den is None:
+        for p in num.elevate_degree(r).control_points:
+            if c.lower is not None:
+                system.add(p, gt, c.lower)
+            if c.upper is not None:
+                system.add(p, lt, c.upper)
+        return num, None
+    # N/D within bounds with D > 0:  N - lower*D (>|>=) 0  and  N - upper*D (<|<=) 0
+    for p in den.elevate_degree(r).control_points:
+        system.add(p, ">", 0)
+    low = [] if c.lower is None else list((num - den * c.lower).elevate_degree(r).control_points)
+    up = [] if c.upper is None else list((num - den * c.upper).elevate_degree(r).control_points)
+    for j in range(max(len(low), len(up))):
+        if low:
+            system.add(low[j], gt, 0)
+        if up:
+            system.add(up[j], lt, 0)
+    return num, den
+
+
+def build_problem(request: Mapping[str, Any]) -> Problem:
+    """The system of control-point relations of a trajectory request and the formula handed to the CAD engine.
+
+    See issue 3 / docs/interfaces.md for the request shape.  Rational signals N/D add D > 0
+    (on D's control points) and are cross-multiplied; constant relations that hold are dropped.
+    A parameter listed in ``symbolic_parameters`` stays symbolic even if ``parameters`` gives
+    it a value (so that one body serves both this and :func:`models.check.check_trajectory`).
+    Only the symbolic parameters occurring in the system are reported in ``parameters``.
+    """
+    parsed = parse_request(request)
+    system = _System()
+    signals: dict[str, list[str]] = {}
+    denominators: dict[str, list[str]] = {}
+    for c in parsed.constraints:
+        num, den = _add_constraint(system, parsed, c)
+        signals[c.signal] = [str(p) for p in num.control_points]
+        if den is not None:
+            denominators[c.signal] = [str(p) for p in den.control_points]
+    for spec in parsed.outputs.values():
+        for j, (lo, hi) in sorted(spec.bounds.items()):
+            if lo is not None:
+                system.add(spec.control_points[j], ">=", lo)
+            if hi is not None:
+                system.add(spec.control_points[j], "<=", hi)
+
+    free = [v for spec in parsed.outputs.values() for v in spec.free]
+    keep_in = request.get("keep")
+    if keep_in is None:
+        keep = list(free)
+    else:
+        keep = []
+        for i, v in enumerate(_require_list(keep_in, "keep")):
+            if v not in free:
+                raise InvalidProblemError(f"{v!r} is not a free control point (free: {', '.join(free) or 'none'})",
+                                          f"keep.{i}", v)
+            if v in keep:
+                raise InvalidProblemError(f"{v!r} is listed twice", f"keep.{i}", v)
+            keep.append(v)
+    variables: list[str] | None = None
+    if request.get("variables") is not None:
+        order = _require_list(request["variables"], "variables")
+        if sorted(map(str, order)) != sorted(keep) or len(set(order)) != len(order):
+            raise InvalidProblemError(f"variables must order exactly the kept control points {keep}",
+                                      "variables", order)
+        variables = [str(v) for v in order]
+    quantified = [v for v in free if v not in keep and v in system.variables]
+    body = " and ".join(system.texts) if system.texts else "true"
+    formula = f"exists {', '.join(quantified)}: {body}" if quantified else body
+    parameters = [s for s in parsed.symbolic if s in system.variables]
+    return Problem(
+        model=str(parsed.model.get("name", "custom")),
+        horizon=parsed.horizon,
+        control_points={y: [str(p) for p in spec.control_points] for y, spec in parsed.outputs.items()},
+        signals=signals,
+        denominators=denominators,
+        system=list(system.texts),
+        formula=formula,
+        variables=variables,
+        parameters=parameters,
+        free_variables=keep,
+        quantified=quantified,
+    )
+

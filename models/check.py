@@ -1,0 +1,292 @@
+r"""Checking a chosen trajectory exactly: the range of every constrained signal on [0, T] and where bounds fail.
+
+With numeric control points every signal is a univariate rational function s = N/D of the
+time.  Its extrema on [0, T] lie at the end points or at real roots of ``N'D - ND'``; these
+are isolated exactly (Sturm sequences over Q), the values there are exact algebraic
+numbers, and the first violation of ``lower <= s <= upper`` is found from the real roots of
+``N - lower D`` and ``upper D - N`` with exact signs between them.  Floats appear only as
+approximations in the answer and in the plotting samples.
+
+>>> out = check_trajectory({
+...     "model": "double_integrator", "horizon": "1",
+...     "control_points": {"y": ["0", "0", "1", "1"]},
+...     "constraints": [{"signal": "u", "lower": "-5", "upper": "5"}]})
+>>> out["satisfied"], out["constraints"][0]["max"]["exact"], out["constraints"][0]["first_violation"]["t"]
+(False, '6', {'exact': '0', 'approx': 0.0})
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from typing import Any, Mapping
+
+from flint import fmpq, fmpq_poly
+
+from bezier.curve import BezierCurve
+from bezier.realroots import RealAlgebraic, real_roots, value_at
+from cad.formula import Expr
+from cad.poly import Poly
+
+from .builder import ConstraintSpec, ParsedRequest, parse_request, signal_curves
+from .errors import InvalidProblemError
+from .expressions import derivative_name
+from .values import exact_number, fraction_text
+
+__all__ = ["check_trajectory", "signal_range", "first_violation", "DEFAULT_SAMPLES", "MAX_SAMPLES"]
+
+DEFAULT_SAMPLES = 101
+MAX_SAMPLES = 10001
+
+
+def _fq(q: Fraction) -> fmpq:
+    return fmpq(q.numerator, q.denominator)
+
+
+def _fr(q: fmpq) -> Fraction:
+    return Fraction(int(q.p), int(q.q))
+
+
+def _time_poly(curve: BezierCurve) -> fmpq_poly:
+    return fmpq_poly([_fq(c.constant_value()) for c in curve.to_monomial()])
+
+
+def _between(a: RealAlgebraic, b: RealAlgebraic | Fraction) -> Fraction:
+    """A rational strictly between a < b."""
+    bb = b if isinstance(b, RealAlgebraic) else RealAlgebraic.rational(b)
+    while not a.hi < bb.lo:
+        a.refine()
+        bb.refine()
+    return (a.hi + bb.lo) / 2
+
+
+def first_violation(g: fmpq_poly, horizon: Fraction, strict: bool) -> tuple[RealAlgebraic, bool] | None:
+    """Where ``g >= 0`` (or ``g > 0`` if strict) first fails on [0, T]: (t, attained) or None.
+
+    ``attained`` is False when the failure set starts just after t (g(t) = 0 is allowed but g < 0 follows).
+    """
+    if g.is_zero():
+        return (RealAlgebraic.rational(0), True) if strict else None
+    g0 = _fr(g(fmpq(0)))
+    if g0 < 0 or (strict and g0 == 0):
+        return RealAlgebraic.rational(0), True
+    roots = [r for r, _ in real_roots(g, 0, horizon)]
+    if strict:
+        return (roots[0], True) if roots else None
+    for i, r in enumerate(roots):
+        if r.compare(horizon) >= 0:
+            break
+        nxt: RealAlgebraic | Fraction = roots[i + 1] if i + 1 < len(roots) else horizon
+        if g(_fq(_between(r, nxt))) < 0:
+            return r, False
+    return None
+
+
+def signal_range(num: fmpq_poly, den: fmpq_poly, horizon: Fraction) -> tuple[tuple[RealAlgebraic, RealAlgebraic],
+                                                                              tuple[RealAlgebraic, RealAlgebraic]]:
+    """``((min, its earliest t), (max, its earliest t))`` of num/den on [0, T]; den must not vanish there."""
+    crit = num.derivative() * den - num * den.derivative()
+    times = [RealAlgebraic.rational(0)]
+    if not crit.is_zero():
+        for r, _ in real_roots(crit, 0, horizon):
+            if r.compare(0) > 0 and r.compare(horizon) < 0:
+                times.append(r)
+    times.append(RealAlgebraic.rational(horizon))
+    values = [value_at(num, t, den) for t in times]
+    lo = hi = 0
+    for i in range(1, len(values)):
+        if values[i].compare(values[lo]) < 0:
+            lo = i
+        if values[i].compare(values[hi]) > 0:
+            hi = i
+    return (values[lo], times[lo]), (values[hi], times[hi])
+
+
+def _extremum(value: RealAlgebraic, t: RealAlgebraic) -> dict[str, Any]:
+    out = value.to_dict("v")
+    out["t"] = t.to_dict("t")
+    return out
+
+
+def _numeric_control_points(request: Mapping[str, Any]) -> dict[str, list[Fraction]]:
+    raw = request.get("control_points")
+    if not isinstance(raw, dict) or not raw:
+        raise InvalidProblemError("control_points must map each flat output to its numeric control points",
+                                  "control_points", raw)
+    out: dict[str, list[Fraction]] = {}
+    for y, pts in raw.items():
+        if not isinstance(pts, list) or not pts:
+            raise InvalidProblemError("expected a non-empty list of numbers", f"control_points.{y}", pts)
+        out[y] = [exact_number(v, f"control_points.{y}.{j}") for j, v in enumerate(pts)]
+    return out
+
+
+def _conditions(parsed: ParsedRequest, curves: Mapping[str, BezierCurve]) -> list[dict[str, Any]]:
+    out: list[dict[str, Any]] = []
+    for y, spec in parsed.outputs.items():
+        curve = curves[y]
+        for kind, values in (("initial", spec.initial), ("final", spec.final)):
+            for i, v in enumerate(values):
+                d = curve.derivative(i).control_points
+                actual = (d[0] if kind == "initial" else d[-1]).constant_value()
+                expected = v.constant_value()
+                out.append({"output": y, "kind": kind, "order": i, "expected": fraction_text(expected),
+                            "actual": fraction_text(actual), "satisfied": actual == expected})
+        for j, (lo, hi) in sorted(spec.bounds.items()):
+            c = curve.control_points[j].constant_value()
+            ok = (lo is None or lo.constant_value() <= c) and (hi is None or c <= hi.constant_value())
+            out.append({"output": y, "kind": "bound", "index": j,
+                        "lower": None if lo is None else fraction_text(lo.constant_value()),
+                        "upper": None if hi is None else fraction_text(hi.constant_value()),
+                        "actual": fraction_text(c), "satisfied": ok})
+    return out
+
+
+def _polygon_holds(c: ConstraintSpec, num: BezierCurve, den: BezierCurve | None) -> bool:
+    # the sufficient condition the builder imposes on the (elevated) control points
+    r = c.elevate
+    lo = None if c.lower is None else c.lower.constant_value()
+    hi = None if c.upper is None else c.upper.constant_value()
+
+    def ok(v: Fraction, bound: Fraction | None, sign: int) -> bool:
+        if bound is None:
+            return True
+        d = (v - bound) * sign
+        return d > 0 or (not c.strict and d == 0)
+
+    if den is None:
+        pts = num.elevate_degree(r).numeric_control_points()
+        return all(ok(v, lo, 1) and ok(v, hi, -1) for v in pts)
+    if any(v <= 0 for v in den.elevate_degree(r).numeric_control_points()):
+        return False
+    if lo is not None and not all(ok(v, Fraction(0), 1) for v in _elevated(num - den * lo, r)):
+        return False
+    if hi is not None and not all(ok(v, Fraction(0), -1) for v in _elevated(num - den * hi, r)):
+        return False
+    return True
+
+
+def _elevated(curve: BezierCurve, r: int) -> list[Fraction]:
+    return curve.elevate_degree(r).numeric_control_points()
+
+
+def _check_constraint(parsed: ParsedRequest, c: ConstraintSpec) -> dict[str, Any]:
+    num_c, den_c = signal_curves(parsed, c.expr)
+    T = parsed.horizon
+    num = _time_poly(num_c)
+    den = _time_poly(den_c) if den_c is not None else fmpq_poly([1])
+    out: dict[str, Any] = {
+        "index": c.index,
+        "signal": c.signal,
+        "lower": None if c.lower is None else fraction_text(c.lower.constant_value()),
+        "upper": None if c.upper is None else fraction_text(c.upper.constant_value()),
+        "strict": c.strict,
+        "satisfied": True,
+        "min": None,
+        "max": None,
+        "first_violation": None,
+        "control_polygon_satisfied": _polygon_holds(c, num_c, den_c),
+    }
+    if den_c is not None:
+        if den(fmpq(0)) < 0:
+            # the signal is the same function with both signs flipped; only a root of den matters
+            num, den = -num, -den
+        bad = first_violation(den, T, strict=True)
+        if bad is not None:
+            # the signal is undefined (or changes sign through infinity) inside the horizon
+            out["satisfied"] = False
+            out["first_violation"] = {"bound": "denominator", "t": bad[0].to_dict("t"), "attained": bad[1]}
+            return out
+    (vmin, tmin), (vmax, tmax) = signal_range(num, den, T)
+    out["min"] = _extremum(vmin, tmin)
+    out["max"] = _extremum(vmax, tmax)
+    found: list[tuple[str, RealAlgebraic, bool]] = []
+    if c.lower is not None:
+        lo = _fq(c.lower.constant_value())
+        v = first_violation(num - den * lo, T, c.strict)
+        if v is not None:
+            found.append(("lower", v[0], v[1]))
+    if c.upper is not None:
+        hi = _fq(c.upper.constant_value())
+        v = first_violation(den * hi - num, T, c.strict)
+        if v is not None:
+            found.append(("upper", v[0], v[1]))
+    if found:
+        best = found[0]
+        for item in found[1:]:
+            order = item[1].compare(best[1])
+            if order < 0 or (order == 0 and item[2] and not best[2]):
+                best = item
+        out["satisfied"] = False
+        out["first_violation"] = {"bound": best[0], "t": best[1].to_dict("t"), "attained": best[2]}
+    return out
+
+
+def _sample_count(request: Mapping[str, Any]) -> int:
+    n = request.get("sample_count", DEFAULT_SAMPLES)
+    if isinstance(n, bool) or not isinstance(n, int) or not 2 <= n <= MAX_SAMPLES:
+        raise InvalidProblemError(f"sample_count must be an integer in 2..{MAX_SAMPLES}", "sample_count", n)
+    return n
+
+
+def _samples(parsed: ParsedRequest, curves: Mapping[str, BezierCurve], count: int) -> dict[str, Any]:
+    T = parsed.horizon
+    times = [T * k / (count - 1) for k in range(count)]
+    ft = [_fq(t) for t in times]
+    series: dict[str, list[float | None]] = {}
+
+    def add(name: str, expr: Expr) -> None:
+        if name in series or not set(parsed.context.outputs_of(expr)) <= set(curves):
+            return
+        num_c, den_c = signal_curves(parsed, expr)
+        num = _time_poly(num_c)
+        den = _time_poly(den_c) if den_c is not None else fmpq_poly([1])
+        vals: list[float | None] = []
+        for t in ft:
+            d = den(t)
+            vals.append(None if d == 0 else float(_fr(num(t) / d)))
+        series[name] = vals
+
+    for y in curves:
+        add(y, Expr.of(Poly.var(derivative_name(y, 0))))
+    for name in parsed.context.signals:
+        add(name, parsed.context.signal(name))
+    for c in parsed.constraints:
+        add(c.signal, c.expr)
+    # model names never collide with "t": it is reserved (see models.registry.RESERVED_NAMES)
+    return {"t": [float(t) for t in times], **series}
+
+
+def check_trajectory(request: Mapping[str, Any]) -> dict[str, Any]:
+    """Exact check of a trajectory given by numeric control points (body of ``POST /v1/trajectories/check``).
+
+    The request is a feasible-set request plus ``"control_points": {output: [numbers]}`` (and
+    optionally ``"sample_count"``); symbolic parameters need values in ``parameters``.
+    Returns ``{"satisfied", "constraints": [...], "conditions": [...], "samples": {"t": [...], name: [...]}}``:
+    per constraint its exact ``min``/``max`` on [0, T] (value and earliest time, exact algebraic
+    numbers with floats), whether it holds on all of [0, T], and ``first_violation``
+    ``{"bound": "lower"|"upper"|"denominator", "t", "attained"}``; ``conditions`` checks the
+    initial/final values and control-point bounds of the request.  ``satisfied`` requires all.
+    ``samples`` holds floats of the flat outputs, of every model signal they determine and of
+    every constrained signal (keyed as written) at ``sample_count`` equally spaced times (None at a pole).
+    """
+    if not isinstance(request, Mapping):
+        raise InvalidProblemError("the request must be an object", None, request)
+    given = _numeric_control_points(request)
+    parsed = parse_request(request, numeric=True, degrees={y: len(v) - 1 for y, v in given.items()})
+    for y in parsed.outputs:
+        if y not in given:
+            raise InvalidProblemError(f"no control points for the flat output {y!r}", f"control_points.{y}", None)
+    curves = {y: BezierCurve(given[y], parsed.horizon) for y in parsed.outputs}
+    for y, spec in parsed.outputs.items():
+        spec.control_points = list(curves[y].control_points)
+        spec.free = []
+    count = _sample_count(request)
+    constraints = [_check_constraint(parsed, c) for c in parsed.constraints]
+    conditions = _conditions(parsed, curves)
+    satisfied = all(c["satisfied"] for c in constraints) and all(c["satisfied"] for c in conditions)
+    return {
+        "satisfied": satisfied,
+        "constraints": constraints,
+        "conditions": conditions,
+        "samples": _samples(parsed, curves, count),
+    }

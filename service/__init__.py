@@ -1,0 +1,1 @@
+"""HTTP service of flatcad: FastAPI application at ``service.app:app``."""

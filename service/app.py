@@ -1,0 +1,73 @@
+"""The FastAPI application (``service.app:app``) and its factory."""
+
+from __future__ import annotations
+
+import logging
+from contextlib import asynccontextmanager
+from typing import Any, AsyncIterator
+
+from fastapi import FastAPI
+
+from service.compute import Computations
+from service.errors import BodySizeLimitMiddleware, CatchAllMiddleware, install_handlers
+from service.routes import approximate, health, jobs, models, qe, trajectories
+from service.settings import Settings, get_settings
+from service.store import SqliteStore
+from service.version import VERSION
+from service.workers import WorkerPool
+
+DESCRIPTION = """
+Constrained trajectory design for differentially flat systems, on an exact cylindrical
+algebraic decomposition (CAD) engine.
+
+* Formulas use the project's language: exact numbers (`0.25`, `3/7`), `+ - * / ^`,
+  relations `< <= > >= = !=` (chains such as `0 < x < 1`), `and or not implies iff`,
+  prenex `exists x, y:` / `forall x:`. Polynomials in responses use the same syntax.
+* Results are cached under an id derived from the canonical request; the same problem
+  written differently is computed once and answered with `"cached": true`.
+* Errors are `{"error": {"code", "message", "detail"}}` with a 4xx status.
+* Long computations: send `"async": true` and poll `GET /v1/jobs/{job_id}`.
+"""
+
+TAGS = [
+    {"name": "qe", "description": "Quantifier elimination and cylindrical cells."},
+    {"name": "trajectories", "description": "Feasible control points of flat-system trajectories."},
+    {"name": "approximate", "description": "Certified box approximations."},
+    {"name": "models", "description": "Built-in flat-system models."},
+    {"name": "jobs", "description": "Asynchronous computations."},
+    {"name": "health", "description": "Liveness."},
+]
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[dict[str, Any]]:
+        store = SqliteStore(settings.cache_path)
+        pool = WorkerPool(settings.workers, settings.start_method, settings.worker_start_timeout,
+                          settings.kill_grace)
+        await pool.start()
+        compute = Computations(settings, store, pool)
+        try:
+            # lifespan state, not app.state: each server running this app (tests run several)
+            # gets its own pool and store in request.state
+            yield {"compute": compute}
+        finally:
+            await compute.close()
+            store.close()
+
+    app = FastAPI(title="flatcad", version=VERSION, description=DESCRIPTION, openapi_tags=TAGS,
+                  lifespan=lifespan)
+    app.state.settings = settings
+    install_handlers(app)
+    for module in (qe, trajectories, approximate, models, jobs, health):
+        app.include_router(module.router)
+    app.add_middleware(BodySizeLimitMiddleware, max_bytes=settings.max_request_bytes)
+    # added last, so outermost: it also sees failures of the middleware above
+    app.add_middleware(CatchAllMiddleware)
+    return app
+
+
+logging.getLogger("flatcad").setLevel(logging.INFO)
+app = create_app()

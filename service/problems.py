@@ -1,0 +1,120 @@
+"""From request bodies to :class:`~service.compute.Plan` s: limits, canonical form, id, payload.
+
+Everything here is synchronous and CPU-bound (parsing expands powers), so routes call it
+through a thread.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from typing import Any
+
+from cad.formula import Formula, Quantified, atoms, free_variables, parse_formula, tokenize
+from service.compute import Plan
+from service.errors import limit_error
+from service.exact import fraction_text, to_fraction
+from service.ids import canonical_formula_text, canonical_json, make_id
+from service.settings import Settings
+
+# Options that change the answer (and so belong in the id); budgets only decide whether
+# an answer arrives and are left out.
+ANSWER_OPTIONS = {"full_dimensional_only": False, "simplify": True, "solution_formula": True}
+
+
+def _bound_variables(f: Formula) -> set[str]:
+    out: set[str] = set()
+    stack: list[Any] = [f]
+    while stack:
+        g = stack.pop()
+        if isinstance(g, Quantified):
+            out |= set(g.variables)
+        for attr in ("arg", "lhs", "rhs", "body"):
+            if hasattr(g, attr):
+                stack.append(getattr(g, attr))
+        if hasattr(g, "args"):
+            stack.extend(g.args)
+    return out
+
+
+def check_formula_text(text: str, settings: Settings) -> None:
+    """Limits that must hold before parsing (the parser expands powers eagerly)."""
+    if len(text) > settings.max_formula_length:
+        raise limit_error("formula_too_long", "max_formula_length", settings.max_formula_length, len(text),
+                          f"formula of {len(text)} characters exceeds the limit of {settings.max_formula_length}")
+    toks = tokenize(text)
+    for prev, tok in zip(toks, toks[1:], strict=False):
+        if prev.kind == "op" and prev.text in ("^", "**") and tok.kind == "num":
+            try:
+                value = Fraction(tok.text)
+            except (ValueError, ZeroDivisionError):
+                continue
+            if value > settings.max_degree:
+                raise limit_error("degree_too_high", "max_degree", settings.max_degree, float(value),
+                                  f"exponent {tok.text} at position {tok.pos} exceeds the degree limit "
+                                  f"of {settings.max_degree}")
+
+
+def parse_checked(text: str, settings: Settings, extra_names: list[str] | None = None,
+                  trusted: bool = False) -> Formula:
+    """Parse with every size limit applied; errors carry positions in ``text``.
+
+    ``trusted`` text was built by the service itself (trajectory builder): its length follows
+    from the validated request, so only the variable and degree limits apply.
+    """
+    if not trusted:
+        check_formula_text(text, settings)
+    f = parse_formula(text)
+    names = free_variables(f) | _bound_variables(f) | set(extra_names or [])
+    if len(names) > settings.max_variables:
+        raise limit_error("too_many_variables", "max_variables", settings.max_variables, len(names),
+                          f"{len(names)} variables exceed the limit of {settings.max_variables}")
+    degree = max((r.poly.degree() for r in atoms(f)), default=0)
+    if degree > settings.max_degree:
+        raise limit_error("degree_too_high", "max_degree", settings.max_degree, degree,
+                          f"a polynomial of total degree {degree} exceeds the limit of {settings.max_degree}")
+    return f
+
+
+def time_budget(requested: float | None, settings: Settings) -> float:
+    return min(requested, settings.time_budget) if requested else settings.time_budget
+
+
+def qe_plan(formula: str, variables: list[str] | None, parameters: list[str] | None,
+            options: dict[str, Any], settings: Settings, trusted: bool = False) -> Plan:
+    f = parse_checked(formula, settings, list(variables or []) + list(parameters or []), trusted)
+    text = canonical_formula_text(f)
+    answer_opts = {k: bool(options.get(k, d)) for k, d in ANSWER_OPTIONS.items()}
+    canonical = {"formula": text, "variables": variables, "parameters": parameters or None,
+                 "options": answer_opts}
+    budget = time_budget(options.get("time_budget"), settings)
+    cells = min(int(options.get("cell_budget") or settings.cell_budget), settings.cell_budget)
+    payload = {"formula": text, "variables": variables, "parameters": parameters or None,
+               "options": {**answer_opts, "time_budget": budget, "cell_budget": cells}}
+    return Plan("qe", make_id("qe", canonical), canonical_json(canonical), "qe", payload, budget)
+
+
+def approximate_plan(formula: str, box: dict[str, list[Fraction]], limits: dict[str, Any],
+                     requested_budget: float | None, settings: Settings, trusted: bool = False) -> Plan:
+    f = parse_checked(formula, settings, list(box), trusted)
+    text = canonical_formula_text(f)
+    exact_box = {v: [fraction_text(lo), fraction_text(hi)] for v, (lo, hi) in sorted(box.items())}
+    lim = {
+        "max_depth": min(int(limits["max_depth"]), settings.max_depth) if limits.get("max_depth") is not None else None,
+        "max_boxes": min(int(limits["max_boxes"]), settings.max_boxes) if limits.get("max_boxes") is not None else None,
+        "tolerance": fraction_text(to_fraction(limits["tolerance"])) if limits.get("tolerance") is not None else None,
+    }
+    lim = {k: v for k, v in lim.items() if v is not None}
+    canonical = {"formula": text, "box": exact_box, "limits": lim}
+    budget = time_budget(requested_budget, settings)
+    payload = {"formula": text, "box": exact_box, "limits": lim, "time_budget": budget}
+    return Plan("approximate", make_id("approximate", canonical), canonical_json(canonical), "approximate",
+                payload, budget)
+
+
+def trajectory_canonical(body: dict[str, Any]) -> dict[str, Any]:
+    """The builder's input, as the id of a feasible-set result (service-only keys removed)."""
+    return {k: v for k, v in body.items() if k not in SERVICE_KEYS}
+
+
+# Keys of trajectory bodies that the service consumes itself instead of the builder.
+SERVICE_KEYS = {"async", "options", "method", "box", "limits"}

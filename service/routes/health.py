@@ -1,0 +1,21 @@
+"""Liveness: answers from the event loop even while every worker computes."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import anyio.to_thread
+from fastapi import APIRouter
+
+from service.deps import ComputeDep, SettingsDep, StoreDep
+from service.schemas import Health
+from service.version import VERSION
+
+router = APIRouter(tags=["health"])
+
+
+@router.get("/healthz", response_model=Health, summary="Service health, worker pool and store")
+async def healthz(compute: ComputeDep, store: StoreDep, settings: SettingsDep) -> dict[str, Any]:
+    results = await anyio.to_thread.run_sync(store.count)
+    return {"status": "ok", "version": VERSION, "workers": compute.pool.stats(),
+            "store": {"path": str(settings.cache_path), "results": results}}

@@ -1,0 +1,31 @@
+"""The built-in flat-system models."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Path
+
+from service import examples as ex
+from service.responses import ERRORS
+from service.schemas import ModelInfo, ModelList
+from service.workers import _plain
+
+router = APIRouter(prefix="/v1/models", tags=["models"])
+
+
+@router.get("", response_model=ModelList, summary="Built-in models with parameters, units and defaults")
+def list_models() -> dict[str, Any]:
+    from models.registry import list_models as registry_list
+
+    return {"models": _plain(registry_list())}
+
+
+@router.get("/{name}", response_model=ModelInfo, summary="One built-in model", responses=ERRORS)
+def get_model(
+    name: Annotated[str, Path(min_length=1, max_length=128, examples=[ex.MODEL_INFO["name"]])],
+) -> dict[str, Any]:
+    from models.registry import get_model as registry_get
+
+    info: dict[str, Any] = _plain(registry_get(name))
+    return info

@@ -1,0 +1,51 @@
+"""Runtime configuration, read from ``FLATCAD_*`` environment variables (pydantic-settings)."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    """Every limit the service enforces; each has an environment variable ``FLATCAD_<NAME>``."""
+
+    model_config = SettingsConfigDict(env_prefix="FLATCAD_", extra="ignore")
+
+    cache_path: Path = Field(
+        Path("./flatcad-cache.sqlite3"),
+        description="SQLite file holding computed closed forms and job records (FLATCAD_CACHE_PATH).",
+    )
+    time_budget: float = Field(
+        300.0, gt=0, description="Default and maximum wall-clock seconds of one computation."
+    )
+    kill_grace: float = Field(
+        2.0, ge=0,
+        description="Seconds a worker may overrun its time budget (the engine stops itself first) "
+        "before it is killed and replaced.",
+    )
+    max_request_bytes: int = Field(1_000_000, gt=0, description="Largest accepted request body.")
+    max_formula_length: int = Field(20_000, gt=0, description="Longest accepted formula text.")
+    max_variables: int = Field(12, gt=0, description="Most distinct variables in one problem.")
+    max_degree: int = Field(40, gt=0, description="Highest total degree of a polynomial in a problem.")
+    cell_budget: int = Field(200_000, gt=0, description="Default and maximum number of CAD cells.")
+    max_points: int = Field(10_000, gt=0, description="Most points in one /contains request.")
+    max_boxes: int = Field(200_000, gt=0, description="Maximum of limits.max_boxes for /v1/approximate.")
+    max_depth: int = Field(40, gt=0, description="Maximum of limits.max_depth for /v1/approximate.")
+    workers: int = Field(2, gt=0, le=64, description="Number of computation worker processes per server process.")
+    start_method: Literal["spawn", "forkserver"] = Field(
+        "spawn", description="multiprocessing start method of the workers (never 'fork': the server has threads)."
+    )
+    worker_start_timeout: float = Field(60.0, gt=0, description="Seconds a new worker may take to import the engine.")
+    result_memory_items: int = Field(
+        64, ge=0, description="Decoded results kept in memory per process for /contains and /instantiate."
+    )
+
+
+@lru_cache(maxsize=1)
+def get_settings() -> Settings:
+    """Settings of the process-wide application (tests build their own and pass them to create_app)."""
+    return Settings()

@@ -1,0 +1,105 @@
+"""Exact real roots and algebraic numbers, checked against sympy's independent exact root isolation."""
+
+from __future__ import annotations
+
+import doctest
+from fractions import Fraction
+
+import pytest
+from flint import fmpq_poly
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import bezier.realroots
+from bezier import InvalidCurveError, RealAlgebraic, real_roots, value_at
+from bezier.realroots import count_roots, polynomial_enclosure, to_fmpq_poly
+from cad.formula import parse_polynomial
+
+sympy = pytest.importorskip("sympy")
+
+fast = settings(max_examples=40, deadline=None)
+
+
+def sympy_roots(coeffs: list[int], lo: Fraction, hi: Fraction) -> list:
+    t = sympy.Symbol("t")
+    p = sympy.Poly(list(reversed(coeffs)), t)
+    return sorted({r for r in sympy.real_roots(p) if sympy.Rational(lo.numerator, lo.denominator) <= r
+                   <= sympy.Rational(hi.numerator, hi.denominator)}, key=lambda r: sympy.N(r, 50))
+
+
+def test_square_root_of_two():
+    roots = real_roots(fmpq_poly([-2, 0, 1]), -2, 2)
+    assert [m for _, m in roots] == [1, 1]
+    neg, pos = (r for r, _ in roots)
+    assert neg < 0 < pos and neg < pos
+    assert pos.to_dict()["poly"] == "t^2 - 2" and pos.index() == 2 and neg.index() == 1
+    assert abs(pos.approx() - 2 ** 0.5) < 1e-15
+    lo, hi = (Fraction(x) for x in pos.to_dict()["interval"])
+    assert lo * lo < 2 < hi * hi
+
+
+@fast
+@given(st.lists(st.integers(-6, 6), min_size=2, max_size=7).filter(lambda c: c[-1] != 0),
+       st.lists(st.integers(-3, 3), min_size=0, max_size=2))
+def test_real_roots_agree_with_sympy(coeffs, rational_roots):
+    # force some rational and some repeated roots
+    p = fmpq_poly(coeffs)
+    for r in rational_roots:
+        p = p * fmpq_poly([-r, 1]) ** 2
+    ints = [int(c) for c in p.coeffs()]
+    lo, hi = Fraction(-4), Fraction(7, 2)
+    mine = real_roots(p, lo, hi)
+    theirs = sympy_roots(ints, lo, hi)
+    assert len(mine) == len(theirs)
+    for (r, mult), s in zip(mine, theirs, strict=True):
+        assert abs(r.approx() - float(sympy.N(s, 30))) < 1e-12
+        if r.is_rational:
+            assert sympy.Rational(r.value.numerator, r.value.denominator) == s
+        else:
+            a, b = (sympy.Rational(x.numerator, x.denominator) for x in (r.lo, r.hi))
+            assert a < s < b
+        assert mult >= 1
+    assert [r for r, _ in mine] == sorted((r for r, _ in mine), key=lambda x: x.approx())
+
+
+def test_equal_numbers_from_different_intervals_compare_equal():
+    p = fmpq_poly([-3, 0, 1])
+    a = RealAlgebraic(p, 1, 2)
+    b = RealAlgebraic(p, Fraction(3, 2), 3)
+    assert a == b and not a < b and a <= b and a >= b
+    c = RealAlgebraic(p, -2, -1)
+    assert c < a and c != a
+    assert RealAlgebraic.rational(Fraction(7, 4)) > a
+    assert a > Fraction(17, 10)
+
+
+def test_value_at_an_irrational_root():
+    root = RealAlgebraic(fmpq_poly([-2, 0, 1]), 1, 2)
+    v = value_at(fmpq_poly([0, 1, 1]), root)  # t^2 + t at sqrt(2) = 2 + sqrt(2)
+    d = v.to_dict("v")
+    assert d["poly"] == "v^2 - 4*v + 2" and d["index"] == 2
+    assert abs(d["approx"] - (2 + 2 ** 0.5)) < 1e-14
+    q = value_at(fmpq_poly([1, 0, 1]), root, fmpq_poly([0, 1]))  # (t^2 + 1)/t = 3/sqrt(2)
+    assert q.to_dict("v")["poly"] == "2*v^2 - 9"
+    # t^2 at sqrt(2) is rational
+    assert value_at(fmpq_poly([0, 0, 1]), root).to_dict() == {"exact": "2", "approx": 2.0}
+
+
+def test_enclosure_and_counting():
+    p = fmpq_poly([0, 0, 1])
+    assert polynomial_enclosure(p, -1, 2) == (-2, 4)  # Bernstein coefficients bound t^2 on [-1, 2]
+    assert count_roots(fmpq_poly([-2, 0, 1]), 0, 2) == 1
+    assert to_fmpq_poly(parse_polynomial("t^2 - 1/2")) == to_fmpq_poly([Fraction(-1, 2), 0, 1])
+
+
+def test_zero_polynomial_and_bad_intervals_are_refused():
+    with pytest.raises(InvalidCurveError):
+        real_roots([0], 0, 1)
+    with pytest.raises(InvalidCurveError):
+        real_roots([1, 1], 1, 0)
+    with pytest.raises(InvalidCurveError):
+        RealAlgebraic(fmpq_poly([-2, 0, 1]), 2, 3)
+
+
+def test_doctests():
+    assert doctest.testmod(bezier.realroots).failed == 0

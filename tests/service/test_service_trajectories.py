@@ -1,0 +1,160 @@
+"""Trajectory endpoints (builder + engine), models, and box approximations."""
+
+from __future__ import annotations
+
+import time
+from fractions import Fraction
+from math import comb
+from typing import Any
+
+from fastapi.testclient import TestClient
+
+from service import examples as ex
+from tests.service.helpers import benchmark, error_of
+
+
+def test_models(client: TestClient) -> None:
+    r = client.get("/v1/models")
+    assert r.status_code == 200
+    names = {m["name"] for m in r.json()["models"]}
+    assert {"vehicle_longitudinal", "double_integrator", "chain_of_integrators", "quadrotor_simplified"} <= names
+    r = client.get("/v1/models/quadrotor_simplified")
+    assert r.status_code == 200
+    params = {p["name"]: p for p in r.json()["parameters"]}
+    assert Fraction(str(params["m"]["default"])) == Fraction("0.53")
+    assert params["m"]["unit"] == "kg"
+    r = client.get("/v1/models/no_such_model")
+    assert r.status_code == 404 and error_of(r)["code"] == "unknown_model"
+
+
+def test_feasible_set_vehicle_matches_the_benchmark(client: TestClient) -> None:
+    r = client.post("/v1/trajectories/feasible-set", json=ex.TRAJECTORY_REQUEST)
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body["method"] == "cad" and body["cached"] is False
+    assert body["control_points"] == {"V": ["0", "V_1", "V_2", "1"]}
+    assert len(body["signals"]["u"]) == 7
+    qe = body["qe"]
+    assert qe["free_variables"] == ["V_1", "V_2"]
+    # the same set as the benchmark's system (a1, a2 renamed V_1, V_2), posted directly
+    p = benchmark("vehicle_chapter_deg3_2d")
+    direct = client.post("/v1/qe", json={"formula": p["formula"].replace("a1", "V_1").replace("a2", "V_2"),
+                                         "variables": ["V_1", "V_2"]})
+    assert direct.status_code == 200
+    assert direct.json()["id"] == qe["id"] and direct.json()["cached"] is True
+    # the nested result is a /v1/qe result with its own id
+    pts = client.post(f"/v1/qe/{qe['id']}/contains", json={"points": [{"V_1": 1, "V_2": 1}, {"V_1": 3, "V_2": 0}]})
+    assert pts.status_code == 200 and pts.json()["contains"] == [True, False]
+    again = client.post("/v1/trajectories/feasible-set", json={**ex.TRAJECTORY_REQUEST, "options": {"time_budget": 20}})
+    assert again.json()["cached"] is True and again.json()["id"] == body["id"]
+    assert again.json()["qe"]["cached"] is True
+    stored = client.get(f"/v1/trajectories/feasible-set/{body['id']}")
+    assert stored.status_code == 200 and stored.json()["qe"]["id"] == qe["id"]
+
+
+def test_feasible_set_async(client: TestClient) -> None:
+    req = {**ex.TRAJECTORY_REQUEST, "constraints": [{"signal": "u", "lower": "0", "upper": "8", "strict": True}],
+           "async": True}
+    r = client.post("/v1/trajectories/feasible-set", json=req)
+    assert r.status_code == 202, r.text
+    for _ in range(600):
+        job = client.get(r.json()["url"]).json()
+        if job["status"] in ("done", "failed"):
+            break
+        time.sleep(0.05)
+    assert job["status"] == "done", job
+    assert job["result_url"].startswith("/v1/trajectories/feasible-set/")
+    assert client.get(job["result_url"]).json()["qe"]["free_variables"] == ["V_1", "V_2"]
+
+
+def test_feasible_set_by_boxes(client: TestClient) -> None:
+    req = {**ex.TRAJECTORY_REQUEST, "method": "boxes", "box": {"V_1": [-0.5, 2.5], "V_2": [-1.5, 2]},
+           "limits": {"max_depth": 6}}
+    r = client.post("/v1/trajectories/feasible-set", json=req)
+    assert r.status_code == 200, r.text
+    boxes = r.json()["boxes"]
+    assert boxes["inner"], boxes
+    # every inner box is feasible: check its corners exactly against the exact set
+    qe = client.post("/v1/trajectories/feasible-set", json=ex.TRAJECTORY_REQUEST).json()["qe"]
+    corners = [{"V_1": b["V_1"][i], "V_2": b["V_2"][j]} for b in boxes["inner"][:10] for i in (0, 1) for j in (0, 1)]
+    inside = client.post(f"/v1/qe/{qe['id']}/contains", json={"points": corners}).json()["contains"]
+    # corners of open-constraint boxes may touch the boundary; centres are strictly inside
+    centres = [{"V_1": str((Fraction(b["V_1"][0]) + Fraction(b["V_1"][1])) / 2),
+                "V_2": str((Fraction(b["V_2"][0]) + Fraction(b["V_2"][1])) / 2)} for b in boxes["inner"]]
+    assert all(client.post(f"/v1/qe/{qe['id']}/contains", json={"points": centres}).json()["contains"])
+    assert sum(inside) >= len(inside) // 2
+
+
+def test_trajectory_input_errors(client: TestClient) -> None:
+    r = client.post("/v1/trajectories/feasible-set", json={**ex.TRAJECTORY_REQUEST, "model": "no_such_model"})
+    assert r.status_code == 404 and error_of(r)["code"] == "unknown_model"
+    bad_signal = {**ex.TRAJECTORY_REQUEST, "constraints": [{"signal": "u +* 2", "lower": "0", "upper": "1"}]}
+    r = client.post("/v1/trajectories/feasible-set", json=bad_signal)
+    assert r.status_code == 422
+    assert error_of(r)["code"] in ("formula_syntax", "invalid_model_input")
+    r = client.post("/v1/trajectories/feasible-set", json={"model": "vehicle_longitudinal"})
+    assert r.status_code == 422 and error_of(r)["code"] == "validation_error"
+
+
+def _check(client: TestClient, points: list[Any]) -> dict[str, Any]:
+    r = client.post("/v1/trajectories/check", json={**ex.CHECK_REQUEST, "control_points": {"V": points}})
+    assert r.status_code == 200, r.text
+    out: dict[str, Any] = r.json()
+    return out
+
+
+def test_check_trajectory(client: TestClient) -> None:
+    # The chapter's simulated choice V = (0, 2, 2.3, 1.3, 1) on [0, 1]: u = V' + V^2 with
+    # V' = 4 * sum of Bernstein differences; at t = 0, u = V'(0) = 4*(2 - 0) = 8 (inside 0 < u < 10).
+    body = _check(client, ["0", "2", "2.3", "1.3", "1"])
+    con = body["constraints"][0]
+    assert con["signal"] == "u"
+    assert abs(con["max"]["approx"] - 8.0) < 1e-9 or con["max"]["approx"] >= 8.0
+    # independent sampling of u on a fine grid, exactly
+    cps = [Fraction(x) for x in ("0", "2", "2.3", "1.3", "1")]
+
+    def u(t: Fraction) -> Fraction:
+        v = sum(comb(4, j) * t**j * (1 - t) ** (4 - j) * cps[j] for j in range(5))
+        dv = sum(4 * comb(3, j) * t**j * (1 - t) ** (3 - j) * (cps[j + 1] - cps[j]) for j in range(4))
+        return Fraction(dv + v * v)
+
+    values = [u(Fraction(k, 400)) for k in range(401)]
+    sampled_ok = all(0 < x < 10 for x in values)
+    if not sampled_ok:
+        assert body["satisfied"] is False and con["satisfied"] is False
+    assert float(min(values)) >= con["min"]["approx"] - 1e-9
+    assert float(max(values)) <= con["max"]["approx"] + 1e-9
+    # a1 = 5.5 breaks the bound u < 10 at t = 0 (u(0) = 4*a1 = 22)
+    bad = _check(client, ["0", 5.5, "2.3", "1.3", "1"])
+    assert bad["satisfied"] is False and bad["constraints"][0]["satisfied"] is False
+
+
+def test_approximate(client: TestClient) -> None:
+    p = benchmark("dabbene_henrion_2d")
+    req = {"formula": p["formula"], "box": {"x1": [-0.8, 0.6], "x2": [-0.6, 1.0]}, "limits": {"max_depth": 5}}
+    r = client.post("/v1/approximate", json=req)
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body["inner"] and body["cached"] is False
+    # bounds are exact: -0.8 was read as -4/5, not as the float nearest to it
+    xs = {Fraction(b["x1"][0]) for b in body["inner"] + body["undecided"]}
+    assert min(xs) == Fraction(-4, 5)
+    again = client.post("/v1/approximate", json={**req, "box": {"x2": ["-3/5", "1"], "x1": ["-4/5", "3/5"]}})
+    assert again.json()["cached"] is True and again.json()["id"] == body["id"]
+    assert client.get(f"/v1/approximate/{body['id']}").status_code == 200
+    r = client.post("/v1/approximate", json={**req, "box": {"x1": [0, 1]}})
+    assert r.status_code == 422
+
+
+def test_approximate_async(client: TestClient) -> None:
+    req = {"formula": "x^2 + y^2 < 1", "box": {"x": [-1, 1], "y": [-1, 1]}, "limits": {"max_depth": 6},
+           "async": True}
+    r = client.post("/v1/approximate", json=req)
+    assert r.status_code == 202
+    for _ in range(600):
+        job = client.get(r.json()["url"]).json()
+        if job["status"] in ("done", "failed"):
+            break
+        time.sleep(0.05)
+    assert job["status"] == "done", job
+    assert client.get(job["result_url"]).json()["inner"]
