@@ -118,17 +118,22 @@ class RealAlgebraic:
         """Halve the isolating interval ``times`` times."""
         h = self.poly
         self._ball = None
-        slo = _sign_at(h, self.lo)
+        lo, hi = to_fmpq(self.lo), to_fmpq(self.hi)
+        vlo = h(lo)
+        slo = (vlo > 0) - (vlo < 0)
+        half = fmpq(1, 2)
         for _ in range(times):
-            mid = (self.lo + self.hi) / 2
-            s = _sign_at(h, mid)
+            mid = (lo + hi) * half
+            v = h(mid)
+            s = (v > 0) - (v < 0)
             if s == 0:  # cannot happen for irreducible degree >= 2
-                self.lo = self.hi = mid
-                return
+                lo = hi = mid
+                break
             if s == slo:
-                self.lo = mid
+                lo = mid
             else:
-                self.hi = mid
+                hi = mid
+        self.lo, self.hi = fraction(lo), fraction(hi)
 
     def refine_to(self, width: Fraction) -> None:
         while self.hi - self.lo > width:
@@ -357,6 +362,36 @@ def kpoly_ball(K: NumberField, a: KPoly, x: arb) -> arb:
     for c in reversed(a):
         acc = acc * x + eval_fmpq_poly_arb(c, th)
     return acc
+
+
+def kpoly_real_root_count(K: NumberField, a: KPoly) -> int:
+    """Number of distinct real roots of a in K[x] (Sturm's theorem at -inf and +inf)."""
+    seq = _sturm_sequence(K, a)
+
+    def variations(at_plus: bool) -> int:
+        signs = []
+        for p in seq:
+            if not p:
+                continue
+            s = K.sign(p[-1])
+            if not at_plus and (len(p) - 1) % 2:
+                s = -s
+            if s:
+                signs.append(s)
+        return sum(1 for s, t in zip(signs, signs[1:]) if s != t)
+
+    return variations(False) - variations(True)
+
+
+def _sturm_sequence(K: NumberField, a: KPoly) -> list[KPoly]:
+    seq = [kpoly_trim(list(a))]
+    seq.append(kpoly_derivative(K, seq[0]))
+    while seq[-1] and len(seq[-1]) > 1:
+        r = kpoly_divmod_rem(K, seq[-2], seq[-1])
+        if not r:
+            break
+        seq.append([K.reduce(-c) for c in r])
+    return seq
 
 
 def kpoly_sturm_count(K: NumberField, a: KPoly, lo: Fraction, hi: Fraction) -> int:

@@ -19,7 +19,8 @@ from flint import fmpq, fmpq_mpoly, fmpq_mpoly_ctx, fmpq_poly
 
 from .algebraic import (
     Coordinate, KPoly, NumberField, RealAlgebraic, Rep, between, compare, eval_fmpq_poly_arb,
-    extend_field, is_root_exact, kpoly_ball, kpoly_eval_rational, kpoly_trim, real_roots,
+    extend_field, is_root_exact, kpoly_ball, kpoly_eval_rational, kpoly_real_root_count, kpoly_trim,
+    real_roots,
 )
 from .errors import BudgetExceededError, CannotDecideError
 from .flintbridge import (
@@ -225,18 +226,48 @@ def _maybe_root(K: NumberField, p: KPoly, x: Coordinate) -> bool:
     return is_root_exact(K, p, x)
 
 
+def _roots_among(K: NumberField, R: KPoly, cands: list[Coordinate]) -> list[Coordinate]:
+    """The candidates (roots of the norm of R) that are roots of R itself, exactly.
+
+    Balls exclude most conjugate roots; Sturm's count of the real roots of R tells when the
+    survivors are exactly the roots, so the exact per-root test is rarely needed.
+    """
+    if not cands:
+        return []
+    count = kpoly_real_root_count(K, R)
+    if count == 0:
+        return []
+    sure = [c for c in cands if isinstance(c, Fraction) and kpoly_eval_rational(K, R, c).is_zero()]
+    alive = [c for c in cands if not isinstance(c, Fraction)]
+    for it in range(6):
+        kept = []
+        with working_precision(64 + 32 * it):
+            for c in alive:
+                if arb_sign(kpoly_ball(K, R, c.ball())) is None:
+                    kept.append(c)
+        alive = kept
+        if len(sure) + len(alive) == count:
+            return sure + alive
+        for c in alive:
+            c.refine(8 * (it + 1))
+        K.theta.refine(8 * (it + 1))
+    return sure + [c for c in alive if is_root_exact(K, R, c)]
+
+
 # ---------------------------------------------------------------------------- lifting
 class Lifter:
     """Builds stacks over cells for the projection set ``pset``."""
 
     def __init__(self, pset: ProjectionSet, deadline: float | None, cell_budget: int | None,
-                 sections: bool = True, progress: Callable[[dict], None] | None = None):
+                 sections: bool = True, progress: Callable[[dict], None] | None = None,
+                 time_budget: float | None = None):
         self.pset = pset
         self.names = pset.ctx.names()
         self.deadline = deadline
         self.cell_budget = cell_budget
         self.sections = sections
         self.cells = 0
+        self.time_budget = time_budget
         self.progress = progress
         self._last_progress = time.monotonic()
         self._root_cache: dict[tuple, Coordinate] = {}
@@ -248,7 +279,8 @@ class Lifter:
                                       f"cell_budget of {self.cell_budget} cells exceeded")
         now = time.monotonic()
         if self.deadline is not None and now > self.deadline:
-            raise BudgetExceededError("time_budget", self.deadline, "time_budget exceeded during lifting")
+            raise BudgetExceededError("time_budget", self.time_budget,
+                                      f"time_budget of {self.time_budget} s exceeded during lifting")
         if self.progress and now - self._last_progress > 0.5:
             self._last_progress = now
             self.progress({"phase": "lifting", "level": level, "cells": self.cells})
@@ -300,13 +332,11 @@ class Lifter:
                 mine = []
                 if len(R) > 1:
                     N = _norm(K, R)
-                    for h in univariate_factors(N):
-                        for r in real_roots(h):
-                            r = self._canon(r)
-                            if _maybe_root(K, R, r):
-                                key = _key(r)
-                                values[key] = r
-                                mine.append(key)
+                    cands = [self._canon(r) for h in univariate_factors(N) for r in real_roots(h)]
+                    for r in _roots_among(K, R, cands):
+                        key = _key(r)
+                        values[key] = r
+                        mine.append(key)
             if any(nu):
                 nullified[fac.id] = nu
             roots_of.append(mine)

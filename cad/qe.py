@@ -210,14 +210,14 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
             items.append((lvl_id[0], lvl_id[1], e))
         atom_data[id(r)] = (sgn, items)
     t_proj = time.monotonic()
-    project(pset, deadline, progress, check=_deadline_check(deadline), pair_filter=pair_filter)
+    project(pset, deadline, progress, check=_deadline_check(deadline, opts.time_budget), pair_filter=pair_filter)
     stats["seconds_projection"] = round(time.monotonic() - t_proj, 6)
     stats["projection_factors"] = pset.count()
     stats["projection_factors_per_level"] = {order[k - 1]: len(pset.levels[k]) for k in range(1, len(order) + 1)}
 
     quant = [None] * (nfree + 1) + [kind for kind, vs in blocks for _ in vs]  # quant[level]
     lifter = Lifter(pset, deadline, opts.cell_budget, sections=not opts.full_dimensional_only,
-                    progress=progress)
+                    progress=progress, time_budget=opts.time_budget)
     t_lift = time.monotonic()
     root = Cell(0, None, None, "root")
     _build(root, matrix, atom_data, lifter, quant, len(order), nfree)
@@ -250,12 +250,13 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
     return QeResult(free_order, params, truth, cells, formula_text, status, stats, input_text)
 
 
-def _deadline_check(deadline: float | None) -> Callable[[], None]:
+def _deadline_check(deadline: float | None, budget: float | None) -> Callable[[], None]:
     from .errors import BudgetExceededError
 
     def check() -> None:
         if deadline is not None and time.monotonic() > deadline:
-            raise BudgetExceededError("time_budget", deadline, "time_budget exceeded during projection")
+            raise BudgetExceededError("time_budget", budget or 0.0,
+                                      f"time_budget of {budget} s exceeded during projection")
 
     return check
 
@@ -533,7 +534,8 @@ def _output_cells(root: Cell, nfree: int, describe: _Describer, merge: bool, nam
                 coords = p.sample_cell.coords()
                 sample = [_sample_entry(names[i], coords[i]) for i in range(len(coords))]
                 sample += [{"var": w, "exact": "0", "approx": 0.0} for w in names[len(coords):]]
-                out.append({"dimension": p.dimension, "conditions": full, "sample": sample})
+                dim = sum(1 for c in full if c.get("equals") is None)
+                out.append({"dimension": dim, "conditions": full, "sample": sample})
             else:
                 walk(p.sub, here)
 
