@@ -358,17 +358,25 @@ class Lifter:
         if rational:
             # the sign of a rational residue on the line follows from its roots and multiplicities
             sector_signs: list[list[int]] = []
+            m = len(infos)
             for fid in range(len(factors)):
                 s = residues[fid]
-                per = [0] * (len(infos) + 1)
-                per[len(infos)] = s
-                mult = multiplicities[fid]
-                for i in range(len(infos) - 1, -1, -1):
-                    e = mult.get(_key(infos[i].value), 0)
-                    if e % 2:
-                        s = -s
+                flips = sorted((pos[key] for key, e in multiplicities[fid].items() if e % 2), reverse=True)
+                per = [0] * (m + 1)
+                hi = m + 1
+                for p in flips:
+                    for i in range(p + 1, hi):
+                        per[i] = s
+                    s = -s
+                    hi = p + 1
+                for i in range(0, hi):
                     per[i] = s
                 sector_signs.append(per)
+            by_sector = list(zip(*sector_signs)) if factors else [() for _ in range(m + 1)]
+        zero_at: list[list[int]] = [[] for _ in infos]
+        for fid, mine in enumerate(roots_of):
+            for key in mine:
+                zero_at[pos[key]].append(fid)
         # build the stack
         stack: list[Cell] = []
         prev: RootInfo | None = None
@@ -379,7 +387,9 @@ class Lifter:
             sec.lower, sec.upper = prev, nxt
             sec.nullified = nullified
             if rational:
-                sec.signs = [0 if fid in nullified else sector_signs[fid][i] for fid in range(len(factors))]
+                sec.signs = list(by_sector[i])
+                for fid in nullified:
+                    sec.signs[fid] = 0
             else:
                 sec.signs = [0 if fid in nullified else _sign_kpoly_at(K, residues[fid], x)  # type: ignore[arg-type]
                              for fid in range(len(factors))]
@@ -391,8 +401,11 @@ class Lifter:
                 sc.nullified = nullified
                 key = _key(nxt.value)
                 if rational:
-                    sc.signs = [0 if (fid in nullified or key in root_sets[fid]) else sector_signs[fid][i + 1]
-                                for fid in range(len(factors))]
+                    sc.signs = list(by_sector[i + 1])
+                    for fid in nullified:
+                        sc.signs[fid] = 0
+                    for fid in zero_at[i]:
+                        sc.signs[fid] = 0
                 else:
                     sc.signs = [
                         0 if (fid in nullified or key in root_sets[fid]) else

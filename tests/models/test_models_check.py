@@ -1,4 +1,4 @@
-"""Trajectory checks against an independent exact computation (sympy's real roots of the derivative)."""
+"""Trajectory checks against an independent computation: Bernstein expansion in Fractions, arb-certified roots."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import doctest
 from fractions import Fraction
 from math import comb
 
+import flint
 import pytest
 
 import models.check
@@ -13,82 +14,166 @@ from cad.formula import parse_polynomial
 from models.check import check_trajectory
 from models.errors import InvalidProblemError
 
-sympy = pytest.importorskip("sympy")
-t = sympy.Symbol("t")
+# ---------------------------------------------------------------------------- independent reference
+# The expected answers are recomputed here without models.check or bezier.realroots: curves are
+# expanded from the Bernstein definition with Fractions, and real roots come from arb's
+# certified complex root finder (a different algorithm from the Sturm bisection under test),
+# with exact rational checks wherever a decision is made.
+Coeffs = list[Fraction]
 
 
-def R(q: Fraction | int | str) -> sympy.Rational:
-    q = Fraction(q)
-    return sympy.Rational(q.numerator, q.denominator)
+@pytest.fixture(autouse=True)
+def high_precision():
+    old = flint.ctx.prec
+    flint.ctx.prec = 256
+    yield
+    flint.ctx.prec = old
 
 
-def bezier_expr(cps: list[str], T: Fraction | int) -> sympy.Expr:
-    """sum_j c_j binom(N,j) (1 - t/T)^(N-j) (t/T)^j, built directly from the definition."""
-    n = len(cps) - 1
-    tau = t / R(T)
-    return sympy.expand(sum(R(c) * comb(n, j) * (1 - tau) ** (n - j) * tau ** j for j, c in enumerate(cps)))
+def bernstein_expansion(cps: list[str], T: Fraction) -> Coeffs:
+    """Coefficients in t of sum_j c_j binom(N,j) (1 - t/T)^(N-j) (t/T)^j."""
+    c = [Fraction(x) for x in cps]
+    n = len(c) - 1
+    out = [Fraction(0)] * (n + 1)
+    for j, cj in enumerate(c):
+        for i in range(n - j + 1):
+            out[j + i] += cj * comb(n, j) * comb(n - j, i) * (-1) ** i / T ** (j + i)
+    return out
 
 
-def in_interval(value: sympy.Expr, interval: list[str]) -> bool:
-    return bool(R(interval[0]) <= value <= R(interval[1]))
+def add(a: Coeffs, b: Coeffs) -> Coeffs:
+    n = max(len(a), len(b))
+    return [(a[k] if k < len(a) else 0) + (b[k] if k < len(b) else 0) for k in range(n)]
 
 
-def independent_range(num: sympy.Expr, den: sympy.Expr, T) -> tuple:
-    """(min, argmin, max, argmax) of num/den on [0, T] from sympy's exact real roots of the derivative's numerator."""
-    f = num / den
-    crit = sympy.Poly(sympy.expand(sympy.diff(num, t) * den - num * sympy.diff(den, t)), t)
-    times = [sympy.Integer(0), R(T)]
-    if not crit.is_zero:
-        times += [r for r in sympy.real_roots(crit) if 0 < r < R(T)]
-    values = [(sympy.nsimplify(f.subs(t, r)) if r.is_Rational else f.subs(t, r), r) for r in times]
-    key = lambda vr: (sympy.N(vr[0], 60), sympy.N(vr[1], 60))  # noqa: E731
-    lo = min(values, key=key)
-    hi = max(values, key=lambda vr: (sympy.N(vr[0], 60), -sympy.N(vr[1], 60)))
-    return lo[0], lo[1], hi[0], hi[1]
+def mul(a: Coeffs, b: Coeffs) -> Coeffs:
+    out = [Fraction(0)] * (len(a) + len(b) - 1)
+    for i, x in enumerate(a):
+        for j, y in enumerate(b):
+            out[i + j] += x * y
+    return out
 
 
-def assert_matches(reported: dict, value: sympy.Expr, at: sympy.Expr) -> None:
-    """The reported exact number is ``value`` (attained at ``at``)."""
-    assert abs(reported["approx"] - float(sympy.N(value, 40))) <= 1e-12 * max(1.0, abs(reported["approx"]))
+def scale(a: Coeffs, k: Fraction) -> Coeffs:
+    return [k * x for x in a]
+
+
+def diff(a: Coeffs) -> Coeffs:
+    return [k * a[k] for k in range(1, len(a))] or [Fraction(0)]
+
+
+def horner(a: Coeffs, x: Fraction) -> Fraction:
+    v = Fraction(0)
+    for c in reversed(a):
+        v = v * x + c
+    return v
+
+
+def divides(p: Coeffs, q: Coeffs) -> bool:
+    """Whether p divides q over Q (long division)."""
+    p = list(p)
+    while p and p[-1] == 0:
+        p.pop()
+    r = list(q)
+    while len(r) >= len(p):
+        if r[-1] == 0:
+            r.pop()
+            continue
+        k = r[-1] / p[-1]
+        shift = len(r) - len(p)
+        for i, c in enumerate(p):
+            r[shift + i] -= k * c
+        r.pop()
+    return all(c == 0 for c in r)
+
+
+def fq(x: Fraction | str) -> flint.fmpq:
+    q = Fraction(x)
+    return flint.fmpq(q.numerator, q.denominator)
+
+
+def exact(b: flint.arb) -> tuple[Fraction, Fraction]:
+    def q(x: flint.arb) -> Fraction:
+        m, e = x.man_exp()
+        return Fraction(int(m)) * Fraction(2) ** int(e)
+    return q(b.lower()), q(b.upper())
+
+
+def arb_of(a: Coeffs, x: flint.arb) -> flint.arb:
+    v = flint.arb(0)
+    for c in reversed(a):
+        v = v * x + flint.arb(fq(c))
+    return v
+
+
+def real_roots_in(a: Coeffs, T: Fraction, open_ends: bool) -> list[flint.arb]:
+    """Real roots in [0, T] (or (0, T)) as certified balls, with exact checks of the end points."""
+    p = flint.fmpq_poly([fq(c) for c in a])
+    out = []
+    for z, _ in p.complex_roots():
+        if not z.imag.is_zero():
+            continue
+        lo, hi = exact(z.real)
+        if hi < 0 or lo > T:
+            continue
+        if lo <= 0 <= hi or lo <= T <= hi:
+            # decide exactly whether the root is the end point itself
+            end = Fraction(0) if lo <= 0 <= hi else T
+            assert horner(a, end) == 0 or (lo > 0 and hi < T), "ambiguous root near an end point"
+            if open_ends:
+                continue
+        out.append(z.real)
+    return sorted(out, key=lambda b: float(b.mid()))
+
+
+def in_interval(ball: flint.arb, interval: list[str]) -> bool:
+    lo, hi = exact(ball)
+    return not (hi < Fraction(interval[0]) or lo > Fraction(interval[1]))
+
+
+def independent_extrema(num: Coeffs, den: Coeffs, T: Fraction):
+    """[(value ball, t ball, critical polynomial)] at 0, T and the critical points, and their min and max."""
+    crit = add(mul(diff(num), den), scale(mul(num, diff(den)), Fraction(-1)))
+    cands = [flint.arb(0), flint.arb(fq(T))]
+    if any(crit):
+        cands[1:1] = real_roots_in(crit, T, open_ends=True)
+    values = [arb_of(num, x) / arb_of(den, x) for x in cands]
+    lo = min(range(len(values)), key=lambda i: float(values[i].mid()))
+    hi = max(range(len(values)), key=lambda i: float(values[i].mid()))
+    return (values[lo], cands[lo]), (values[hi], cands[hi]), crit
+
+
+def assert_matches(reported: dict, value: flint.arb, at: flint.arb, crit: Coeffs) -> None:
+    assert abs(reported["approx"] - float(value.mid())) <= 1e-12 * max(1.0, abs(reported["approx"]))
     if "exact" in reported:
-        assert R(reported["exact"]) == sympy.nsimplify(sympy.N(value, 80), rational=True, tolerance=1e-60)
+        assert value.contains(fq(reported["exact"]))
     else:
-        assert in_interval(sympy.N(value, 80), reported["interval"])
-        v = sympy.Symbol("v")
-        p = sympy.Poly(_poly_from_text(reported["poly"], v), v)
-        assert abs(sympy.N(p.eval(sympy.N(value, 80)), 30)) < sympy.Float(10) ** -40 * max(1, p.max_norm())
-        below = [r for r in sympy.Poly(p, v).real_roots() if sympy.N(r, 60) < sympy.N(value, 60)]
-        assert reported["index"] == len(below) + 1
+        assert in_interval(value, reported["interval"])
+        # the value's polynomial changes sign across the isolating interval
+        pv = coefficients_of(reported["poly"], "v")
+        a, b = (Fraction(x) for x in reported["interval"])
+        assert horner(pv, a) * horner(pv, b) < 0
     tt = reported["t"]
     if "exact" in tt:
-        assert R(tt["exact"]) == at
+        assert at.contains(fq(tt["exact"]))
     else:
         assert in_interval(at, tt["interval"])
-        q = sympy.Poly(_poly_from_text(tt["poly"], t), t)
-        assert sympy.Poly(sympy.minimal_polynomial(at, t), t).monic() == q.monic()
+        # an interior extremum: its minimal polynomial divides the critical polynomial
+        assert divides(coefficients_of(tt["poly"], "t"), crit)
 
 
-def _poly_from_text(text: str, var: sympy.Symbol) -> sympy.Expr:
-    # read the answer with the project's own parser, then rebuild it in sympy from exact coefficients
-    p = parse_polynomial(text)
-    name = str(var)
-    total = sympy.Integer(0)
-    for mono, c in p:
-        e = dict(mono).get(name, 0)
-        total += R(c) * var ** e
-    return total
+def coefficients_of(text: str, var: str) -> Coeffs:
+    p = parse_polynomial(text).coefficients(var)
+    return [p[k].constant_value() if k in p else Fraction(0) for k in range(max(p) + 1)]
 
 
-def first_failure(f: sympy.Expr, lower, upper, T) -> sympy.Expr:
-    """First t in [0, T] with f(t) <= lower or f(t) >= upper (strict bounds), by sympy's exact roots."""
-    cands = []
-    for g in (f - R(lower), f - R(upper)):
-        roots = [r for r in sympy.real_roots(sympy.Poly(g, t)) if 0 <= r <= R(T)]
-        cands += roots
-    f0 = f.subs(t, 0)
-    if f0 <= R(lower) or f0 >= R(upper):
-        return sympy.Integer(0)
-    return min(cands, key=lambda r: sympy.N(r, 60)) if cands else None
+def first_failure(f: Coeffs, lower: Fraction, upper: Fraction, T: Fraction) -> flint.arb | None:
+    """First t in [0, T] with f(t) <= lower or f(t) >= upper (strict bounds)."""
+    f0 = horner(f, Fraction(0))
+    if f0 <= lower or f0 >= upper:
+        return flint.arb(0)
+    roots = real_roots_in(add(f, [-lower]), T, False) + real_roots_in(add(f, [-upper]), T, False)
+    return min(roots, key=lambda b: float(b.mid())) if roots else None
 
 
 def vehicle_check(cps: list[str]) -> dict:
@@ -104,15 +189,17 @@ def vehicle_check(cps: list[str]) -> dict:
                                  ["0", "5.5", "2.3", "1.3", "1"]])  # a1 = 5.5, outside the region
 def test_vehicle_checks_match_the_independent_computation(cps):
     out = vehicle_check(cps)
-    V = bezier_expr(cps, 1)
-    u = sympy.expand(sympy.diff(V, t) + V ** 2)
-    umin, tmin, umax, tmax = independent_range(u, sympy.Integer(1), 1)
+    V = bernstein_expansion(cps, Fraction(1))
+    u = add(diff(V), mul(V, V))
+    (umin, tmin), (umax, tmax), crit = independent_extrema(u, [Fraction(1)], Fraction(1))
     c = out["constraints"][0]
-    assert_matches(c["min"], umin, tmin)
-    assert_matches(c["max"], umax, tmax)
-    holds = bool(umin > 0 and umax < 10)
+    assert_matches(c["min"], umin, tmin, crit)
+    assert_matches(c["max"], umax, tmax, crit)
+    holds = exact(umin)[0] > 0 and exact(umax)[1] < 10
+    fails = exact(umin)[1] <= 0 or exact(umax)[0] >= 10
+    assert holds or fails  # the reference decides
     assert c["satisfied"] is holds and out["satisfied"] is holds
-    fail = first_failure(u, 0, 10, 1)
+    fail = first_failure(u, Fraction(0), Fraction(10), Fraction(1))
     if fail is None:
         assert c["first_violation"] is None
     else:
@@ -120,22 +207,23 @@ def test_vehicle_checks_match_the_independent_computation(cps):
         assert fv["attained"] is True  # strict bounds: the failure set is closed
         at = fv["t"]
         if "exact" in at:
-            assert R(at["exact"]) == fail
+            assert fail.contains(fq(at["exact"]))
         else:
             assert in_interval(fail, at["interval"])
-        value_there = u.subs(t, fail)
-        assert fv["bound"] == ("lower" if sympy.N(value_there, 50) < 5 else "upper")
+            bound = [Fraction(0)] if fv["bound"] == "lower" else [Fraction(-10)]
+            assert divides(coefficients_of(at["poly"], "t"), add(u, bound))
+        assert fv["bound"] == ("lower" if float(arb_of(u, fail).mid()) < 5 else "upper")
     # dense exact evaluation never leaves the reported range
-    lo = R(c["min"].get("exact") or c["min"]["interval"][0])
-    hi = R(c["max"].get("exact") or c["max"]["interval"][1])
+    lo = Fraction(c["min"].get("exact") or c["min"]["interval"][0])
+    hi = Fraction(c["max"].get("exact") or c["max"]["interval"][1])
     for k in range(201):
-        assert lo <= u.subs(t, sympy.Rational(k, 200)) <= hi
+        assert lo <= horner(u, Fraction(k, 200)) <= hi
     assert out["conditions"] == [
         {"output": "V", "kind": "initial", "order": 0, "expected": "0", "actual": "0", "satisfied": True},
         {"output": "V", "kind": "final", "order": 0, "expected": "1", "actual": "1", "satisfied": True}]
     samples = out["samples"]
     assert len(samples["t"]) == 201 and samples["t"][-1] == 1.0
-    assert samples["u"][100] == pytest.approx(float(u.subs(t, sympy.Rational(1, 2))), rel=1e-15)
+    assert samples["u"][100] == pytest.approx(float(horner(u, Fraction(1, 2))), rel=1e-15)
     assert samples["V"][0] == 0.0
 
 
@@ -181,7 +269,8 @@ def test_an_irrational_first_violation_is_isolated_exactly():
     c = line(["0", "0", "1"], upper="1/2")["constraints"][0]
     at = c["first_violation"]["t"]
     assert at["poly"] == "2*t^2 - 1" and at["index"] == 2
-    assert in_interval(sympy.sqrt(2) / 2, at["interval"])
+    a, b = (Fraction(x) for x in at["interval"])
+    assert 2 * a * a < 1 < 2 * b * b
     assert c["first_violation"]["attained"] is False
 
 
@@ -191,14 +280,19 @@ def test_rational_signals_against_the_independent_computation():
     out = check_trajectory({"model": "quadrotor_simplified", "horizon": "10",
                             "control_points": {"x": x, "z": z},
                             "constraints": [{"signal": "theta", "lower": "-0.25", "upper": "0.25"}]})
-    X, Z = bezier_expr(x, 10), bezier_expr(z, 10)
-    num, den = sympy.diff(X, t, 2), sympy.diff(Z, t, 2) + sympy.Rational(981, 100)
-    tmin_v, tmin, tmax_v, tmax = independent_range(num, den, 10)
+    T = Fraction(10)
+    X, Z = bernstein_expansion(x, T), bernstein_expansion(z, T)
+    num, den = diff(diff(X)), add(diff(diff(Z)), [Fraction("9.81")])
+    (vmin, tmin), (vmax, tmax), crit = independent_extrema(num, den, T)
     c = out["constraints"][0]
-    assert_matches(c["min"], tmin_v, tmin)
-    assert_matches(c["max"], tmax_v, tmax)
-    assert c["satisfied"] is bool(tmin_v >= -sympy.Rational(1, 4) and tmax_v <= sympy.Rational(1, 4))
+    assert_matches(c["min"], vmin, tmin, crit)
+    assert_matches(c["max"], vmax, tmax, crit)
+    inside = exact(vmin)[0] >= Fraction(-1, 4) and exact(vmax)[1] <= Fraction(1, 4)
+    assert c["satisfied"] is inside
     assert set(out["samples"]) >= {"t", "x", "z", "u1", "theta", "u2"}
+    k = 37
+    tk = T * k / 100
+    assert out["samples"]["theta"][k] == pytest.approx(float(horner(num, tk) / horner(den, tk)), rel=1e-15)
 
 
 def test_a_vanishing_denominator_is_reported():
