@@ -1,10 +1,11 @@
-"""Exact real roots and algebraic numbers, checked against sympy's independent exact root isolation."""
+"""Exact real roots and algebraic numbers, checked against arb's certified root finder and exact identities."""
 
 from __future__ import annotations
 
 import doctest
 from fractions import Fraction
 
+import flint
 import pytest
 from flint import fmpq_poly
 from hypothesis import given, settings
@@ -15,16 +16,29 @@ from bezier import InvalidCurveError, RealAlgebraic, real_roots, value_at
 from bezier.realroots import count_roots, polynomial_enclosure, to_fmpq_poly
 from cad.formula import parse_polynomial
 
-sympy = pytest.importorskip("sympy")
-
 fast = settings(max_examples=40, deadline=None)
 
 
-def sympy_roots(coeffs: list[int], lo: Fraction, hi: Fraction) -> list:
-    t = sympy.Symbol("t")
-    p = sympy.Poly(list(reversed(coeffs)), t)
-    return sorted({r for r in sympy.real_roots(p) if sympy.Rational(lo.numerator, lo.denominator) <= r
-                   <= sympy.Rational(hi.numerator, hi.denominator)}, key=lambda r: sympy.N(r, 50))
+def exact(b: flint.arb) -> tuple[Fraction, Fraction]:
+    def q(x: flint.arb) -> Fraction:
+        m, e = x.man_exp()
+        return Fraction(int(m)) * Fraction(2) ** int(e)
+    return q(b.lower()), q(b.upper())
+
+
+def arb_real_roots(p: fmpq_poly, lo: Fraction, hi: Fraction) -> list[tuple[flint.arb, int]]:
+    """Real roots in [lo, hi] from arb's certified complex root finder (independent of Sturm sequences)."""
+    out = []
+    for z, m in p.complex_roots():
+        if not z.imag.is_zero():
+            continue
+        a, b = exact(z.real)
+        if b < lo or a > hi:
+            continue
+        # the test polynomials keep their roots away from the interval ends
+        assert lo < a and b < hi
+        out.append((z.real, int(m)))
+    return sorted(out, key=lambda r: float(r[0].mid()))
 
 
 def test_square_root_of_two():
@@ -41,25 +55,30 @@ def test_square_root_of_two():
 @fast
 @given(st.lists(st.integers(-6, 6), min_size=2, max_size=7).filter(lambda c: c[-1] != 0),
        st.lists(st.integers(-3, 3), min_size=0, max_size=2))
-def test_real_roots_agree_with_sympy(coeffs, rational_roots):
-    # force some rational and some repeated roots
+def test_real_roots_agree_with_arb(coeffs, rational_roots):
+    # force some rational and some repeated roots; end points that are roots are skipped
     p = fmpq_poly(coeffs)
     for r in rational_roots:
         p = p * fmpq_poly([-r, 1]) ** 2
-    ints = [int(c) for c in p.coeffs()]
-    lo, hi = Fraction(-4), Fraction(7, 2)
+    lo, hi = Fraction(-9, 2), Fraction(7, 2)
+    if any(p(flint.fmpq(x.numerator, x.denominator)) == 0 for x in (lo, hi)):
+        return
+    old = flint.ctx.prec
+    flint.ctx.prec = 200
+    try:
+        theirs = arb_real_roots(p, lo, hi)
+    finally:
+        flint.ctx.prec = old
     mine = real_roots(p, lo, hi)
-    theirs = sympy_roots(ints, lo, hi)
-    assert len(mine) == len(theirs)
-    for (r, mult), s in zip(mine, theirs, strict=True):
-        assert abs(r.approx() - float(sympy.N(s, 30))) < 1e-12
+    assert [m for _, m in mine] == [m for _, m in theirs]
+    for (r, _), (ball, _) in zip(mine, theirs, strict=True):
+        a, b = exact(ball)
+        assert abs(r.approx() - float(ball.mid())) < 1e-12
         if r.is_rational:
-            assert sympy.Rational(r.value.numerator, r.value.denominator) == s
+            assert a <= r.value <= b
         else:
-            a, b = (sympy.Rational(x.numerator, x.denominator) for x in (r.lo, r.hi))
-            assert a < s < b
-        assert mult >= 1
-    assert [r for r, _ in mine] == sorted((r for r, _ in mine), key=lambda x: x.approx())
+            assert not (r.hi < a or r.lo > b)  # the isolating interval meets the certified ball
+    assert all(x < y for (x, _), (y, _) in zip(mine, mine[1:], strict=False))
 
 
 def test_equal_numbers_from_different_intervals_compare_equal():

@@ -11,7 +11,7 @@ import random
 import time
 from fractions import Fraction
 from itertools import pairwise
-from math import comb
+from math import comb, gcd
 from pathlib import Path
 
 import pytest
@@ -30,7 +30,7 @@ from cad.bernstein import (
 )
 from cad.boxes import BoxLimits, approximate, box_volume, certify_box, split_box
 from cad.errors import CadError, FormulaSyntaxError, InvalidInputError, NotSupportedError
-from cad.formula import Quantified, atoms, evaluate_at, parse_formula
+from cad.formula import And, Quantified, Rel, atoms, evaluate_at, parse_formula
 from cad.poly import Poly
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -205,7 +205,7 @@ def homogenized(p: Poly, names: list[str]) -> tuple[list[tuple[int, tuple[int, .
     deg = p.degree()
     den = 1
     for c in p.terms.values():
-        den = den * c.denominator // __import__("math").gcd(den, c.denominator)
+        den = den * c.denominator // gcd(den, c.denominator)
     terms = []
     for mono, c in p.terms.items():
         e = dict(mono)
@@ -213,9 +213,14 @@ def homogenized(p: Poly, names: list[str]) -> tuple[list[tuple[int, tuple[int, .
     return terms, deg
 
 
+def is_conjunction(f) -> bool:
+    return isinstance(f, Rel) or (isinstance(f, And) and all(is_conjunction(a) for a in f.args))
+
+
 def grid_count(formula: str, box: dict, n: int) -> tuple[int, list[tuple[Fraction, Fraction]]]:
     """Feasible cell centres of an n x n grid (exact integer arithmetic) and the feasible points."""
     f = parse_formula(formula)
+    assert is_conjunction(f), "grid counting reads the formula as a conjunction of its atoms"
     names = list(box)
     (x0, x1), (y0, y1) = box[names[0]], box[names[1]]
     rels = [(homogenized(r.poly, names), r.op) for r in atoms(f)]
@@ -457,6 +462,9 @@ def test_convergence_to_the_exact_area(name):
     box = problem_box(p)
     n = 160
     count, feasible = grid_count(p["formula"], box, n)
+    f = parse_formula(p["formula"])
+    names = list(box)
+    assert all(evaluate_at(f, {names[0]: x, names[1]: y}) for x, y in feasible[::97])
     cell = box_volume(box) / (n * n)
     estimate = count * cell
     start = time.perf_counter()
@@ -474,7 +482,6 @@ def test_convergence_to_the_exact_area(name):
     assert ratios[-1] > F(95, 100), f"ratio only reached {float(ratios[-1])}"
     # exact counting on the grid: inner points are feasible, feasible points are in the outer set
     inner_boxes, undecided = result_boxes(out, "inner"), result_boxes(out, "undecided")
-    names = list(box)
     in_inner = 0
     for x, y in feasible:
         pt = {names[0]: x, names[1]: y}

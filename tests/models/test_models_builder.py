@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 import models.builder
 from bezier import BezierCurve
-from cad.formula import Quantified, atoms, evaluate_at, parse_formula, parse_polynomial
+from cad.formula import Const, Quantified, atoms, evaluate_at, parse_formula, parse_polynomial
 from cad.poly import Poly
 from models.builder import build_problem
 from models.errors import InvalidModelError, InvalidProblemError, ModelError, UnknownModelError
@@ -250,6 +250,25 @@ def test_the_chain_of_integrators_takes_its_order_from_the_parameters():
     prob = build_problem(req)
     Y = BezierCurve([0] + [Poly.var(f"y_{j}") for j in range(1, 6)] + [1], 2)
     assert [parse_polynomial(s) for s in prob.signals["u"]] == list(Y.derivative(4).control_points)
+
+
+def test_a_failing_constant_relation_makes_the_formula_false():
+    # u = y'' vanishes on a degree-1 curve, so u >= 1 cannot hold
+    prob = build_problem({"model": "double_integrator", "horizon": "1", "flat_outputs": {"y": {"degree": 1}},
+                          "constraints": [{"signal": "u", "lower": "1", "upper": "2"}]})
+    assert prob.system == ["0 >= 1"]
+    assert parse_formula(prob.formula) == Const(False)
+
+
+def test_denominators_are_taken_positive_at_rest():
+    model = {"flat_outputs": ["y"], "signals": {"a": "1/(1 - y)", "b": "y/(-d(y, 1) - 3)", "c": "1/(-y)"}}
+    base = {"model": model, "horizon": "1", "flat_outputs": {"y": {"degree": 2}}}
+    Y = BezierCurve([Poly.var(f"y_{j}") for j in range(3)])
+    expected = {"a": 1 - Y, "b": Y.derivative() + 3, "c": -Y}  # c vanishes at rest: the written sign stays
+    for name, den in expected.items():
+        prob = build_problem({**base, "constraints": [{"signal": name, "upper": "1"}]})
+        assert [parse_polynomial(s) for s in prob.denominators[name]] == list(den.control_points)
+        assert all(r.endswith("> 0") for r in prob.system[:len(den.control_points)])
 
 
 def test_every_formula_parses():

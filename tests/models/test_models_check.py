@@ -10,7 +10,8 @@ import flint
 import pytest
 
 import models.check
-from cad.formula import parse_polynomial
+from cad.formula import evaluate_at, parse_formula, parse_polynomial
+from models.builder import build_problem
 from models.check import check_trajectory
 from models.errors import InvalidProblemError
 
@@ -345,3 +346,21 @@ def test_invalid_check_requests(change, field):
 
 def test_doctests():
     assert doctest.testmod(models.check).failed == 0
+
+
+def test_the_polygon_verdict_agrees_with_the_builders_formula():
+    base = {"model": "vehicle_longitudinal", "horizon": "1",
+            "flat_outputs": {"V": {"degree": 3, "initial": ["0"], "final": ["1"]}},
+            "constraints": [{"signal": "u", "lower": "0", "upper": "10", "strict": True, "elevate": 2}]}
+    formula = parse_formula(build_problem(base).formula)
+    grid = [Fraction(k, 3) for k in range(-2, 8)]
+    verdicts = set()
+    for a1 in grid[::2]:
+        for a2 in grid[::2]:
+            out = check_trajectory({**base, "control_points": {"V": ["0", str(a1), str(a2), "1"]}, "sample_count": 2})
+            polygon = out["constraints"][0]["control_polygon_satisfied"]
+            assert polygon == evaluate_at(formula, {"V_1": a1, "V_2": a2})
+            if polygon:  # the polygon condition is sufficient
+                assert out["constraints"][0]["satisfied"]
+            verdicts.add(polygon)
+    assert verdicts == {True, False}

@@ -1,0 +1,303 @@
+"""Test-only independent decision procedure: z3's nonlinear real arithmetic.
+
+Given a formula of :mod:`cad.formula` and exact rational values for its free variables,
+:func:`decide` substitutes the values and asks z3 whether the resulting sentence holds.
+It shares nothing with the CAD engine except the AST: polynomials are rebuilt term by term
+as z3 expressions with exact rational constants.
+
+* quantifier-free after substitution: decided exactly with rational arithmetic (no z3 needed);
+* one block of one kind (``exists ...`` or ``forall ...``): z3's QF_NRA solver (nlsat) on the
+  matrix (``forall`` through the negation);
+* anything else (alternations, quantifiers under connectives): z3's ``nlqsat`` tactic on the sentence.
+
+Coordinates may also be real algebraic numbers (:class:`Algebraic`: the k-th real root of an integer
+polynomial, as the engine prints sample points ``root(x^2 - 2, 1)``); they enter z3 as existential
+variables pinned by their defining polynomial and an exact isolating interval (from sympy), which
+determines them uniquely, so the answer stays a decision of the original question.
+
+z3 answers ``unknown`` on time-outs; :func:`decide` then returns ``None`` so callers skip the point
+instead of counting it as agreement.
+"""
+
+from __future__ import annotations
+
+import random
+import re
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Mapping, Sequence, Union
+
+import sympy
+import z3
+
+from cad.formula import (
+    And, Const, Formula, Iff, Implies, Not, Or, Quantified, Rel, evaluate_at, parse_number_text, parse_polynomial,
+)
+from cad.poly import Poly
+
+DEFAULT_TIMEOUT_MS = 10_000
+_X = sympy.Symbol("x")
+
+
+# ---------------------------------------------------------------------------- algebraic numbers
+@dataclass(frozen=True)
+class Algebraic:
+    """The ``index``-th (1-based, ascending) real root of the univariate ``poly`` (a Poly in ``x``)."""
+
+    poly: Poly
+    index: int
+
+    def sympy_poly(self) -> sympy.Poly:
+        return sympy.Poly(poly_to_sympy(self.poly, {"x": _X}), _X)
+
+    def interval(self) -> tuple[Fraction, Fraction]:
+        """An exact closed isolating interval of the root (sympy's real root isolation)."""
+        sp = self.sympy_poly().sqf_part()
+        ivs = sorted((Fraction(int(a.p), int(a.q)), Fraction(int(b.p), int(b.q))) for (a, b), _ in sp.intervals())
+        if not 1 <= self.index <= len(ivs):
+            raise ValueError(f"{self} does not exist: {len(ivs)} real roots")
+        return ivs[self.index - 1]
+
+    def __float__(self) -> float:
+        return float(sympy.CRootOf(self.sympy_poly().sqf_part(), self.index - 1).evalf(30))
+
+    def __str__(self) -> str:
+        return f"root({self.poly}, {self.index})"
+
+
+Value = Union[Fraction, Algebraic]
+_ROOT_TEXT = re.compile(r"^\s*root\((?P<poly>.*),\s*(?P<index>\d+)\s*\)\s*$")
+
+
+def parse_value(text: str) -> Value:
+    """An exact sample coordinate as printed by the engine: ``-3/7`` or ``root(x^2 - 2, 1)``."""
+    m = _ROOT_TEXT.match(text)
+    if m:
+        return Algebraic(parse_polynomial(m.group("poly")), int(m.group("index")))
+    return parse_number_text(text)
+
+
+def poly_to_sympy(p: Poly, env: Mapping[str, object]) -> sympy.Expr:
+    total = sympy.Integer(0)
+    for mono, c in p:
+        t = sympy.Rational(c.numerator, c.denominator)
+        for v, e in mono:
+            t = t * env[v] ** e  # type: ignore[operator]
+        total = total + t
+    return total
+
+
+def real_roots_exact(p: Poly, var: str) -> list[sympy.Expr]:
+    """Distinct real roots (ascending) of a univariate polynomial, as exact sympy numbers."""
+    extra = p.variables() - {var}
+    if extra:
+        raise ValueError(f"{p} is not univariate in {var}")
+    if p.is_constant():
+        return []
+    s = sympy.Symbol(var)
+    sp = sympy.Poly(poly_to_sympy(p, {var: s}), s).sqf_part()
+    return sorted(sympy.real_roots(sp), key=lambda r: sympy.N(r, 50))
+
+
+def bound_value(bound: Mapping[str, object], var: str, prefix: Mapping[str, Fraction] | None = None):
+    """Exact value (sympy) of a cell bound ``{"poly", "index"}`` once earlier variables take rational values;
+    None if the root does not exist there."""
+    p = parse_polynomial(str(bound["poly"]))
+    if prefix:
+        p = p.substitute({v: x for v, x in prefix.items() if v in p.variables()})
+    roots = real_roots_exact(p, var)
+    k = int(bound["index"])  # type: ignore[call-overload]
+    return roots[k - 1] if 1 <= k <= len(roots) else None
+
+
+# ---------------------------------------------------------------------------- random points
+def _small_rationals(lo: Fraction, hi: Fraction) -> list[Fraction]:
+    out = {lo, hi}
+    if lo <= 0 <= hi:
+        out.add(Fraction(0))
+    for d in (1, 2, 3, 4, 5, 8):
+        k0 = int((lo * d) // 1)
+        for k in range(k0, k0 + int((hi - lo) * d) + 2):
+            q = Fraction(k, d)
+            if lo <= q <= hi:
+                out.add(q)
+    return sorted(out)
+
+
+def random_points(box: Mapping[str, tuple[Fraction, Fraction]], n: int, seed: int = 0,
+                  extra: Sequence[Mapping[str, Fraction]] = ()) -> list[dict[str, Fraction]]:
+    """``n`` rational points of the box, biased to corners: every corner (up to 2^3), points with
+    coordinates 0 and small-denominator rationals, then random rationals; ``extra`` points first."""
+    rng = random.Random(seed)
+    names = list(box)
+    lo = {v: Fraction(box[v][0]) for v in names}
+    hi = {v: Fraction(box[v][1]) for v in names}
+    pts: list[dict[str, Fraction]] = [dict(p) for p in extra]
+    corners: list[dict[str, Fraction]] = [{}]
+    for v in names:
+        corners = [dict(c, **{v: x}) for c in corners for x in (lo[v], hi[v])]
+    pts.extend(corners[:8])
+    smalls = {v: _small_rationals(lo[v], hi[v]) for v in names}
+    while len(pts) < n:
+        r = rng.random()
+        p: dict[str, Fraction] = {}
+        for v in names:
+            u = rng.random()
+            if r < 0.4 or u < 0.3:
+                p[v] = rng.choice(smalls[v])
+            elif u < 0.4 and lo[v] <= 0 <= hi[v]:
+                p[v] = Fraction(0)
+            else:
+                den = rng.choice((7, 16, 97, 1000, 65536))
+                p[v] = lo[v] + (hi[v] - lo[v]) * Fraction(rng.randint(0, den), den)
+        pts.append(p)
+    return pts[: max(n, len(extra))]
+
+
+def _rational(c: Fraction) -> z3.ArithRef:
+    c = Fraction(c)
+    return z3.RealVal(f"{c.numerator}/{c.denominator}") if c.denominator != 1 else z3.RealVal(str(c.numerator))
+
+
+def poly_to_z3(p: Poly, env: Mapping[str, object]) -> z3.ArithRef:
+    """The polynomial p as a z3 real expression; ``env`` maps names to z3 terms or rationals."""
+    total: z3.ArithRef | None = None
+    for mono, c in p:
+        term: object = _rational(c)
+        for v, e in mono:
+            val = env[v]
+            factor = _rational(val) if isinstance(val, (int, Fraction)) else val
+            for _ in range(e):
+                term = term * factor  # type: ignore[operator]
+        total = term if total is None else total + term  # type: ignore[operator]
+    return total if total is not None else z3.RealVal(0)
+
+
+def _rel(lhs: z3.ArithRef, op: str) -> z3.BoolRef:
+    zero = z3.RealVal(0)
+    if op == "<":
+        return lhs < zero
+    if op == "<=":
+        return lhs <= zero
+    if op == ">":
+        return lhs > zero
+    if op == ">=":
+        return lhs >= zero
+    if op == "=":
+        return lhs == zero
+    if op == "!=":
+        return lhs != zero
+    raise ValueError(op)
+
+
+def formula_to_z3(f: Formula, env: Mapping[str, object]) -> z3.BoolRef:
+    """The formula as a z3 Boolean term; bound variables become z3 Reals (fresh per binder)."""
+    if isinstance(f, Rel):
+        return _rel(poly_to_z3(f.poly, env), f.op)
+    if isinstance(f, Const):
+        return z3.BoolVal(f.value)
+    if isinstance(f, Not):
+        return z3.Not(formula_to_z3(f.arg, env))
+    if isinstance(f, And):
+        return z3.And([formula_to_z3(a, env) for a in f.args])
+    if isinstance(f, Or):
+        return z3.Or([formula_to_z3(a, env) for a in f.args])
+    if isinstance(f, Implies):
+        return z3.Implies(formula_to_z3(f.lhs, env), formula_to_z3(f.rhs, env))
+    if isinstance(f, Iff):
+        return formula_to_z3(f.lhs, env) == formula_to_z3(f.rhs, env)
+    if isinstance(f, Quantified):
+        inner = dict(env)
+        zs = []
+        for v in f.variables:
+            z = z3.Real(f"q_{v}_{id(f)}")
+            inner[v] = z
+            zs.append(z)
+        body = formula_to_z3(f.body, inner)
+        return z3.ForAll(zs, body) if f.kind == "forall" else z3.Exists(zs, body)
+    raise TypeError(f)
+
+
+def _has_quantifier(f: Formula) -> bool:
+    if isinstance(f, Quantified):
+        return True
+    if isinstance(f, (Rel, Const)):
+        return False
+    if isinstance(f, Not):
+        return _has_quantifier(f.arg)
+    if isinstance(f, (And, Or)):
+        return any(_has_quantifier(a) for a in f.args)
+    if isinstance(f, (Implies, Iff)):
+        return _has_quantifier(f.lhs) or _has_quantifier(f.rhs)
+    raise TypeError(f)
+
+
+def _single_block(f: Formula) -> tuple[str, list[str], Formula] | None:
+    """(kind, variables, quantifier-free matrix) if f is one block of one kind of quantifier."""
+    if not isinstance(f, Quantified):
+        return None
+    kind = f.kind
+    names: list[str] = []
+    body: Formula = f
+    while isinstance(body, Quantified) and body.kind == kind:
+        names.extend(body.variables)
+        body = body.body
+    if _has_quantifier(body):
+        return None
+    return kind, names, body
+
+
+def _answer(solver: z3.Solver) -> z3.CheckSatResult:
+    return solver.check()
+
+
+def decide(f: Formula, point: Mapping[str, Value | int], timeout_ms: int = DEFAULT_TIMEOUT_MS) -> bool | None:
+    """Truth of f at the point (exact values of its free variables); None if z3 cannot tell."""
+    values: dict[str, object] = {}
+    pins: list[z3.BoolRef] = []
+    for v, x in point.items():
+        if isinstance(x, Algebraic):
+            z = z3.Real(f"alg_{v}")
+            a, b = x.interval()
+            pins += [poly_to_z3(x.poly, {"x": z}) == 0, z >= _rational(a), z <= _rational(b)]
+            values[v] = z
+        else:
+            values[v] = Fraction(x)
+    if not _has_quantifier(f) and not pins:
+        return evaluate_at(f, values)  # type: ignore[arg-type]
+    block = ("exists", [], f) if not _has_quantifier(f) else _single_block(f)
+    if block is not None:
+        # the pinned algebraic coordinates are unique, so they may join either kind of block
+        kind, names, matrix = block
+        env: dict[str, object] = dict(values)
+        for v in names:
+            env[v] = z3.Real(f"e_{v}")
+        m = formula_to_z3(matrix, env)
+        s = z3.SolverFor("QF_NRA")
+        s.set("timeout", timeout_ms)
+        s.add(*pins)
+        if kind == "exists":
+            s.add(m)
+            r = s.check()
+            return True if r == z3.sat else False if r == z3.unsat else None
+        s.add(z3.Not(m))
+        r = s.check()
+        return False if r == z3.sat else True if r == z3.unsat else None
+    sentence = formula_to_z3(f, values)
+    alg = [z for z in values.values() if isinstance(z, z3.ArithRef)]
+    if alg:
+        sentence = z3.Exists(alg, z3.And(*pins, sentence))
+    s = z3.Then("simplify", "nlqsat").solver()
+    s.set("timeout", timeout_ms)
+    s.add(sentence)
+    r = s.check()
+    return True if r == z3.sat else False if r == z3.unsat else None
+
+
+def sample_of(cell: Mapping[str, object]) -> dict[str, Value]:
+    """The exact sample point of an output cell."""
+    return {e["var"]: parse_value(e["exact"]) for e in cell["sample"]}  # type: ignore[index,union-attr]
+
+
+__all__ = ["Algebraic", "bound_value", "decide", "formula_to_z3", "parse_value", "poly_to_z3", "random_points",
+           "real_roots_exact", "sample_of"]
