@@ -396,13 +396,7 @@ def _sturm_sequence(K: NumberField, a: KPoly) -> list[KPoly]:
 
 def kpoly_sturm_count(K: NumberField, a: KPoly, lo: Fraction, hi: Fraction) -> int:
     """Number of distinct real roots of a in (lo, hi], lo and hi not roots (Sturm's theorem)."""
-    seq = [kpoly_trim(list(a))]
-    seq.append(kpoly_derivative(K, seq[0]))
-    while seq[-1] and len(seq[-1]) > 1:
-        r = kpoly_divmod_rem(K, seq[-2], seq[-1])
-        if not r:
-            break
-        seq.append([K.reduce(-c) for c in r])
+    seq = _sturm_sequence(K, a)
 
     def variations(x: Fraction) -> int:
         signs = [K.sign(kpoly_eval_rational(K, p, x)) for p in seq if p]
