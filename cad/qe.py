@@ -15,6 +15,7 @@ from fractions import Fraction
 from typing import Any, Callable, Mapping, Sequence
 
 from .algebraic import Coordinate, coord_text
+from .poly import Poly
 from .cells import coerce_point, contains as cells_contain, contains_float as cells_contain_float, exact_number
 from .errors import InvalidInputError, NotSupportedError
 from .flintbridge import from_flint, make_context, to_flint
@@ -215,12 +216,18 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
     stats["projection_factors"] = pset.count()
     stats["projection_factors_per_level"] = {order[k - 1]: len(pset.levels[k]) for k in range(1, len(order) + 1)}
 
+    bounds = _constant_bounds(matrix, order[0])
+    if bounds is not None:
+        pruned = prune_level_one(pset, bounds)
+        stats["level1_factors_outside_bounds"] = pruned
+    open_set = all(r.op in ("<", ">", "!=") for r in _atoms(matrix)) and all(k == "exists" for k in quant_kinds)
+    stats["open_set"] = open_set
     quant = [None] * (nfree + 1) + [kind for kind, vs in blocks for _ in vs]  # quant[level]
     lifter = Lifter(pset, deadline, opts.cell_budget, sections=not opts.full_dimensional_only,
                     progress=progress, time_budget=opts.time_budget)
     t_lift = time.monotonic()
     root = Cell(0, None, None, "root")
-    _build(root, matrix, atom_data, lifter, quant, len(order), nfree)
+    _build(root, matrix, atom_data, lifter, quant, len(order), nfree, open_set)
     stats["seconds_lifting"] = round(time.monotonic() - t_lift, 6)
     stats["cells_built"] = lifter.cells
 
@@ -248,6 +255,67 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
     stats["seconds_total"] = round(time.monotonic() - t0, 6)
     truth = None
     return QeResult(free_order, params, truth, cells, formula_text, status, stats, input_text)
+
+
+def _constant_bounds(matrix: Formula, var: str) -> tuple[Fraction | None, Fraction | None] | None:
+    """Closed interval for ``var`` implied by the relations c*var + d op 0 of a top-level conjunction."""
+    rels = matrix.args if isinstance(matrix, And) else (matrix,)
+    lo: Fraction | None = None
+    hi: Fraction | None = None
+    for r in rels:
+        if not isinstance(r, Rel) or r.op not in ("<", "<=", ">", ">=", "=") or r.poly.variables() != {var}:
+            continue
+        if r.poly.degree(var) != 1:
+            continue
+        co = r.poly.coefficients(var)
+        c = co[1].constant_value()
+        d = co.get(0, Poly()).constant_value() if 0 in co else Fraction(0)
+        root = -d / c
+        op = r.op if c > 0 else {"<": ">", "<=": ">=", ">": "<", ">=": "<=", "=": "="}[r.op]
+        if op in ("<", "<=", "="):
+            hi = root if hi is None or root < hi else hi
+        if op in (">", ">=", "="):
+            lo = root if lo is None or root > lo else lo
+    if lo is None and hi is None:
+        return None
+    return lo, hi
+
+
+def prune_level_one(pset: ProjectionSet, bounds: tuple[Fraction | None, Fraction | None]) -> int:
+    """Drop derived level-1 factors without real roots in the closed interval ``bounds``.
+
+    Sound because every level-1 cell outside the interval falsifies a relation of the top-level
+    conjunction and is decided there, so roots outside it never matter.
+    """
+    from .algebraic import compare, real_roots
+    from .flintbridge import to_univariate, univariate_factors
+
+    lo, hi = bounds
+    kept = []
+    dropped = 0
+    for fac in pset.levels[1]:
+        if fac.origin == "input":
+            kept.append(fac)
+            continue
+        inside = False
+        for h in univariate_factors(to_univariate(fac.poly, 0)):
+            for r in real_roots(h):
+                if (lo is None or compare(r, lo) >= 0) and (hi is None or compare(r, hi) <= 0):
+                    inside = True
+                    break
+            if inside:
+                break
+        if inside:
+            kept.append(fac)
+        else:
+            dropped += 1
+    for i, fac in enumerate(kept):
+        fac.id = i
+    pset.levels[1] = kept
+    pset.index = {k: v for k, v in pset.index.items() if v[0] != 1}
+    for fac in kept:
+        pset.index[str(fac.poly)] = (1, fac.id)
+    return dropped
 
 
 def _deadline_check(deadline: float | None, budget: float | None) -> Callable[[], None]:
@@ -307,7 +375,8 @@ def _eval3(f: Formula, signs_of: Callable[[int], int | None]) -> bool | None:
     raise TypeError(f"unexpected node {type(f).__name__} in the matrix")
 
 
-def _build(cell: Cell, matrix: Formula, atom_data: dict, lifter: Lifter, quant: list, n: int, nfree: int) -> bool:
+def _build(cell: Cell, matrix: Formula, atom_data: dict, lifter: Lifter, quant: list, n: int, nfree: int,
+           open_set: bool = False) -> bool:
     path = cell.path()
     j = cell.level
 
@@ -335,22 +404,29 @@ def _build(cell: Cell, matrix: Formula, atom_data: dict, lifter: Lifter, quant: 
     children = lifter.lift(cell)
     cell.children = children
     q = quant[j + 1]
+
+    def build(ch: Cell) -> bool:
+        return _build(ch, matrix, atom_data, lifter, quant, n, nfree, open_set)
+
     if q == "exists":
-        res = False
-        for ch in children:
-            if _build(ch, matrix, atom_data, lifter, quant, n, nfree):
-                res = True
-                break
+        # over an open set a true section has true neighbouring sectors: sectors suffice
+        order_ = [c for c in children if c.kind == "sector"] if open_set else children
+        res = any(build(ch) for ch in order_)
     elif q == "forall":
-        res = True
-        for ch in children:
-            if not _build(ch, matrix, atom_data, lifter, quant, n, nfree):
-                res = False
-                break
+        res = all(build(ch) for ch in children)
     else:
         res = False
         for ch in children:
-            if _build(ch, matrix, atom_data, lifter, quant, n, nfree):
+            if ch.kind == "sector" and build(ch):
+                res = True
+        for i, ch in enumerate(children):
+            if ch.kind != "section":
+                continue
+            if open_set and not (children[i - 1].truth and children[i + 1].truth):
+                # a point of an open set has a neighbourhood inside it, which meets both neighbours
+                ch.truth = False
+                continue
+            if build(ch):
                 res = True
     if j >= nfree:
         cell.children = None  # quantified stacks are not part of the answer: free the memory
