@@ -43,7 +43,7 @@ class Cell:
     """A cell of the CAD tree; level j means j coordinates are fixed."""
 
     __slots__ = ("level", "parent", "coord", "kind", "lower", "upper", "root", "signs", "truth",
-                 "children", "_field", "position", "nullified")
+                 "children", "_field", "position", "nullified", "false_leaves")
 
     def __init__(self, level: int, parent: Optional["Cell"], coord: Coordinate | None, kind: str):
         self.level = level
@@ -59,6 +59,7 @@ class Cell:
         self._field: tuple[NumberField | None, list[Rep]] | None = None
         self.position = 0
         self.nullified: dict[int, tuple[int, ...]] = {}
+        self.false_leaves: set[tuple[int, ...]] | None = None  # sign vectors of unbuilt false leaves
 
     def coords(self) -> list[Coordinate]:
         out: list[Coordinate] = []
@@ -267,6 +268,7 @@ class Lifter:
         self.cell_budget = cell_budget
         self.sections = sections
         self.cells = 0
+        self.record_false = True
         self.time_budget = time_budget
         self.progress = progress
         self._last_progress = time.monotonic()
@@ -295,8 +297,14 @@ class Lifter:
             return c
         return hit
 
-    def lift(self, cell: Cell) -> list[Cell]:
-        """The stack over ``cell``: sectors and sections of level cell.level + 1."""
+    def lift(self, cell: Cell, keep: Callable[[list[int], str], bool] | None = None,
+             stop_at_true: bool = False, stop_at_false: bool = False) -> list[Cell] | None:
+        """The stack over ``cell``: sectors and sections of level cell.level + 1.
+
+        With ``keep(signs, kind)`` (for leaves), only the cells it accepts are built and their
+        truth is set; ``stop_at_true`` returns at the first accepted cell, ``stop_at_false``
+        returns None at the first rejected one.
+        """
         k = cell.level + 1
         factors = self.pset.levels[k]
         coords = cell.coords()
@@ -377,46 +385,83 @@ class Lifter:
         for fid, mine in enumerate(roots_of):
             for key in mine:
                 zero_at[pos[key]].append(fid)
-        # build the stack
+        nf = len(factors)
+
+        def sector_signs_at(i: int, x: Coordinate) -> list[int]:
+            if rational:
+                s = list(by_sector[i])
+            else:
+                s = [0 if fid in nullified else _sign_kpoly_at(K, residues[fid], x)  # type: ignore[arg-type]
+                     for fid in range(nf)]
+            for fid in nullified:
+                s[fid] = 0
+            return s
+
+        def section_signs_at(i: int, info: RootInfo) -> list[int]:
+            if rational:
+                s = list(by_sector[i + 1])
+                for fid in zero_at[i]:
+                    s[fid] = 0
+            else:
+                key = _key(info.value)
+                s = [0 if key in root_sets[fid] else
+                     _sign_kpoly_at(K, residues[fid], info.value)  # type: ignore[arg-type]
+                     for fid in range(nf)]
+            for fid in nullified:
+                s[fid] = 0
+            return s
+
+        # build the stack; with ``keep``, cells that keep() rejects are counted but not built
         stack: list[Cell] = []
+        position = 0
         prev: RootInfo | None = None
         for i in range(len(infos) + 1):
             nxt = infos[i] if i < len(infos) else None
-            x = between(prev.value if prev else None, nxt.value if nxt else None)
-            sec = Cell(k, cell, x, "sector")
-            sec.lower, sec.upper = prev, nxt
-            sec.nullified = nullified
-            if rational:
-                sec.signs = list(by_sector[i])
-                for fid in nullified:
-                    sec.signs[fid] = 0
-            else:
-                sec.signs = [0 if fid in nullified else _sign_kpoly_at(K, residues[fid], x)  # type: ignore[arg-type]
-                             for fid in range(len(factors))]
+            x: Coordinate | None = None
+            if keep is None or not rational:
+                x = between(prev.value if prev else None, nxt.value if nxt else None)
+            signs = sector_signs_at(i, x)  # type: ignore[arg-type]
             self._tick(k)
-            stack.append(sec)
+            verdict = keep(signs, "sector") if keep is not None else None
+            if keep is None or verdict:
+                if x is None:
+                    x = between(prev.value if prev else None, nxt.value if nxt else None)
+                sec = Cell(k, cell, x, "sector")
+                sec.lower, sec.upper = prev, nxt
+                sec.nullified = nullified
+                sec.signs = signs
+                sec.position = position
+                sec.truth = verdict
+                stack.append(sec)
+                if verdict and stop_at_true:
+                    return stack
+            elif verdict is False:
+                if stop_at_false:
+                    return None
+                if self.record_false:
+                    cell.false_leaves = (cell.false_leaves or set()) | {tuple(signs)}
+            position += 1
             if nxt is not None and self.sections:
-                sc = Cell(k, cell, nxt.value, "section")
-                sc.root = nxt
-                sc.nullified = nullified
-                key = _key(nxt.value)
-                if rational:
-                    sc.signs = list(by_sector[i + 1])
-                    for fid in nullified:
-                        sc.signs[fid] = 0
-                    for fid in zero_at[i]:
-                        sc.signs[fid] = 0
-                else:
-                    sc.signs = [
-                        0 if (fid in nullified or key in root_sets[fid]) else
-                        _sign_kpoly_at(K, residues[fid], nxt.value)  # type: ignore[arg-type]
-                        for fid in range(len(factors))
-                    ]
+                signs = section_signs_at(i, nxt)
                 self._tick(k)
-                stack.append(sc)
+                verdict = keep(signs, "section") if keep is not None else None
+                if keep is None or verdict:
+                    sc = Cell(k, cell, nxt.value, "section")
+                    sc.root = nxt
+                    sc.nullified = nullified
+                    sc.signs = signs
+                    sc.position = position
+                    sc.truth = verdict
+                    stack.append(sc)
+                    if verdict and stop_at_true:
+                        return stack
+                elif verdict is False:
+                    if stop_at_false:
+                        return None
+                    if self.record_false:
+                        cell.false_leaves = (cell.false_leaves or set()) | {tuple(signs)}
+                position += 1
             prev = nxt
-        for i, c in enumerate(stack):
-            c.position = i
         return stack
 
 

@@ -401,9 +401,39 @@ def _build(cell: Cell, matrix: Formula, atom_data: dict, lifter: Lifter, quant: 
         return t
     if j == n:
         raise AssertionError("formula undecided at a full-dimensional sample point")
-    children = lifter.lift(cell)
-    cell.children = children
     q = quant[j + 1]
+    if j + 1 == n:
+        # leaves: evaluate from the signs and build only the true cells
+        def keep(signs: list[int], kind: str) -> bool:
+            def leaf_sign(aid: int) -> int | None:
+                sgn, items = atom_data[aid]
+                s = sgn
+                for lvl, fid, e in items:
+                    v = signs[fid] if lvl == n else path[lvl - 1].signs[fid]
+                    if v == 0:
+                        return 0
+                    if v < 0 and e % 2:
+                        s = -s
+                return s
+
+            t = _eval3(matrix, leaf_sign)
+            assert t is not None
+            return t
+
+        if q == "forall":
+            got = lifter.lift(cell, keep, stop_at_false=True)
+            res = got is not None
+            cell.children = None
+        else:
+            got = lifter.lift(cell, keep, stop_at_true=(q == "exists"))
+            assert got is not None
+            res = bool(got)
+            cell.children = got if j < nfree else None
+        cell.truth = res
+        return res
+    children = lifter.lift(cell)
+    assert children is not None
+    cell.children = children
 
     def build(ch: Cell) -> bool:
         return _build(ch, matrix, atom_data, lifter, quant, n, nfree, open_set)

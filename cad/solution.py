@@ -25,8 +25,12 @@ def _leaves(root: Cell, nfree: int) -> list[tuple[tuple[int, ...], bool]]:
 
     def walk(cell: Cell, prefix: list[int]) -> None:
         here = prefix + [1 << (s + 1) for s in cell.signs] if cell.level > 0 else prefix
+        if cell.false_leaves and cell.level < nfree:
+            for signs in cell.false_leaves:
+                out.append((tuple(here + [1 << (s + 1) for s in signs]), False))
         if cell.children is None or cell.level >= nfree:
-            out.append((tuple(here), bool(cell.truth)))
+            if cell.level > 0 or cell.children is None:
+                out.append((tuple(here), bool(cell.truth)))
             return
         for ch in cell.children:
             walk(ch, here)
