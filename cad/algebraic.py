@@ -455,16 +455,7 @@ def extend_field(K: NumberField | None, reps: Sequence[Rep], beta: RealAlgebraic
             continue  # c does not separate the conjugates
         eta = _identify_root(r_uni, lambda: beta.ball() + c * K.theta.ball(), beta, K.theta)
         K2 = NumberField(eta)
-        # gcd over Q(eta) of m(t) and q(eta - c t) is t - theta
-        coeffs_t: dict[int, fmpq_poly] = {}
-        for e, v in q_shift.to_dict().items():
-            coeffs_t[e[0]] = coeffs_t.get(e[0], fmpq_poly(0)) + fmpq_poly([0] * e[1] + [v])
-        qk = kpoly_trim([K2.reduce(coeffs_t.get(i, fmpq_poly(0))) for i in range(max(coeffs_t) + 1)])
-        mk = [fmpq_poly([fmpq(a)]) for a in K.theta.coeffs]
-        g = kpoly_gcd(K2, mk, qk)
-        if len(g) != 2:
-            continue
-        theta_rep = K2.reduce(-g[0])
+        theta_rep = _theta_in_eta(K, beta, c, K2)
         beta_rep = K2.reduce(fmpq_poly([0, 1]) - theta_rep * c)
         new_reps: list[Rep] = []
         for a in reps:
@@ -475,6 +466,24 @@ def extend_field(K: NumberField | None, reps: Sequence[Rep], beta: RealAlgebraic
         new_reps.append(beta_rep)
         return K2, new_reps
     raise CannotDecideError("no separating element found for a primitive element")
+
+
+def _theta_in_eta(K: NumberField, beta: RealAlgebraic, c: int, K2: NumberField) -> fmpq_poly:
+    """theta as a polynomial in eta = beta + c*theta.
+
+    With R(z, s) = Res_t(m(t), q(z - s*t)), R(beta + s*theta, s) vanishes identically in s, so
+    theta = -R_s(eta, c) / R_z(eta, c); R_z(eta, c) != 0 because eta is a simple root of R(z, c).
+    """
+    from flint import fmpq_mpoly_ctx
+
+    ctx = fmpq_mpoly_ctx.get(("t", "z", "s"), "lex")
+    t, z, s = ctx.gens()
+    m_t = sum((fmpq(a) * t**i for i, a in enumerate(K.theta.coeffs)), ctx.from_dict({}))
+    q_s = sum((fmpq(a) * (z - s * t) ** i for i, a in enumerate(beta.coeffs)), ctx.from_dict({}))
+    R = m_t.resultant(q_s, "t")
+    Rz = _mpoly_to_poly(R.derivative("z").subs({"s": fmpq(c)}), 1)
+    Rs = _mpoly_to_poly(R.derivative("s").subs({"s": fmpq(c)}), 1)
+    return K2.reduce(-K2.mul(K2.reduce(Rs), K2.inv(K2.reduce(Rz))))
 
 
 def _shifts():
