@@ -436,26 +436,34 @@ def fraction_of(x: fmpq) -> Fraction:
 Rep = Union[Fraction, fmpq_poly]  # a coordinate as a rational or as an element of Q(theta)
 
 
-def extend_field(K: NumberField | None, reps: Sequence[Rep], beta: RealAlgebraic
-                 ) -> tuple[NumberField, list[Rep]]:
-    """A primitive element of Q(theta, beta): the new field and every coordinate re-expressed in it."""
+def extend_field(K: NumberField | None, reps: Sequence[Rep], beta: RealAlgebraic,
+                 relative: KPoly | None = None) -> tuple[NumberField, list[Rep]]:
+    """A primitive element of Q(theta, beta): the new field and every coordinate re-expressed in it.
+
+    ``relative``, a polynomial over K = Q(theta) vanishing at beta, keeps the degrees small:
+    [Q(theta, beta) : Q] <= deg(m) * deg(relative), often far below deg(m) * deg(beta).
+    """
     from flint import fmpq_mpoly_ctx
 
     if K is None:
         K2 = NumberField(RealAlgebraic(beta.coeffs, beta.index, beta.lo, beta.hi))
         return K2, [*reps, fmpq_poly([0, 1])]
+    if relative is None or len(relative) - 1 >= beta.degree:
+        relative = kpoly_of_integer_poly(beta.poly)
+    else:
+        relative = kpoly_squarefree(K, relative)
     ctx = fmpq_mpoly_ctx.get(("t", "z"), "lex")
     t, z = ctx.gens()
     m_t = sum((fmpq(c) * t**i for i, c in enumerate(K.theta.coeffs)), ctx.from_dict({}))
     for c in _shifts():
-        q_shift = sum((fmpq(a) * (z - c * t) ** i for i, a in enumerate(beta.coeffs)), ctx.from_dict({}))
+        q_shift = _relative_in(ctx, relative, z - c * t)
         r = m_t.resultant(q_shift, "t")
         r_uni = _mpoly_to_poly(r, 1)
         if r_uni.gcd(r_uni.derivative()).degree() > 0:
             continue  # c does not separate the conjugates
         eta = _identify_root(r_uni, lambda: beta.ball() + c * K.theta.ball(), beta, K.theta)
         K2 = NumberField(eta)
-        theta_rep = _theta_in_eta(K, beta, c, K2)
+        theta_rep = _theta_in_eta(K, relative, c, K2)
         beta_rep = K2.reduce(fmpq_poly([0, 1]) - theta_rep * c)
         new_reps: list[Rep] = []
         for a in reps:
@@ -468,10 +476,10 @@ def extend_field(K: NumberField | None, reps: Sequence[Rep], beta: RealAlgebraic
     raise CannotDecideError("no separating element found for a primitive element")
 
 
-def _theta_in_eta(K: NumberField, beta: RealAlgebraic, c: int, K2: NumberField) -> fmpq_poly:
-    """theta as a polynomial in eta = beta + c*theta.
+def _theta_in_eta(K: NumberField, relative: KPoly, c: int, K2: NumberField) -> fmpq_poly:
+    """theta as a polynomial in eta = beta + c*theta, beta a root of ``relative`` over Q(theta).
 
-    With R(z, s) = Res_t(m(t), q(z - s*t)), R(beta + s*theta, s) vanishes identically in s, so
+    With R(z, s) = Res_t(m(t), g(t, z - s*t)), R(beta + s*theta, s) vanishes identically in s, so
     theta = -R_s(eta, c) / R_z(eta, c); R_z(eta, c) != 0 because eta is a simple root of R(z, c).
     """
     from flint import fmpq_mpoly_ctx
@@ -479,11 +487,50 @@ def _theta_in_eta(K: NumberField, beta: RealAlgebraic, c: int, K2: NumberField) 
     ctx = fmpq_mpoly_ctx.get(("t", "z", "s"), "lex")
     t, z, s = ctx.gens()
     m_t = sum((fmpq(a) * t**i for i, a in enumerate(K.theta.coeffs)), ctx.from_dict({}))
-    q_s = sum((fmpq(a) * (z - s * t) ** i for i, a in enumerate(beta.coeffs)), ctx.from_dict({}))
-    R = m_t.resultant(q_s, "t")
+    g = _relative_in(ctx, relative, z - s * t)
+    R = m_t.resultant(g, "t")
     Rz = _mpoly_to_poly(R.derivative("z").subs({"s": fmpq(c)}), 1)
     Rs = _mpoly_to_poly(R.derivative("s").subs({"s": fmpq(c)}), 1)
     return K2.reduce(-K2.mul(K2.reduce(Rs), K2.inv(K2.reduce(Rz))))
+
+
+def _relative_in(ctx, relative: KPoly, x):
+    """The polynomial sum_j a_j(t) x^j of Q[t][x] for relative = [a_0(theta), a_1(theta), ...]."""
+    t = ctx.gens()[0]
+    out = ctx.from_dict({})
+    xp = ctx.from_dict({(0,) * len(ctx.names()): 1})
+    for a in relative:
+        coeff = sum((fmpq(v) * t**i for i, v in enumerate(a.coeffs()) if v), ctx.from_dict({}))
+        out = out + coeff * xp
+        xp = xp * x
+    return out
+
+
+def kpoly_squarefree(K: NumberField, a: KPoly) -> KPoly:
+    """a / gcd(a, a') in K[x]: the same roots, each simple."""
+    a = kpoly_trim(list(a))
+    g = kpoly_gcd(K, a, kpoly_derivative(K, a))
+    if len(g) <= 1:
+        return a
+    return kpoly_quotient(K, a, g)
+
+
+def kpoly_quotient(K: NumberField, a: KPoly, b: KPoly) -> KPoly:
+    """Quotient of a by b in K[x] (exact division expected)."""
+    a = kpoly_trim(list(a))
+    b = kpoly_trim(list(b))
+    inv_lc = K.inv(b[-1])
+    db = len(b) - 1
+    q = [fmpq_poly(0) for _ in range(max(0, len(a) - db))]
+    while a and len(a) - 1 >= db:
+        c = K.mul(a[-1], inv_lc)
+        shift = len(a) - 1 - db
+        q[shift] = c
+        for i, bc in enumerate(b):
+            a[i + shift] = K.reduce(a[i + shift] - K.mul(c, bc))
+        a[-1] = fmpq_poly(0)
+        kpoly_trim(a)
+    return kpoly_trim(q)
 
 
 def _shifts():

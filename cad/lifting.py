@@ -43,7 +43,7 @@ class Cell:
     """A cell of the CAD tree; level j means j coordinates are fixed."""
 
     __slots__ = ("level", "parent", "coord", "kind", "lower", "upper", "root", "signs", "truth",
-                 "children", "_field", "position", "nullified", "false_leaves")
+                 "children", "_field", "position", "nullified", "false_leaves", "relative")
 
     def __init__(self, level: int, parent: Optional["Cell"], coord: Coordinate | None, kind: str):
         self.level = level
@@ -60,6 +60,7 @@ class Cell:
         self.position = 0
         self.nullified: dict[int, tuple[int, ...]] = {}
         self.false_leaves: set[tuple[int, ...]] | None = None  # sign vectors of unbuilt false leaves
+        self.relative: KPoly | None = None  # a polynomial over the parent's field vanishing at coord
 
     def coords(self) -> list[Coordinate]:
         out: list[Coordinate] = []
@@ -89,7 +90,7 @@ class Cell:
                 if isinstance(self.coord, Fraction):
                     self._field = (K, [*reps, self.coord])
                 else:
-                    self._field = extend_field(K, reps, self.coord)
+                    self._field = extend_field(K, reps, self.coord, self.relative)
         return self._field
 
     @property
@@ -448,6 +449,8 @@ class Lifter:
                 if keep is None or verdict:
                     sc = Cell(k, cell, nxt.value, "section")
                     sc.root = nxt
+                    if not rational and nxt.describers:
+                        sc.relative = residues[nxt.describers[0][0]]
                     sc.nullified = nullified
                     sc.signs = signs
                     sc.position = position
