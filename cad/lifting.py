@@ -314,6 +314,8 @@ class Lifter:
         reps: list[Rep] = []
         if not rational:
             K, reps = cell.field()
+            if keep is not None and K is not None and K.degree >= LARGE_FIELD:
+                return self._leaves_over_field(cell, K, reps, keep, stop_at_true, stop_at_false)
         residues: list = []
         nullified: dict[int, tuple[int, ...]] = {}
         roots_of: list[list[tuple]] = []
@@ -466,6 +468,88 @@ class Lifter:
                 position += 1
             prev = nxt
         return stack
+
+
+    def _leaves_over_field(self, cell: Cell, K: NumberField, reps: list[Rep],
+                           keep: Callable[[list[int], str], bool], stop_at_true: bool,
+                           stop_at_false: bool) -> list[Cell] | None:
+        """Leaf stack over a point of a large field: roots isolated over K, no norms (see leaves)."""
+        from .leaves import coordinate_of, isolate_kroots, merge_roots
+
+        k = cell.level + 1
+        factors = self.pset.levels[k]
+        residues: list[KPoly] = []
+        nullified: dict[int, tuple[int, ...]] = {}
+        groups = []
+        for fac in factors:
+            R, nu = _field_residue(fac.poly, K, reps, k)
+            residues.append(R)
+            if any(nu):
+                nullified[fac.id] = nu
+            groups.append(isolate_kroots(K, R, fac.id) if len(R) > 1 else [])
+        roots = merge_roots(K, groups)
+        nf = len(factors)
+
+        def signs_at(x: Fraction) -> list[int]:
+            return [0 if fid in nullified else K.sign(kpoly_eval_rational(K, residues[fid], x))
+                    for fid in range(nf)]
+
+        infos = [RootInfo(r, [o for o in r.owners if o[0] not in nullified],  # type: ignore[arg-type]
+                          [(o[0], o[1], nullified[o[0]]) for o in r.owners if o[0] in nullified])
+                 for r in roots]
+        stack: list[Cell] = []
+        position = 0
+        prev = None
+        for i in range(len(roots) + 1):
+            nxt = roots[i] if i < len(roots) else None
+            x = between(prev.hi if prev else None, nxt.lo if nxt else None)
+            signs = signs_at(x)
+            self._tick(k)
+            verdict = keep(signs, "sector")
+            if verdict:
+                sec = Cell(k, cell, x, "sector")
+                sec.lower = infos[i - 1] if i > 0 else None
+                sec.upper = infos[i] if i < len(roots) else None
+                sec.nullified = nullified
+                sec.signs = signs
+                sec.position = position
+                sec.truth = True
+                stack.append(sec)
+                if stop_at_true:
+                    return stack
+            elif stop_at_false:
+                return None
+            elif self.record_false:
+                cell.false_leaves = (cell.false_leaves or set()) | {tuple(signs)}
+            position += 1
+            if nxt is not None and self.sections:
+                owners = {o[0] for o in nxt.owners}
+                signs = [0 if (fid in nullified or fid in owners) else
+                         K.sign(kpoly_eval_rational(K, residues[fid], nxt.lo)) for fid in range(nf)]
+                self._tick(k)
+                verdict = keep(signs, "section")
+                if verdict:
+                    value = coordinate_of(K, nxt)
+                    info = RootInfo(value, infos[i].describers, infos[i].nullified_describers)
+                    sc = Cell(k, cell, value, "section")
+                    sc.root = info
+                    sc.nullified = nullified
+                    sc.signs = signs
+                    sc.position = position
+                    sc.truth = True
+                    stack.append(sc)
+                    if stop_at_true:
+                        return stack
+                elif stop_at_false:
+                    return None
+                elif self.record_false:
+                    cell.false_leaves = (cell.false_leaves or set()) | {tuple(signs)}
+                position += 1
+            prev = nxt
+        return stack
+
+
+LARGE_FIELD = 6  # from this degree of Q(theta) on, leaf stacks avoid norms
 
 
 def _key(r: Coordinate) -> tuple:

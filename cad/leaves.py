@@ -1,0 +1,178 @@
+"""Leaf stacks over sample points in a large number field, without norms.
+
+At the last level only the order of the roots and the signs between them matter. Over
+K = Q(theta) of high degree the norm Res_t(m, R_f) is expensive, so the real roots of each
+residue R_f in K[x] are isolated directly by Sturm sequences over K (exact signs of elements
+of K) on rational intervals; roots of different factors are separated by bisection, and a
+shared root is recognised exactly through gcd over K. Only a true section cell needs its
+coordinate as a Q-algebraic number, which is then computed from the norm.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from typing import Callable
+
+from flint import arb, fmpq_poly
+
+from .algebraic import (
+    Coordinate, KPoly, NumberField, _sturm_sequence, between, eval_fmpq_poly_arb, kpoly_eval_rational,
+    kpoly_gcd, kpoly_squarefree, kpoly_trim, real_roots,
+)
+from .flintbridge import univariate_factors, working_precision
+
+
+class KRoot:
+    """The unique root of the square-free R over K in [lo, hi] (lo == hi: a rational root)."""
+
+    __slots__ = ("R", "lo", "hi", "owners", "K")
+
+    def __init__(self, R: KPoly, lo: Fraction, hi: Fraction, owner: int):
+        self.R = R
+        self.lo = lo
+        self.hi = hi
+        self.owners: list[tuple[int, int]] = [(owner, 0)]
+        self.K: NumberField | None = None
+
+    def __float__(self) -> float:
+        K = self.K
+        assert K is not None
+        while self.hi - self.lo > Fraction(1, 2**52) * (1 + abs(self.lo)):
+            self.refine(K)
+        return float((self.lo + self.hi) / 2)
+
+    def refine(self, K: NumberField) -> None:
+        if self.lo == self.hi:
+            return
+        mid = (self.lo + self.hi) / 2
+        v = K.sign(kpoly_eval_rational(K, self.R, mid))
+        if v == 0:
+            self.lo = self.hi = mid
+            return
+        if v == K.sign(kpoly_eval_rational(K, self.R, self.lo)):
+            self.lo = mid
+        else:
+            self.hi = mid
+
+
+def _variations(K: NumberField, seq: list[KPoly], x: Fraction) -> int:
+    signs = [K.sign(kpoly_eval_rational(K, p, x)) for p in seq if p]
+    signs = [s for s in signs if s]
+    return sum(1 for s, t in zip(signs, signs[1:]) if s != t)
+
+
+def _cauchy_bound(K: NumberField, R: KPoly) -> Fraction:
+    th = K.theta.ball()
+    with working_precision(128):
+        lead = abs(eval_fmpq_poly_arb(R[-1], th))
+        m = arb(0)
+        for c in R[:-1]:
+            m = m.max(abs(eval_fmpq_poly_arb(c, th)))
+        b = 1 + m / lead
+    up = b.upper()
+    mant, exp = up.mid().man_exp()
+    return Fraction(int(mant)) * Fraction(2) ** int(exp) + 1
+
+
+def isolate_kroots(K: NumberField, R: KPoly, owner: int) -> list[KRoot]:
+    """Disjoint rational isolating intervals of the distinct real roots of R in K[x], ascending."""
+    R = kpoly_squarefree(K, kpoly_trim(list(R)))
+    if len(R) <= 1:
+        return []
+    seq = _sturm_sequence(K, R)
+    B = _cauchy_bound(K, R)
+    out: list[KRoot] = []
+    todo = [(-B, B, _variations(K, seq, -B), _variations(K, seq, B))]
+    while todo:
+        lo, hi, vlo, vhi = todo.pop()
+        c = vlo - vhi
+        if c == 0:
+            continue
+        if c == 1:
+            out.append(KRoot(R, lo, hi, owner))
+            continue
+        for w in (Fraction(1, 2), Fraction(1, 3), Fraction(2, 3), Fraction(1, 5), Fraction(4, 5)):
+            mid = lo + (hi - lo) * w
+            if not kpoly_eval_rational(K, R, mid).is_zero():
+                break
+        vm = _variations(K, seq, mid)
+        todo.append((lo, mid, vlo, vm))
+        todo.append((mid, hi, vm, vhi))
+    out.sort(key=lambda r: r.lo)
+    for i, r in enumerate(out):
+        r.owners = [(owner, i + 1)]
+        r.K = K
+    return out
+
+
+def _same_root(K: NumberField, a: KRoot, b: KRoot) -> bool:
+    """Whether two overlapping isolated roots are equal (exact, through their gcd over K)."""
+    lo, hi = max(a.lo, b.lo), min(a.hi, b.hi)
+    if a.lo == a.hi and b.lo == b.hi:
+        return a.lo == b.lo
+    g = kpoly_gcd(K, a.R, b.R)
+    if len(g) <= 1:
+        return False
+    if lo == hi:
+        return kpoly_eval_rational(K, g, lo).is_zero()
+    seq = _sturm_sequence(K, g)
+    # endpoints might be roots of g only if they are the exact rational root of a or b
+    if kpoly_eval_rational(K, g, lo).is_zero() or kpoly_eval_rational(K, g, hi).is_zero():
+        return True
+    return _variations(K, seq, lo) - _variations(K, seq, hi) == 1
+
+
+def merge_roots(K: NumberField, groups: list[list[KRoot]]) -> list[KRoot]:
+    """All roots of all factors, distinct, ascending, with pairwise disjoint intervals."""
+    roots = [r for g in groups for r in g]
+    for _ in range(10000):
+        roots.sort(key=lambda r: r.lo)
+        clash = None
+        for a, b in zip(roots, roots[1:]):
+            if b.lo <= a.hi:
+                clash = (a, b)
+                break
+        if clash is None:
+            return roots
+        a, b = clash
+        if a.R is b.R:
+            a.refine(K)
+            b.refine(K)
+            continue
+        wa, wb = a.hi - a.lo, b.hi - b.lo
+        if max(wa, wb) < Fraction(1, 2**40) * (1 + abs(a.lo)) and _same_root(K, a, b):
+            a.owners.extend(b.owners)
+            if b.hi - b.lo < a.hi - a.lo:
+                a.lo, a.hi = b.lo, b.hi
+            roots.remove(b)
+            continue
+        if wa >= wb:
+            a.refine(K)
+        else:
+            b.refine(K)
+    raise RuntimeError("root separation did not terminate")
+
+
+def coordinate_of(K: NumberField, root: KRoot) -> Coordinate:
+    """The root as an exact Q-algebraic number (via the norm of its residue)."""
+    from .lifting import _norm
+
+    if root.lo == root.hi:
+        return root.lo
+    N = _norm(K, root.R)
+    cands: list[Coordinate] = []
+    for h in univariate_factors(N):
+        cands.extend(real_roots(h))
+    while True:
+        inside = [c for c in cands
+                  if (root.lo <= c <= root.hi if isinstance(c, Fraction) else (c.hi >= root.lo and c.lo <= root.hi))]
+        if len(inside) == 1:
+            return inside[0]
+        for c in inside:
+            if not isinstance(c, Fraction):
+                c.refine(4)
+        root.refine(K)
+        cands = inside
+
+
+__all__ = ["KRoot", "isolate_kroots", "merge_roots", "coordinate_of", "between", "fmpq_poly"]
