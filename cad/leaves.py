@@ -22,13 +22,45 @@ from .algebraic import (
 from .flintbridge import univariate_factors, working_precision
 
 
+def sturm_sequence_ff(K: NumberField, a: KPoly) -> list[KPoly]:
+    """A Sturm sequence of a in K[x] without inverses in K.
+
+    Each remainder is replaced by a pseudo-remainder scaled by an even power of the divisor's
+    leading coefficient, a positive factor, so sign variations (Sturm's theorem, counting
+    distinct roots even when a is not square-free) are unchanged.
+    """
+    seq = [kpoly_trim(list(a))]
+    seq.append(kpoly_trim([K.reduce(seq[0][i] * i) for i in range(1, len(seq[0]))]))
+    while seq[-1] and len(seq[-1]) > 1:
+        num, den = seq[-2], seq[-1]
+        r = [c for c in num]
+        lc = den[-1]
+        steps = 0
+        while r and len(r) >= len(den):
+            lead = r[-1]
+            shift = len(r) - len(den)
+            r = [K.mul(lc, c) for c in r]
+            for i, d in enumerate(den):
+                r[i + shift] = K.reduce(r[i + shift] - K.mul(lead, d))
+            r[-1] = fmpq_poly(0)
+            kpoly_trim(r)
+            steps += 1
+        if steps % 2:
+            r = [K.mul(lc, c) for c in r]
+        if not r:
+            break
+        seq.append([K.reduce(-c) for c in r])
+    return seq
+
+
 class KRoot:
-    """The unique root of the square-free R over K in [lo, hi] (lo == hi: a rational root)."""
+    """The unique root of R over K in (lo, hi] (lo == hi: a rational root)."""
 
-    __slots__ = ("R", "lo", "hi", "owners", "K")
+    __slots__ = ("R", "lo", "hi", "owners", "K", "seq")
 
-    def __init__(self, R: KPoly, lo: Fraction, hi: Fraction, owner: int):
+    def __init__(self, R: KPoly, lo: Fraction, hi: Fraction, owner: int, seq: list[KPoly] | None = None):
         self.R = R
+        self.seq = seq
         self.lo = lo
         self.hi = hi
         self.owners: list[tuple[int, int]] = [(owner, 0)]
@@ -45,14 +77,14 @@ class KRoot:
         if self.lo == self.hi:
             return
         mid = (self.lo + self.hi) / 2
-        v = K.sign(kpoly_eval_rational(K, self.R, mid))
-        if v == 0:
+        if kpoly_eval_rational(K, self.R, mid).is_zero():
             self.lo = self.hi = mid
             return
-        if v == K.sign(kpoly_eval_rational(K, self.R, self.lo)):
-            self.lo = mid
-        else:
+        assert self.seq is not None
+        if _variations(K, self.seq, self.lo) - _variations(K, self.seq, mid) == 1:
             self.hi = mid
+        else:
+            self.lo = mid
 
 
 def _variations(K: NumberField, seq: list[KPoly], x: Fraction) -> int:
@@ -76,10 +108,10 @@ def _cauchy_bound(K: NumberField, R: KPoly) -> Fraction:
 
 def isolate_kroots(K: NumberField, R: KPoly, owner: int) -> list[KRoot]:
     """Disjoint rational isolating intervals of the distinct real roots of R in K[x], ascending."""
-    R = kpoly_squarefree(K, kpoly_trim(list(R)))
+    R = kpoly_trim(list(R))
     if len(R) <= 1:
         return []
-    seq = _sturm_sequence(K, R)
+    seq = sturm_sequence_ff(K, R)
     B = _cauchy_bound(K, R)
     out: list[KRoot] = []
     todo = [(-B, B, _variations(K, seq, -B), _variations(K, seq, B))]
@@ -89,7 +121,7 @@ def isolate_kroots(K: NumberField, R: KPoly, owner: int) -> list[KRoot]:
         if c == 0:
             continue
         if c == 1:
-            out.append(KRoot(R, lo, hi, owner))
+            out.append(KRoot(R, lo, hi, owner, seq))
             continue
         for w in (Fraction(1, 2), Fraction(1, 3), Fraction(2, 3), Fraction(1, 5), Fraction(4, 5)):
             mid = lo + (hi - lo) * w
