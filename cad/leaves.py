@@ -32,25 +32,41 @@ def sturm_sequence_ff(K: NumberField, a: KPoly) -> list[KPoly]:
     seq = [kpoly_trim(list(a))]
     seq.append(kpoly_trim([K.reduce(seq[0][i] * i) for i in range(1, len(seq[0]))]))
     while seq[-1] and len(seq[-1]) > 1:
-        num, den = seq[-2], seq[-1]
-        r = [c for c in num]
-        lc = den[-1]
-        steps = 0
-        while r and len(r) >= len(den):
-            lead = r[-1]
-            shift = len(r) - len(den)
-            r = [K.mul(lc, c) for c in r]
-            for i, d in enumerate(den):
-                r[i + shift] = K.reduce(r[i + shift] - K.mul(lead, d))
-            r[-1] = fmpq_poly(0)
-            kpoly_trim(r)
-            steps += 1
-        if steps % 2:
-            r = [K.mul(lc, c) for c in r]
+        r = positive_pseudo_remainder(K, seq[-2], seq[-1])
         if not r:
             break
         seq.append([K.reduce(-c) for c in r])
     return seq
+
+
+def positive_pseudo_remainder(K: NumberField, num: KPoly, den: KPoly) -> KPoly:
+    """c * (num mod den) with c an even power of lc(den), so c > 0; no inverse in K is needed."""
+    r = [c for c in num]
+    lc = den[-1]
+    steps = 0
+    while r and len(r) >= len(den):
+        lead = r[-1]
+        shift = len(r) - len(den)
+        r = [K.mul(lc, c) for c in r]
+        for i, d in enumerate(den):
+            r[i + shift] = K.reduce(r[i + shift] - K.mul(lead, d))
+        r[-1] = fmpq_poly(0)
+        kpoly_trim(r)
+        steps += 1
+    if steps % 2:
+        r = [K.mul(lc, c) for c in r]
+    return r
+
+
+def gcd_up_to_unit(K: NumberField, a: KPoly, b: KPoly) -> KPoly:
+    """A gcd of a and b in K[x] (some non-zero multiple of the monic one), without inverses."""
+    a = kpoly_trim(list(a))
+    b = kpoly_trim(list(b))
+    if len(a) < len(b):
+        a, b = b, a
+    while b:
+        a, b = b, positive_pseudo_remainder(K, a, b)
+    return a
 
 
 class KRoot:
@@ -142,12 +158,12 @@ def _same_root(K: NumberField, a: KRoot, b: KRoot) -> bool:
     lo, hi = max(a.lo, b.lo), min(a.hi, b.hi)
     if a.lo == a.hi and b.lo == b.hi:
         return a.lo == b.lo
-    g = kpoly_gcd(K, a.R, b.R)
+    g = gcd_up_to_unit(K, a.R, b.R)
     if len(g) <= 1:
         return False
     if lo == hi:
         return kpoly_eval_rational(K, g, lo).is_zero()
-    seq = _sturm_sequence(K, g)
+    seq = sturm_sequence_ff(K, g)
     # endpoints might be roots of g only if they are the exact rational root of a or b
     if kpoly_eval_rational(K, g, lo).is_zero() or kpoly_eval_rational(K, g, hi).is_zero():
         return True
