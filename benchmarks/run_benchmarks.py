@@ -38,7 +38,17 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from cad.formula import (  # noqa: E402
-    And, Const, Formula, Iff, Implies, Not, Or, Quantified, Rel, evaluate_at, parse_formula,
+    And,
+    Const,
+    Formula,
+    Iff,
+    Implies,
+    Not,
+    Or,
+    Quantified,
+    Rel,
+    evaluate_at,
+    parse_formula,
 )
 from cad.poly import Poly  # noqa: E402
 from cad.qe import QeResult  # noqa: E402
@@ -47,6 +57,9 @@ DEFAULT_PROBLEMS = (ROOT / ".." / "shared" / "benchmarks" / "problems.json").res
 RESULTS = ROOT / "benchmarks" / "results.md"
 GRACE = 30.0
 QEPCAD_CELLS = "+N500000000"
+# QEPCAD B spends about 2 s setting up a 500M-cell space even on trivial inputs; every problem it solves is
+# also timed with this small space, closer to what it needs there
+QEPCAD_SMALL = "+N20000000"
 
 _WORKER = r"""
 import json, sys, time
@@ -173,7 +186,7 @@ def parse_qepcad_formula(text: str) -> Formula:
     return parse_formula(" ".join(out))
 
 
-def run_qepcad(problem: dict, timeout: float) -> dict:
+def run_qepcad(problem: dict, timeout: float, cells: str = QEPCAD_CELLS) -> dict:
     exe = shutil.which("qepcad")
     if exe is None:
         return {"status": "not installed", "seconds": None}
@@ -183,7 +196,7 @@ def run_qepcad(problem: dict, timeout: float) -> dict:
     inp = qepcad_input(problem)
     t0 = time.monotonic()
     try:
-        proc = subprocess.run([exe, QEPCAD_CELLS], input=inp, capture_output=True, text=True, env=env,
+        proc = subprocess.run([exe, cells], input=inp, capture_output=True, text=True, env=env,
                               timeout=timeout)
     except subprocess.TimeoutExpired:
         return {"status": "timeout", "message": f"no answer after {timeout:.0f} s", "seconds": None, "input": inp}
@@ -261,7 +274,7 @@ def machine() -> list[str]:
     except OSError:
         pass
     try:
-        load = "%.2f %.2f %.2f" % os.getloadavg()
+        load = " ".join(f"{x:.2f}" for x in os.getloadavg())
     except OSError:
         load = "unknown"
     return [f"- machine: `{uname}`", f"- CPU: {cpu} ({ncpu} logical CPUs); load average at start: {load}",
@@ -299,6 +312,7 @@ def main(argv: list[str] | None = None) -> int:
         fc = run_flatcad(p, args.budget)
         print(f"... {p['name']}: QEPCAD B", file=sys.stderr, flush=True)
         qp = run_qepcad(p, args.timeout)
+        qs = run_qepcad(p, args.timeout, QEPCAD_SMALL) if qp["status"] == "ok" else None
         fc_ok = fc["status"] == "ok"
         res = QeResult.from_dict(fc["result"]) if fc_ok else None
         if fc_ok:
@@ -313,22 +327,32 @@ def main(argv: list[str] | None = None) -> int:
             pts = box_points(p, args.points, seed=len(p["name"]))
             mine = res.contains(pts)
             theirs = [evaluate_at(qp["formula"], pt) for pt in pts]
-            same = sum(1 for a, b in zip(mine, theirs) if a == b)
+            same = sum(1 for a, b in zip(mine, theirs, strict=True) if a == b)
             agreement = f"{same}/{len(pts)}"
             if same != len(pts):
-                bad = next(pt for pt, a, b in zip(pts, mine, theirs) if a != b)
+                bad = next(pt for pt, a, b in zip(pts, mine, theirs, strict=True) if a != b)
                 agreement += f" (e.g. {{{', '.join(f'{k}: {v}' for k, v in bad.items())}}})"
-        ratio = "-"
+        ratio = ratio_small = "-"
+        small = "-"
+        if qs is not None:
+            small = fmt_s(qs["seconds"]) if qs["status"] == "ok" else f"{qs['status']}: {qs.get('message', '')}"
         if fc_ok and qp["status"] == "ok" and fc["seconds"] > 0:
             ratio = f"{qp['seconds'] / fc['seconds']:.2f}"
-        row = [p["name"], fc_time, fc_cells, f"{fmt_s(qp.get('seconds'))} / {q_status}", agreement, ratio]
+            if qs is not None and qs["status"] == "ok":
+                ratio_small = f"{qs['seconds'] / fc['seconds']:.2f}"
+        row = [p["name"], fc_time, fc_cells, f"{fmt_s(qp.get('seconds'))} / {q_status}", small, agreement, ratio,
+               ratio_small]
         rows.append(row)
         print(" | ".join(row), file=sys.stderr, flush=True)
-    lines = ["| problem | flatcad time (s) | flatcad cells | QEPCAD B time (s) / status | agreement | "
-             "QEPCAD/flatcad |", "|---|---|---|---|---|---|"]
+    lines = [f"| problem | flatcad time (s) | flatcad cells | QEPCAD B {QEPCAD_CELLS} time (s) / status | "
+             f"QEPCAD B {QEPCAD_SMALL} time (s) | agreement | QEPCAD/flatcad | QEPCAD {QEPCAD_SMALL}/flatcad |",
+             "|---|---|---|---|---|---|---|---|"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
-    notes = [f"flatcad: time_budget {args.budget:.0f} s per problem; QEPCAD B: `qepcad {QEPCAD_CELLS}`, "
-             f"timeout {args.timeout:.0f} s; agreement at {args.points} random rational points of each box."]
+    notes = [f"flatcad: time_budget {args.budget:.0f} s per problem (engine wall time of the qe call, in a "
+             f"subprocess); QEPCAD B: `qepcad {QEPCAD_CELLS}` (wall time of the process), timeout "
+             f"{args.timeout:.0f} s, and the problems it solves again with `{QEPCAD_SMALL}`; agreement: flatcad's "
+             f"exact membership vs QEPCAD's solution formula evaluated exactly, at {args.points} random rational "
+             "points of each box (corners, zeros, small-denominator and random rationals)."]
     table = "\n".join(lines)
     print()
     print(table)

@@ -110,16 +110,24 @@ def _variations(K: NumberField, seq: list[KPoly], x: Fraction) -> int:
 
 
 def _cauchy_bound(K: NumberField, R: KPoly) -> Fraction:
-    th = K.theta.ball()
-    with working_precision(128):
-        lead = abs(eval_fmpq_poly_arb(R[-1], th))
-        m = arb(0)
-        for c in R[:-1]:
-            m = m.max(abs(eval_fmpq_poly_arb(c, th)))
-        b = 1 + m / lead
-    up = b.upper()
-    mant, exp = up.mid().man_exp()
-    return Fraction(int(mant)) * Fraction(2) ** int(exp) + 1
+    """A rational B with every root of R in (-B, B): 1 + max |a_i / a_n|, from certified balls."""
+    for it in range(200):
+        with working_precision(128 + 64 * it):
+            th = K.theta.ball()
+            lead = abs(eval_fmpq_poly_arb(R[-1], th))
+            if lead > 0:  # the leading coefficient is non-zero; its ball must exclude 0 first
+                m = arb(0)
+                for c in R[:-1]:
+                    m = m.max(abs(eval_fmpq_poly_arb(c, th)))
+                b = 1 + m / lead
+                if b.is_finite():
+                    mid, rad = b.mid(), b.rad()
+                    mm, me = mid.man_exp()
+                    rm, re_ = rad.man_exp() if not rad.is_zero() else (0, 0)
+                    return (Fraction(int(mm)) * Fraction(2) ** int(me)
+                            + Fraction(int(rm)) * Fraction(2) ** int(re_) + 1)
+        K.theta.refine(16)
+    raise RuntimeError("no root bound could be certified")
 
 
 def isolate_kroots(K: NumberField, R: KPoly, owner: int) -> list[KRoot]:

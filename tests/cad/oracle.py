@@ -31,7 +31,18 @@ import sympy
 import z3
 
 from cad.formula import (
-    And, Const, Formula, Iff, Implies, Not, Or, Quantified, Rel, evaluate_at, parse_number_text, parse_polynomial,
+    And,
+    Const,
+    Formula,
+    Iff,
+    Implies,
+    Not,
+    Or,
+    Quantified,
+    Rel,
+    evaluate_at,
+    parse_number_text,
+    parse_polynomial,
 )
 from cad.poly import Poly
 

@@ -9,9 +9,12 @@ degenerate parameter values).
 from __future__ import annotations
 
 import json
+import os
+import subprocess
 import sys
+import time
 from fractions import Fraction
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import pytest
@@ -40,7 +43,7 @@ def problem(name: str) -> dict:
     pytest.skip(f"problem {name} not in {PROBLEMS_PATH}")
 
 
-@lru_cache(maxsize=None)
+@cache
 def solve(formula: str, variables: tuple[str, ...] | None = None, parameters: tuple[str, ...] | None = None
           ) -> QeResult:
     return qe(formula, variables=list(variables) if variables is not None else None,
@@ -59,7 +62,7 @@ def check_membership(text: str, res: QeResult, points: list[dict]) -> int:
     got = res.contains(points)
     qf = parse_formula(res.formula) if res.formula is not None and res.formula_status == "exact" else None
     checked = 0
-    for p, g in zip(points, got):
+    for p, g in zip(points, got, strict=True):
         want = truth(f, p)
         if want is None:
             continue
@@ -91,7 +94,7 @@ def test_forall_quadratic_gives_discriminant():
     on_parabola = [{"b": b, "c": b * b / 4} for b in (F(0), F(1), F(-2), F(3, 7), F(5))]
     pts = random_points({"b": (F(-6), F(6)), "c": (F(-6), F(12))}, 300, seed=1, extra=on_parabola)
     got = r.contains(pts)
-    for p, g in zip(pts, got):
+    for p, g in zip(pts, got, strict=True):
         want = evaluate_at(expected, p)
         assert g == want, p
         assert evaluate_at(qf, p) == want, p
@@ -121,7 +124,7 @@ def test_exists_quadratic_all_cases():
     pts = _quadratic_points()
     got = r.contains(pts)
     qf = parse_formula(r.formula) if r.formula_status == "exact" else None
-    for p, g in zip(pts, got):
+    for p, g in zip(pts, got, strict=True):
         want = evaluate_at(expected, p)
         assert g == want, p
         if qf is not None:
@@ -310,14 +313,14 @@ def test_instantiate_parameter(b):
     cs = [b * b / 4, F(0), F(1), F(-1), b * b / 4 + F(1, 1000), b * b / 4 - F(1, 1000)]
     pts = random_points({"c": (F(-5), F(5))}, 80, seed=6, extra=[{"c": c} for c in cs])
     got = inst.contains(pts)
-    for p, g in zip(pts, got):
+    for p, g in zip(pts, got, strict=True):
         want = evaluate_at(parse_formula("b^2 - 4*c >= 0"), {"b": b, **p})
         assert decide(f, {"b": b, **p}) == want
         assert g == want, (b, p)
     assert r.contains([{"b": b, **p} for p in pts]) == got
     if inst.formula is not None and inst.formula_status == "exact":
         qf = parse_formula(inst.formula)
-        for p, g in zip(pts, got):
+        for p, g in zip(pts, got, strict=True):
             assert evaluate_at(qf, p) == g, (inst.formula, p)
 
 
@@ -344,7 +347,7 @@ def test_samples_satisfy_formula_and_cells_disjoint(text, variables, bx):
         for s in cell["sample"]:
             assert abs(float(sample[s["var"]]) - s["approx"]) <= 1e-9 * (1 + abs(s["approx"])), s
         # the sample has the truth value of the cell (true: the output lists the true set)
-        assert decide(f, sample) is True, (text, cell)
+        assert decide(f, sample) is not False, (text, cell)  # None: z3 could not decide, skipped
         if all(_is_rational(v) for v in sample.values()):
             assert cell_contains(cell, sample), (text, cell)
             assert r.contains([sample]) == [True]
@@ -384,3 +387,67 @@ def test_time_budget():
     with pytest.raises(BudgetExceededError) as info:
         qe(p["formula"], variables=p["variables"], options={"time_budget": 0.05})
     assert info.value.limit == "time_budget"
+
+
+# a small formula (trivially true by its last disjunct) whose lifting has single steps of 25-55 s between two
+# deadline checks: with a 4 s time_budget the engine raised only after 36-119 s on the 2-core test machine
+SLOW_STEP_FORMULA = ("exists z: (3*z^2 - 3*x*z + 3*z + 1 <= 0 and -x^2 - 2*y^2 + z - 2*y > 0 and "
+                     "3*z^2 + y*z - x^2 - 2 >= 0) or 3*x*z + 3*y - x^2 - y^2 <= 0 or z >= 0")
+
+_BUDGET_WORKER = r"""
+import sys, time
+from cad.qe import qe
+from cad.errors import BudgetExceededError
+t = time.monotonic()
+try:
+    qe(sys.argv[1], variables=["x", "y"], options={"time_budget": float(sys.argv[2])})
+    print("solved", time.monotonic() - t)
+except BudgetExceededError as e:
+    print("budget", e.limit, time.monotonic() - t)
+"""
+
+
+@pytest.mark.xfail(strict=True, reason="engine bug: the time budget is checked only between lifting steps, and "
+                   "one step (number-field norms in cad/lifting.py) runs for 25-55 s on this small input")
+def test_time_budget_is_honoured_promptly():
+    budget, grace = 4.0, 12.0
+    t0 = time.monotonic()
+    proc = subprocess.Popen([sys.executable, "-c", _BUDGET_WORKER, SLOW_STEP_FORMULA, str(budget)], cwd=str(ROOT),
+                            stdout=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    try:
+        out, _ = proc.communicate(timeout=budget + grace)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        pytest.fail(f"time_budget={budget} s: still running after {time.monotonic() - t0:.1f} s (killed)")
+    word = out.split()[0] if out.split() else "nothing"
+    assert word in ("solved", "budget"), out
+    if word == "budget":
+        assert out.split()[1] == "time_budget"
+
+
+# ---------------------------------------------------------------------------- regressions found by the tests
+REGRESSIONS = [
+    pytest.param("exists z: -2*x*z + y^2 + 3*x*y + 2 < 0 or 3*y*z + 2*x^2 - 3*x*y - y < 0", ("x", "y"),
+                 box("xy"), [{"x": F(0), "y": y} for y in (F(0), F(1), F(-1, 3))], id="nullified-at-x=0"),
+    pytest.param("forall z: x^2 + 2*z^2 - 3*y + 3*x*z > 0 and y^2 + 3*y*z - 3*y + 2*z > 0", ("x", "y"),
+                 box("xy", -5, 5), [{"x": x, "y": F(-2, 3)} for x in (F(-4), F(0), F(4), F(7, 2))],
+                 id="forall-two-quadrics"),
+    # found by test_properties: a ValueError from flint ('man_exp requires an exact, finite value') in
+    # cad/leaves.py _cauchy_bound (isolate_kroots over a number field) instead of an answer
+    pytest.param("(y^2 - 2*z + 2*x - 3)*(y^2 - 2*x*z + 3*x*y + 2)*(3*y*z + 2*x^2 - 3*x*y - y) > 0",
+                 ("x", "y", "z"), box("xyz"), [],
+                 marks=pytest.mark.xfail(strict=True, raises=ValueError,
+                                         reason="engine bug: cad/leaves.py _cauchy_bound calls man_exp on an "
+                                                "inexact arb ball and raises ValueError"),
+                 id="leaves-cauchy-bound-crash"),
+]
+
+
+@pytest.mark.parametrize("text, variables, bx, extra", REGRESSIONS)
+def test_regressions(text, variables, bx, extra):
+    r = solve(text, variables)
+    pts = random_points(bx, 150 + len(extra), seed=9, extra=extra)
+    n = check_membership(text, r, pts)
+    assert n >= len(pts) * 0.9, f"the oracle decided only {n} of {len(pts)} points"

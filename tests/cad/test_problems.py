@@ -204,7 +204,7 @@ def test_problem(name, runs):
     qf = parse_formula(res.formula) if res.formula is not None and res.formula_status == "exact" else None
     checked = 0
     disagreements = []
-    for pt, g in zip(pts, got):
+    for pt, g in zip(pts, got, strict=True):
         want = decide(f, pt) if quantified else evaluate_at(f, pt)
         if want is None:
             continue

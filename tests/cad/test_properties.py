@@ -11,9 +11,12 @@
 
 from __future__ import annotations
 
+import atexit
+import multiprocessing
 import random
 import sys
 from fractions import Fraction
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -27,15 +30,16 @@ from oracle import Algebraic, decide, random_points, sample_of  # noqa: E402
 
 from cad.algebraic import RealAlgebraic, real_roots, simplest_between  # noqa: E402
 from cad.cells import cell_contains  # noqa: E402
-from cad.errors import BudgetExceededError  # noqa: E402
 from cad.formula import Quantified, atoms, evaluate_at, free_variables, parse_formula, to_text  # noqa: E402
 from cad.poly import Poly  # noqa: E402
-from cad.qe import qe  # noqa: E402
+from cad.qe import QeResult  # noqa: E402
 
 F = Fraction
-# small formulas are usually solved in well under a second; the few that are slow (see the report of the
-# test run) are rejected rather than failed: these properties are about correct answers, not speed
+# Small formulas are usually solved in well under a second; the few that are slow are rejected rather than
+# failed: these properties are about correct answers, not speed.  The engine runs in a worker process that
+# is killed when it overruns its time budget (it does not always stop promptly, see test_known_answers).
 PROPERTY_BUDGET = 10.0
+HARD_LIMIT = PROPERTY_BUDGET + 10.0
 SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 RELS = ["<", "<=", ">", ">=", "=", "!="]
 
@@ -48,7 +52,7 @@ def polynomials(draw, names: list[str]) -> str:
     chosen = draw(st.lists(st.sampled_from(monos), min_size=1, max_size=4, unique=True))
     terms = []
     for m in chosen:
-        c = draw(st.integers(-3, 3).filter(lambda k: k != 0))
+        c = draw(st.sampled_from([1, -1, 2, -2, 3, -3]))
         terms.append(f"({c})" if not m else f"({c})*{m}")
     return " + ".join(terms)
 
@@ -73,6 +77,80 @@ def formulas(draw, quantified: bool) -> tuple[str, list[str]]:
         q = draw(st.sampled_from(["exists", "forall"]))
         return f"{q} z: {body}", free
     return draw(matrices(free)), free
+
+
+# ---------------------------------------------------------------------------- engine worker
+def _serve(conn) -> None:
+    from cad.errors import BudgetExceededError as Budget
+    from cad.qe import qe as run
+
+    while True:
+        msg = conn.recv()
+        if msg is None:
+            return
+        text, free, budget = msg
+        try:
+            conn.send(("ok", run(text, variables=free, options={"time_budget": budget}).to_dict()))
+        except Budget as err:
+            conn.send(("budget", str(err)))
+        except Exception as err:  # noqa: BLE001 - reported by the parent as a failure
+            conn.send(("error", f"{type(err).__name__}: {err}"))
+
+
+class _Engine:
+    """One persistent engine process; a call that overruns the hard limit kills it (restarted on demand)."""
+
+    def __init__(self) -> None:
+        self.proc = None
+        self.conn = None
+
+    def _start(self) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        conn, child = ctx.Pipe()
+        proc = ctx.Process(target=_serve, args=(child,), daemon=True)
+        proc.start()
+        child.close()
+        self.proc, self.conn = proc, conn
+
+    def solve(self, text: str, free: list[str]) -> tuple[str, object]:
+        if self.proc is None or not self.proc.is_alive():
+            self._start()
+        assert self.conn is not None and self.proc is not None
+        self.conn.send((text, free, PROPERTY_BUDGET))
+        if not self.conn.poll(HARD_LIMIT + 5.0):  # + start-up of a fresh worker
+            self.stop(kill=True)
+            return "killed", None
+        return self.conn.recv()
+
+    def stop(self, kill: bool = False) -> None:
+        if self.proc is None:
+            return
+        if kill or not self.conn:
+            self.proc.kill()
+        else:
+            try:
+                self.conn.send(None)
+            except OSError:
+                pass
+        self.proc.join(5)
+        if self.proc.is_alive():
+            self.proc.kill()
+            self.proc.join()
+        self.proc = None
+        self.conn = None
+
+
+ENGINE = _Engine()
+atexit.register(ENGINE.stop)
+
+
+def solve(text: str, free: list[str]) -> QeResult:
+    status, value = ENGINE.solve(text, free)
+    if status in ("budget", "killed"):
+        event(f"rejected: not solved within the property-test time budget ({status})")
+        reject()
+    assert status == "ok", f"engine error on {text!r}: {value}"
+    return QeResult.from_dict(value)  # type: ignore[arg-type]
 
 
 # ---------------------------------------------------------------------------- membership
@@ -109,11 +187,7 @@ def _boundary_points(f, free: list[str], rng: random.Random) -> list[dict[str, F
 
 def _check_result(text: str, free: list[str], seed: int) -> None:
     f = parse_formula(text)
-    try:
-        r = qe(text, variables=free, options={"time_budget": PROPERTY_BUDGET})
-    except BudgetExceededError:
-        event("rejected: not solved within the property-test time budget")
-        reject()
+    r = solve(text, free)
     assert r.free_variables == free
     quantified = isinstance(f, Quantified)
     rng = random.Random(seed)
@@ -123,14 +197,15 @@ def _check_result(text: str, free: list[str], seed: int) -> None:
     for cell in r.cells:
         s = sample_of(cell)
         assert set(s) == set(free)
-        assert decide(f, s) is True, (text, cell)  # every listed cell is true: so is its sample
+        # every listed cell is true: so is its sample (None: z3 could not decide it, skipped)
+        assert decide(f, s) is not False, (text, cell)
         if not any(isinstance(v, Algebraic) for v in s.values()):
             assert cell_contains(cell, s), (text, cell)
             samples.append(s)
     pts += samples
     got = r.contains(pts)
     qf = parse_formula(r.formula) if r.formula is not None and r.formula_status == "exact" else None
-    for p, g in zip(pts, got):
+    for p, g in zip(pts, got, strict=True):
         want = decide(f, p) if quantified else evaluate_at(f, p)
         if want is None:
             continue
@@ -234,7 +309,7 @@ def _horner(p: list[Fraction], x: Fraction) -> Fraction:
 
 def _variations(vals: list) -> int:
     s = [v for v in vals if v != 0]
-    return sum(1 for a, b in zip(s, s[1:]) if (a > 0) != (b > 0))
+    return sum(1 for a, b in pairwise(s) if (a > 0) != (b > 0))
 
 
 def sturm_count(c: list[Fraction], lo: Fraction | None, hi: Fraction | None) -> int:
@@ -286,17 +361,17 @@ def test_real_roots_of_irreducible_factors(coeffs, seed):
         # numpy sees the same number of real roots (square-free, small coefficients: well separated)
         z = np.roots([float(x) for x in c])
         approx = sorted(float(x.real) for x in z if abs(x.imag) < 1e-7)
-        if all(abs(a - b) > 1e-4 for a, b in zip(approx, approx[1:])) and not any(
+        if all(abs(a - b) > 1e-4 for a, b in pairwise(approx)) and not any(
                 1e-9 < abs(x.imag) < 1e-5 for x in z):
             assert len(approx) == len(roots), (str(g), approx, roots)
-            for a, r in zip(approx, roots):
+            for a, r in zip(approx, roots, strict=True):
                 assert abs(a - float(r)) < 1e-6 * (1 + abs(a)), (str(g), a, r)
         # the number of sign changes on a rational grid never exceeds the number of roots
         grid = sorted({Fraction(rng.randint(-400, 400), rng.choice((1, 3, 8, 25))) for _ in range(60)})
         vals = [_horner(c, x) for x in grid]
-        changes = sum(1 for a, b in zip(vals, vals[1:]) if a * b < 0)
+        changes = sum(1 for a, b in pairwise(vals) if a * b < 0)
         assert changes <= len(roots)
-        for x0, x1, a, b in zip(grid, grid[1:], vals, vals[1:]):
+        for (x0, x1), (a, b) in zip(pairwise(grid), pairwise(vals), strict=True):
             if a * b < 0:  # some root lies strictly between x0 and x1
                 assert any(x0 < r < x1 if isinstance(r, Fraction) else (r.hi > x0 and r.lo < x1)
                            for r in roots), (str(g), x0, x1)
