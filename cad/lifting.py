@@ -269,6 +269,7 @@ class Lifter:
         self.cell_budget = cell_budget
         self.sections = sections
         self.cells = 0
+        self.skipped: list[Cell] = []  # sections decided false by the open-set rule, not lifted
         self.record_false = True
         self.time_budget = time_budget
         self.progress = progress

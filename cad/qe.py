@@ -247,6 +247,12 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
         if linear_formula is not None:
             formula_text, status = linear_formula, "exact"
         else:
+            if len(lifter.skipped) <= 400:
+                # sections skipped by the open-set rule are false, but their sign vectors are
+                # needed for a short formula: lift them now (they stay false)
+                for sk in lifter.skipped:
+                    sk.truth = None
+                    _build(sk, matrix, atom_data, lifter, quant, len(order), nfree, False)
             formula_text, status = solution_formula(root, pset, nfree, describe.text)
         if opts.full_dimensional_only and formula_text is not None:
             status = "exact on the full-dimensional cells only (full_dimensional_only)"
@@ -455,6 +461,7 @@ def _build(cell: Cell, matrix: Formula, atom_data: dict, lifter: Lifter, quant: 
             if open_set and not (children[i - 1].truth and children[i + 1].truth):
                 # a point of an open set has a neighbourhood inside it, which meets both neighbours
                 ch.truth = False
+                lifter.skipped.append(ch)
                 continue
             if build(ch):
                 res = True
