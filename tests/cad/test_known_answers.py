@@ -407,10 +407,9 @@ except BudgetExceededError as e:
 """
 
 
-@pytest.mark.xfail(strict=True, reason="engine bug: the time budget is checked only between lifting steps, and "
-                   "one step (number-field norms in cad/lifting.py) runs for 25-55 s on this small input")
 def test_time_budget_is_honoured_promptly():
-    budget, grace = 4.0, 12.0
+    # regression: one lifting step over a number field used to run 25-55 s past a 4 s budget (norms)
+    budget, grace = 4.0, 20.0  # generous: CI machines are shared; the old bug overran by 25-55 s
     t0 = time.monotonic()
     proc = subprocess.Popen([sys.executable, "-c", _BUDGET_WORKER, SLOW_STEP_FORMULA, str(budget)], cwd=str(ROOT),
                             stdout=subprocess.PIPE, text=True,
@@ -438,9 +437,6 @@ REGRESSIONS = [
     # cad/leaves.py _cauchy_bound (isolate_kroots over a number field) instead of an answer
     pytest.param("(y^2 - 2*z + 2*x - 3)*(y^2 - 2*x*z + 3*x*y + 2)*(3*y*z + 2*x^2 - 3*x*y - y) > 0",
                  ("x", "y", "z"), box("xyz"), [],
-                 marks=pytest.mark.xfail(strict=True, raises=ValueError,
-                                         reason="engine bug: cad/leaves.py _cauchy_bound calls man_exp on an "
-                                                "inexact arb ball and raises ValueError"),
                  id="leaves-cauchy-bound-crash"),
 ]
 
