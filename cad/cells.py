@@ -16,7 +16,7 @@ import numpy as np
 
 from .algebraic import Coordinate, compare, real_roots
 from .errors import InvalidInputError
-from .flintbridge import make_context, to_flint, to_univariate, to_fmpq, univariate_factors
+from .flintbridge import make_context, to_flint, to_fmpq, to_univariate, univariate_factors
 from .formula import parse_polynomial
 from .poly import Poly
 

@@ -7,8 +7,8 @@ are the CAD variables in order (x_1 < ... < x_n).
 
 from __future__ import annotations
 
-from fractions import Fraction
 from contextlib import contextmanager
+from fractions import Fraction
 from typing import Iterable, Iterator, Sequence
 
 import flint

@@ -55,36 +55,36 @@ class Const:
 
 @dataclass(frozen=True)
 class Not:
-    arg: "Formula"
+    arg: Formula
 
 
 @dataclass(frozen=True)
 class And:
-    args: tuple["Formula", ...]
+    args: tuple[Formula, ...]
 
 
 @dataclass(frozen=True)
 class Or:
-    args: tuple["Formula", ...]
+    args: tuple[Formula, ...]
 
 
 @dataclass(frozen=True)
 class Implies:
-    lhs: "Formula"
-    rhs: "Formula"
+    lhs: Formula
+    rhs: Formula
 
 
 @dataclass(frozen=True)
 class Iff:
-    lhs: "Formula"
-    rhs: "Formula"
+    lhs: Formula
+    rhs: Formula
 
 
 @dataclass(frozen=True)
 class Quantified:
     kind: str  # 'exists' or 'forall'
     variables: tuple[str, ...]
-    body: "Formula"
+    body: Formula
 
 
 Formula = Union[Rel, Const, Not, And, Or, Implies, Iff, Quantified]
@@ -295,7 +295,7 @@ class Expr:
     den: Poly
 
     @staticmethod
-    def of(p: Poly) -> "Expr":
+    def of(p: Poly) -> Expr:
         return Expr(p, Poly.const(1))
 
 

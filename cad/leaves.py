@@ -11,13 +11,18 @@ coordinate as a Q-algebraic number, which is then computed from the norm.
 from __future__ import annotations
 
 from fractions import Fraction
-from typing import Callable
 
 from flint import arb, fmpq_poly
 
 from .algebraic import (
-    Coordinate, KPoly, NumberField, _sturm_sequence, between, eval_fmpq_poly_arb, kpoly_eval_rational,
-    kpoly_gcd, kpoly_squarefree, kpoly_trim, real_roots,
+    Coordinate,
+    KPoly,
+    NumberField,
+    between,
+    eval_fmpq_poly_arb,
+    kpoly_eval_rational,
+    kpoly_trim,
+    real_roots,
 )
 from .flintbridge import univariate_factors, working_precision
 

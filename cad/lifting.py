@@ -13,18 +13,35 @@ import time
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cmp_to_key
-from typing import Callable, Optional
+from typing import Callable
 
 from flint import fmpq, fmpq_mpoly, fmpq_mpoly_ctx, fmpq_poly
 
 from .algebraic import (
-    Coordinate, KPoly, NumberField, RealAlgebraic, Rep, between, compare, eval_fmpq_poly_arb,
-    extend_field, is_root_exact, kpoly_ball, kpoly_eval_rational, kpoly_real_root_count, kpoly_trim,
+    Coordinate,
+    KPoly,
+    NumberField,
+    RealAlgebraic,
+    Rep,
+    between,
+    compare,
+    eval_fmpq_poly_arb,
+    extend_field,
+    is_root_exact,
+    kpoly_ball,
+    kpoly_eval_rational,
+    kpoly_real_root_count,
+    kpoly_trim,
     real_roots,
 )
 from .errors import BudgetExceededError, CannotDecideError
 from .flintbridge import (
-    arb_sign, fraction, to_fmpq, to_univariate, univariate_factors, univariate_factors_with_multiplicity,
+    arb_sign,
+    fraction,
+    to_fmpq,
+    to_univariate,
+    univariate_factors,
+    univariate_factors_with_multiplicity,
     working_precision,
 )
 from .projection import ProjectionSet
@@ -45,7 +62,7 @@ class Cell:
     __slots__ = ("level", "parent", "coord", "kind", "lower", "upper", "root", "signs", "truth",
                  "children", "_field", "position", "nullified", "false_leaves", "relative")
 
-    def __init__(self, level: int, parent: Optional["Cell"], coord: Coordinate | None, kind: str):
+    def __init__(self, level: int, parent: Cell | None, coord: Coordinate | None, kind: str):
         self.level = level
         self.parent = parent
         self.coord = coord
@@ -71,7 +88,7 @@ class Cell:
             c = c.parent
         return out[::-1]
 
-    def path(self) -> list["Cell"]:
+    def path(self) -> list[Cell]:
         out: list[Cell] = []
         c: Cell | None = self
         while c is not None and c.level > 0:

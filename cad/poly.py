@@ -51,12 +51,12 @@ class Poly:
 
     # -- constructors -------------------------------------------------------
     @staticmethod
-    def const(c: Number) -> "Poly":
+    def const(c: Number) -> Poly:
         """The constant polynomial c."""
         return Poly({(): Fraction(c)})
 
     @staticmethod
-    def var(name: str) -> "Poly":
+    def var(name: str) -> Poly:
         """The polynomial consisting of the variable ``name``."""
         return Poly({((name, 1),): Fraction(1)})
 
@@ -84,7 +84,7 @@ class Poly:
             return max(sum(e for _, e in m) for m in self.terms)
         return max(dict(m).get(var, 0) for m in self.terms)
 
-    def coefficients(self, var: str) -> dict[int, "Poly"]:
+    def coefficients(self, var: str) -> dict[int, Poly]:
         """Coefficients of self as a polynomial in ``var``: {k: coefficient of var^k}."""
         out: dict[int, dict[Monomial, Fraction]] = {}
         for m, c in self.terms.items():
@@ -98,14 +98,14 @@ class Poly:
 
     # -- arithmetic ---------------------------------------------------------
     @staticmethod
-    def _coerce(other: object) -> "Poly":
+    def _coerce(other: object) -> Poly:
         if isinstance(other, Poly):
             return other
         if isinstance(other, (int, Fraction)):
             return Poly.const(other)
         return NotImplemented  # type: ignore[return-value]
 
-    def __add__(self, other: object) -> "Poly":
+    def __add__(self, other: object) -> Poly:
         o = self._coerce(other)
         if o is NotImplemented:
             return NotImplemented
@@ -116,22 +116,22 @@ class Poly:
 
     __radd__ = __add__
 
-    def __neg__(self) -> "Poly":
+    def __neg__(self) -> Poly:
         return Poly({m: -c for m, c in self.terms.items()})
 
-    def __sub__(self, other: object) -> "Poly":
+    def __sub__(self, other: object) -> Poly:
         o = self._coerce(other)
         if o is NotImplemented:
             return NotImplemented
         return self + (-o)
 
-    def __rsub__(self, other: object) -> "Poly":
+    def __rsub__(self, other: object) -> Poly:
         o = self._coerce(other)
         if o is NotImplemented:
             return NotImplemented
         return o - self
 
-    def __mul__(self, other: object) -> "Poly":
+    def __mul__(self, other: object) -> Poly:
         o = self._coerce(other)
         if o is NotImplemented:
             return NotImplemented
@@ -144,7 +144,7 @@ class Poly:
 
     __rmul__ = __mul__
 
-    def __truediv__(self, other: object) -> "Poly":
+    def __truediv__(self, other: object) -> Poly:
         o = self._coerce(other)
         if o is NotImplemented:
             return NotImplemented
@@ -153,7 +153,7 @@ class Poly:
             raise ZeroDivisionError("division by a non-constant or zero polynomial")
         return Poly({m: v / c for m, v in self.terms.items()})
 
-    def __pow__(self, n: int) -> "Poly":
+    def __pow__(self, n: int) -> Poly:
         if not isinstance(n, int) or n < 0:
             raise ValueError("exponent must be a non-negative integer")
         result = Poly.const(1)
@@ -187,7 +187,7 @@ class Poly:
             total += t
         return total
 
-    def substitute(self, values: Mapping[str, "Poly | Number"]) -> "Poly":
+    def substitute(self, values: Mapping[str, Poly | Number]) -> Poly:
         """Replace the given variables by polynomials or numbers."""
         result = Poly()
         cache: dict[tuple[str, int], Poly] = {}
@@ -207,7 +207,7 @@ class Poly:
             result = result + t
         return result
 
-    def diff(self, var: str) -> "Poly":
+    def diff(self, var: str) -> Poly:
         """Partial derivative with respect to ``var``."""
         t: dict[Monomial, Fraction] = {}
         for m, c in self.terms.items():
@@ -223,7 +223,7 @@ class Poly:
         return Poly(t)
 
     # -- normal forms -------------------------------------------------------
-    def primitive_integer(self) -> tuple[Fraction, "Poly"]:
+    def primitive_integer(self) -> tuple[Fraction, Poly]:
         """(c, p) with self = c*p, p with coprime integer coefficients and positive leading term."""
         from math import gcd
 

@@ -13,8 +13,22 @@ from fractions import Fraction
 from typing import Mapping
 
 from .formula import (
-    FALSE, NEGATED, TRUE, And, Const, Formula, Iff, Implies, Not, Or, Quantified, Rel, conj, disj,
-    normalize_atoms, sign_satisfies,
+    FALSE,
+    NEGATED,
+    TRUE,
+    And,
+    Const,
+    Formula,
+    Iff,
+    Implies,
+    Not,
+    Or,
+    Quantified,
+    Rel,
+    conj,
+    disj,
+    normalize_atoms,
+    sign_satisfies,
 )
 from .poly import Poly
 

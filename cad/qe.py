@@ -15,16 +15,29 @@ from fractions import Fraction
 from typing import Any, Callable, Mapping, Sequence
 
 from .algebraic import Coordinate, coord_text
-from .poly import Poly
-from .cells import coerce_point, contains as cells_contain, contains_float as cells_contain_float, exact_number
+from .cells import coerce_point, exact_number
+from .cells import contains as cells_contain
+from .cells import contains_float as cells_contain_float
 from .errors import InvalidInputError, NotSupportedError
 from .flintbridge import from_flint, make_context, to_flint
 from .formula import (
-    FALSE, TRUE, And, Const, Formula, Or, Quantified, Rel, conj, evaluate_at, free_variables,
-    parse_formula, to_text,
+    FALSE,
+    TRUE,
+    And,
+    Const,
+    Formula,
+    Or,
+    Quantified,
+    Rel,
+    conj,
+    evaluate_at,
+    free_variables,
+    parse_formula,
+    to_text,
 )
 from .lifting import Cell, Lifter, RootInfo
 from .linear import LinearPlan, linear_conjunction
+from .poly import Poly
 from .preprocess import prenex, simplify, to_nnf
 from .projection import ProjectionSet, project
 from .solution import solution_formula
@@ -42,7 +55,7 @@ class QeOptions:
     merge: bool = True                      # merge adjacent true cells
 
     @staticmethod
-    def coerce(o: "QeOptions | Mapping[str, Any] | None") -> "QeOptions":
+    def coerce(o: QeOptions | Mapping[str, Any] | None) -> QeOptions:
         if o is None:
             return QeOptions()
         if isinstance(o, QeOptions):
@@ -71,7 +84,7 @@ class QeResult:
         return asdict(self)
 
     @staticmethod
-    def from_dict(d: Mapping[str, Any]) -> "QeResult":
+    def from_dict(d: Mapping[str, Any]) -> QeResult:
         keys = QeResult.__dataclass_fields__
         return QeResult(**{k: d[k] for k in keys if k in d})
 
@@ -85,7 +98,7 @@ class QeResult:
         """Float membership for plotting: 1 inside, 0 outside, -1 too close to call."""
         return cells_contain_float(self.cells, self.free_variables, points)
 
-    def instantiate(self, values: Mapping[str, Any]) -> "QeResult":
+    def instantiate(self, values: Mapping[str, Any]) -> QeResult:
         """Cells over the remaining variables once the leading parameters take rational values."""
         return instantiate(self, values)
 
@@ -515,7 +528,7 @@ class _Piece:
         self.lower_closed = False
         self.upper_closed = False
         self.equals: tuple[frozenset, float] | None = None
-        self.sub: list["_Piece"] | None = None  # None: every value of the later variables
+        self.sub: list[_Piece] | None = None  # None: every value of the later variables
         self.sample_cell: Cell | None = None
         self.first = 0
         self.last = 0
