@@ -317,7 +317,8 @@ class Lifter:
         return hit
 
     def lift(self, cell: Cell, keep: Callable[[list[int], str], bool] | None = None,
-             stop_at_true: bool = False, stop_at_false: bool = False) -> list[Cell] | None:
+             stop_at_true: bool = False, stop_at_false: bool = False,
+             need_coordinates: bool = True) -> list[Cell] | None:
         """The stack over ``cell``: sectors and sections of level cell.level + 1.
 
         With ``keep(signs, kind)`` (for leaves), only the cells it accepts are built and their
@@ -333,7 +334,8 @@ class Lifter:
         if not rational:
             K, reps = cell.field()
             if keep is not None and K is not None and K.degree >= LARGE_FIELD:
-                return self._leaves_over_field(cell, K, reps, keep, stop_at_true, stop_at_false)
+                return self._leaves_over_field(cell, K, reps, keep, stop_at_true, stop_at_false,
+                                               need_coordinates)
         residues: list = []
         nullified: dict[int, tuple[int, ...]] = {}
         roots_of: list[list[tuple]] = []
@@ -490,7 +492,7 @@ class Lifter:
 
     def _leaves_over_field(self, cell: Cell, K: NumberField, reps: list[Rep],
                            keep: Callable[[list[int], str], bool], stop_at_true: bool,
-                           stop_at_false: bool) -> list[Cell] | None:
+                           stop_at_false: bool, need_coordinates: bool = True) -> list[Cell] | None:
         """Leaf stack over a point of a large field: roots isolated over K, no norms (see leaves)."""
         from .leaves import coordinate_of, isolate_kroots, merge_roots
 
@@ -547,7 +549,8 @@ class Lifter:
                 self._tick(k)
                 verdict = keep(signs, "section")
                 if verdict:
-                    value = coordinate_of(K, nxt)
+                    # a quantified leaf only reports its truth: its exact coordinate is not needed
+                    value = coordinate_of(K, nxt) if need_coordinates else nxt.lo
                     info = RootInfo(value, infos[i].describers, infos[i].nullified_describers)
                     sc = Cell(k, cell, value, "section")
                     sc.root = info

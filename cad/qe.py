@@ -444,7 +444,7 @@ def _build(cell: Cell, matrix: Formula, atom_data: dict, lifter: Lifter, quant: 
             res = got is not None
             cell.children = None
         else:
-            got = lifter.lift(cell, keep, stop_at_true=(q == "exists"))
+            got = lifter.lift(cell, keep, stop_at_true=(q == "exists"), need_coordinates=j < nfree)
             assert got is not None
             res = bool(got)
             cell.children = got if j < nfree else None

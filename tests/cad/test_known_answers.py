@@ -408,7 +408,7 @@ except BudgetExceededError as e:
 
 
 def test_time_budget_is_honoured_promptly():
-    # regression: one lifting step over a number field used to run 25-55 s past a 4 s budget (norms)
+    # one lifting step over a number field ran 25-55 s past a 4 s budget (norms in lifting._norm)
     budget, grace = 4.0, 20.0  # generous: CI machines are shared; the old bug overran by 25-55 s
     t0 = time.monotonic()
     proc = subprocess.Popen([sys.executable, "-c", _BUDGET_WORKER, SLOW_STEP_FORMULA, str(budget)], cwd=str(ROOT),
