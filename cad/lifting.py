@@ -306,6 +306,13 @@ class Lifter:
             self._last_progress = now
             self.progress({"phase": "lifting", "level": level, "cells": self.cells})
 
+    def _note_false(self, cell: Cell, signs: list[int]) -> None:
+        """Keep the sign vector of a false leaf that is not built (for the solution formula)."""
+        if self.record_false:
+            if cell.false_leaves is None:
+                cell.false_leaves = set()
+            cell.false_leaves.add(tuple(signs))
+
     def _canon(self, c: Coordinate) -> Coordinate:
         if isinstance(c, Fraction):
             return c
@@ -461,8 +468,7 @@ class Lifter:
             elif verdict is False:
                 if stop_at_false:
                     return None
-                if self.record_false:
-                    cell.false_leaves = (cell.false_leaves or set()) | {tuple(signs)}
+                self._note_false(cell, signs)
             position += 1
             if nxt is not None and self.sections:
                 signs = section_signs_at(i, nxt)
@@ -483,12 +489,10 @@ class Lifter:
                 elif verdict is False:
                     if stop_at_false:
                         return None
-                    if self.record_false:
-                        cell.false_leaves = (cell.false_leaves or set()) | {tuple(signs)}
+                    self._note_false(cell, signs)
                 position += 1
             prev = nxt
         return stack
-
 
     def _leaves_over_field(self, cell: Cell, K: NumberField, reps: list[Rep],
                            keep: Callable[[list[int], str], bool], stop_at_true: bool,
@@ -539,8 +543,8 @@ class Lifter:
                     return stack
             elif stop_at_false:
                 return None
-            elif self.record_false:
-                cell.false_leaves = (cell.false_leaves or set()) | {tuple(signs)}
+            else:
+                self._note_false(cell, signs)
             position += 1
             if nxt is not None and self.sections:
                 owners = {o[0] for o in nxt.owners}
@@ -563,8 +567,8 @@ class Lifter:
                         return stack
                 elif stop_at_false:
                     return None
-                elif self.record_false:
-                    cell.false_leaves = (cell.false_leaves or set()) | {tuple(signs)}
+                else:
+                    self._note_false(cell, signs)
                 position += 1
             prev = nxt
         return stack
