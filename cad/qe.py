@@ -748,6 +748,7 @@ def _instantiated_sample(conds: list[dict], point: Mapping[str, Fraction], names
                 exact_ok = False
                 sample.append({"var": v, "exact": None, "approx": None})
                 continue
+            cond["equals"]["approx"] = float(r)  # the bound at this cell's own sample point
             sample.append(_sample_entry(v, r))
             if isinstance(r, Fraction):
                 prefix.append((v, r))
@@ -756,6 +757,9 @@ def _instantiated_sample(conds: list[dict], point: Mapping[str, Fraction], names
             continue
         lo = _root_value(cond["lower"], v, pre) if cond.get("lower") else None
         hi = _root_value(cond["upper"], v, pre) if cond.get("upper") else None
+        for key, val in (("lower", lo), ("upper", hi)):
+            if cond.get(key) is not None:
+                cond[key]["approx"] = None if val is None else float(val)
         x = between(lo, hi)
         sample.append(_sample_entry(v, x))
         prefix.append((v, x))
