@@ -165,25 +165,10 @@ def poly_text(coeffs: Sequence[int], var: str = "x") -> str:
     return str(p)
 
 
-def coord_ball(c: Coordinate) -> arb:
-    if isinstance(c, RealAlgebraic):
-        return c.ball()
-    return arb(to_fmpq(c))
-
-
-def coord_float(c: Coordinate) -> float:
-    return float(c)
-
-
 def coord_text(c: Coordinate) -> str:
     if isinstance(c, Fraction):
         return str(c.numerator) if c.denominator == 1 else f"{c.numerator}/{c.denominator}"
     return str(c)
-
-
-def refine_coord(c: Coordinate) -> None:
-    if isinstance(c, RealAlgebraic):
-        c.refine(8)
 
 
 def compare(a: Coordinate, b: Coordinate) -> int:
@@ -422,14 +407,6 @@ def is_root_exact(K: NumberField, a: KPoly, beta: Coordinate) -> bool:
         return True
     # beta's interval isolates it among the roots of h, hence among the roots of g
     return kpoly_sturm_count(K, g, beta.lo, beta.hi) == 1
-
-
-def rational_value(c: Coordinate) -> Fraction | None:
-    return c if isinstance(c, Fraction) else None
-
-
-def fraction_of(x: fmpq) -> Fraction:
-    return fraction(x)
 
 
 # ---------------------------------------------------------------------------- sample-point fields

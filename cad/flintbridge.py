@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from contextlib import contextmanager
 from fractions import Fraction
-from typing import Iterable, Iterator, Sequence
+from typing import Iterator, Sequence
 
 import flint
 from flint import arb, fmpq, fmpq_mpoly, fmpq_mpoly_ctx, fmpq_poly, fmpz, fmpz_poly
@@ -20,7 +20,7 @@ __all__ = [
     "arb", "fmpq", "fmpq_poly", "fmpz", "fmpz_poly", "fmpq_mpoly",
     "make_context", "to_flint", "from_flint", "coefficients_in", "main_level", "degree_in",
     "resultant", "discriminant", "irreducible_factors", "to_univariate", "univariate_factors",
-    "fraction", "to_fmpq", "substitute_rationals", "is_zero", "arb_of_interval", "set_precision",
+    "fraction", "to_fmpq", "substitute_rationals", "is_zero", "arb_of_interval",
 ]
 
 
@@ -205,10 +205,6 @@ def arb_of_interval(lo: Fraction, hi: Fraction) -> arb:
     return a.union(arb(to_fmpq(hi)))
 
 
-def set_precision(bits: int) -> None:
-    flint.ctx.prec = bits
-
-
 @contextmanager
 def working_precision(bits: int) -> Iterator[None]:
     """Ball arithmetic at ``bits`` of precision inside the block (never below the current one)."""
@@ -231,8 +227,3 @@ def arb_sign(x: arb) -> int | None:
     return None
 
 
-def product(items: Iterable[fmpq_mpoly], ctx: fmpq_mpoly_ctx) -> fmpq_mpoly:
-    out = ctx.from_dict({(0,) * len(ctx.names()): 1})
-    for it in items:
-        out = out * it
-    return out

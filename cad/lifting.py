@@ -25,7 +25,6 @@ from .algebraic import (
     Rep,
     between,
     compare,
-    eval_fmpq_poly_arb,
     extend_field,
     is_root_exact,
     kpoly_ball,
@@ -206,17 +205,6 @@ def _norm(K: NumberField, R: KPoly) -> fmpq_poly:
 
 
 # ---------------------------------------------------------------------------- signs
-def _sign_rational_poly_at(p: fmpq_poly, x: Coordinate) -> int:
-    if isinstance(x, Fraction):
-        v = p(to_fmpq(x))
-        return (v > 0) - (v < 0)
-    for it in range(300):
-        with working_precision(64 + 16 * it):
-            s = arb_sign(eval_fmpq_poly_arb(p, x.ball()))
-        if s is not None:
-            return s
-        x.refine(8)
-    raise CannotDecideError(f"sign of {p} at {x} not certified")
 
 
 def _sign_kpoly_at(K: NumberField, p: KPoly, x: Coordinate) -> int:
@@ -230,19 +218,6 @@ def _sign_kpoly_at(K: NumberField, p: KPoly, x: Coordinate) -> int:
         x.refine(8)
         K.theta.refine(8)
     raise CannotDecideError(f"sign of a polynomial at {x} not certified")
-
-
-def _maybe_root(K: NumberField, p: KPoly, x: Coordinate) -> bool:
-    """Exact test that x is a root of p in K[x], trying cheap ball arithmetic first."""
-    if isinstance(x, Fraction):
-        return kpoly_eval_rational(K, p, x).is_zero()
-    for it in range(3):
-        with working_precision(64 + 64 * it):
-            if arb_sign(kpoly_ball(K, p, x.ball())) is not None:
-                return False
-        x.refine(16)
-        K.theta.refine(16)
-    return is_root_exact(K, p, x)
 
 
 def _roots_among(K: NumberField, R: KPoly, cands: list[Coordinate]) -> list[Coordinate]:

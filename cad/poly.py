@@ -12,7 +12,7 @@ The formula language, the Bézier layer and the service exchange polynomials as
 from __future__ import annotations
 
 from fractions import Fraction
-from typing import Iterable, Iterator, Mapping, Union
+from typing import Iterator, Mapping, Union
 
 Monomial = tuple[tuple[str, int], ...]
 Number = Union[int, Fraction]
@@ -275,9 +275,3 @@ def _frac_str(c: Fraction) -> str:
     return str(c.numerator) if c.denominator == 1 else f"{c.numerator}/{c.denominator}"
 
 
-def poly_sum(items: Iterable[Poly]) -> Poly:
-    """Sum of polynomials."""
-    total = Poly()
-    for p in items:
-        total = total + p
-    return total

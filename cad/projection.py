@@ -7,7 +7,6 @@ For a set F of irreducible polynomials of level k (main variable x_k), the proje
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from itertools import combinations
 from typing import Callable
@@ -57,18 +56,31 @@ class ProjectionSet:
         return sum(len(lv) for lv in self.levels)
 
 
-def lazard_projection(polys: list[fmpq_mpoly], k: int) -> list[fmpq_mpoly]:
-    """Lazard's projection of irreducible polynomials of level k (0-based generator k-1)."""
+def lazard_projection(polys: list[fmpq_mpoly], k: int,
+                     check: Callable[[], None] | None = None,
+                     pair_filter: Callable[[int, fmpq_mpoly, fmpq_mpoly], bool] | None = None
+                     ) -> list[tuple[fmpq_mpoly, str]]:
+    """Lazard's projection of irreducible polynomials of level k (generator k-1), with origins.
+
+    Leading and trailing coefficients and discriminants of every f, resultants of every pair
+    (minus the pairs that ``pair_filter`` proves irrelevant).
+    """
     g = k - 1
-    out: list[fmpq_mpoly] = []
+    out: list[tuple[fmpq_mpoly, str]] = []
     for f in polys:
+        if check:
+            check()
         co = coefficients_in(f, g)
-        out.append(co[max(co)])          # leading coefficient
-        out.append(co[min(co)])          # trailing coefficient
+        out.append((co[max(co)], f"coefficient of level {k}"))
+        out.append((co[min(co)], f"coefficient of level {k}"))
         if degree_in(f, g) >= 2:
-            out.append(discriminant(f, g))
+            out.append((discriminant(f, g), f"discriminant of level {k}"))
     for f, h in combinations(polys, 2):
-        out.append(resultant(f, h, g))
+        if check:
+            check()
+        if pair_filter is not None and not pair_filter(k, f, h):
+            continue
+        out.append((resultant(f, h, g), f"resultant of level {k}"))
     return out
 
 
@@ -78,28 +90,13 @@ def project(pset: ProjectionSet, deadline: float | None = None,
             pair_filter: Callable[[int, fmpq_mpoly, fmpq_mpoly], bool] | None = None) -> ProjectionSet:
     """Close pset under the Lazard projection, from level n down to level 2."""
     for k in range(pset.n, 1, -1):
-        polys = [f.poly for f in pset.levels[k]]
         if progress:
             progress({"phase": "projection", "level": k, "factors": pset.count()})
-        g = k - 1
-        for f in polys:
-            if check:
-                check()
-            co = coefficients_in(f, g)
-            for p in (co[max(co)], co[min(co)]):
-                for q in irreducible_factors(p):
-                    pset.add(q, f"coefficient of level {k}")
-            if degree_in(f, g) >= 2:
-                for q in irreducible_factors(discriminant(f, g)):
-                    pset.add(q, f"discriminant of level {k}")
-        for f, h in combinations(polys, 2):
-            if check:
-                check()
-            if pair_filter is not None and not pair_filter(k, f, h):
-                continue
-            for q in irreducible_factors(resultant(f, h, g)):
-                pset.add(q, f"resultant of level {k}")
+        polys = [f.poly for f in pset.levels[k]]
+        for p, origin in lazard_projection(polys, k, check, pair_filter):
+            for q in irreducible_factors(p):
+                pset.add(q, origin)
     return pset
 
 
-__all__ = ["ProjectionFactor", "ProjectionSet", "lazard_projection", "project", "time"]
+__all__ = ["ProjectionFactor", "ProjectionSet", "lazard_projection", "project"]
