@@ -1,8 +1,10 @@
 """Preprocessing before projection: negation normal form, prenex form, simplification.
 
 Simplification keeps the formula equivalent over the reals: relations on the same polynomial are
-merged, and a linear relation implied by the other linear relations of a conjunction (certified by
-an exact Farkas combination found by linear programming) is dropped.
+merged, a linear relation implied by the other linear relations of a conjunction (certified by
+an exact Farkas combination found by linear programming) is dropped, and so is a nonlinear
+relation that holds on the whole bounding box of the linear ones (certified by the signs of
+exact Bernstein coefficients, with a few subdivisions).
 """
 
 from __future__ import annotations
@@ -215,6 +217,7 @@ def _simplify_conjunction(args: list[Formula], deadline: float | None) -> Formul
     rels2 = drop_implied_linear(rels2, deadline)
     if rels2 is None:
         return FALSE
+    rels2 = drop_implied_by_box(rels2, deadline)
     return conj(list(rels2) + rest)
 
 
@@ -238,16 +241,7 @@ def drop_implied_linear(rels: list[Rel], deadline: float | None = None) -> list[
 
     Returns None when the linear relations are certified infeasible.
     """
-    lin: list[tuple[int, dict[str, Fraction], Fraction, bool]] = []  # a.x <= c form, strict flag
-    for i, r in enumerate(rels):
-        lf = _linear_form(r.poly)
-        if lf is None or r.op not in ("<", "<=", ">", ">="):
-            continue
-        a, b = lf
-        if r.op in (">", ">="):  # a.x + b > 0  <=>  -a.x < b
-            lin.append((i, {k: -v for k, v in a.items()}, b, r.op == ">"))
-        else:  # a.x + b < 0  <=>  a.x < -b
-            lin.append((i, dict(a), -b, r.op == "<"))
+    lin = _as_upper_bounds(rels)
     if len(lin) < 2:
         return rels
     drop: set[int] = set()
@@ -259,6 +253,103 @@ def drop_implied_linear(rels: list[Rel], deadline: float | None = None) -> list[
             continue
         cert = _farkas(a, c, strict, others)
         if cert:
+            drop.add(i)
+    return [r for k, r in enumerate(rels) if k not in drop]
+
+
+def linear_bounding_box(rels: list[Rel]) -> dict[str, tuple[Fraction | None, Fraction | None]]:
+    """Tightest closed bounds lo <= x <= hi implied by the linear relations (exact LP duality).
+
+    The bound on x is min y.c over y >= 0 with sum y_j a_j = +-e_x (the Farkas dual of max x).
+    """
+    lin = _as_upper_bounds(rels)
+    names = sorted({k for _, a, _, _ in lin for k in a})
+    box: dict[str, tuple[Fraction | None, Fraction | None]] = {}
+    if not lin:
+        return box
+    A = [[lin[j][1].get(v, Fraction(0)) for j in range(len(lin))] for v in names]
+    cost = [c for _, _, c, _ in lin]
+    for v in names:
+        bounds: list[Fraction | None] = []
+        for sign in (-1, 1):
+            rhs = [Fraction(sign) if w == v else Fraction(0) for w in names]
+            sol = _simplex_min(A, rhs, cost)
+            bounds.append(None if sol is None else sign * sol[1])
+        box[v] = (bounds[0], bounds[1])
+    return box
+
+
+def _as_upper_bounds(rels: list[Rel]) -> list[tuple[int, dict[str, Fraction], Fraction, bool]]:
+    """The linear inequalities of ``rels`` as a.x <= c (strict flag), with their positions."""
+    lin: list[tuple[int, dict[str, Fraction], Fraction, bool]] = []
+    for i, r in enumerate(rels):
+        lf = _linear_form(r.poly)
+        if lf is None or r.op not in ("<", "<=", ">", ">="):
+            continue
+        a, b = lf
+        if r.op in (">", ">="):  # a.x + b > 0  <=>  -a.x < b
+            lin.append((i, {k: -v for k, v in a.items()}, b, r.op == ">"))
+        else:  # a.x + b < 0  <=>  a.x < -b
+            lin.append((i, dict(a), -b, r.op == "<"))
+    return lin
+
+
+def holds_on_box(rel: Rel, box: Mapping[str, tuple[Fraction, Fraction]], splits: int = 16) -> bool:
+    """Whether ``rel`` holds at every point of the closed box (exact Bernstein enclosures).
+
+    >>> from cad.formula import parse_formula
+    >>> holds_on_box(parse_formula("x*y - 2 < 0"), {"x": (Fraction(0), Fraction(1)), "y": (Fraction(-1), Fraction(1))})
+    True
+    """
+    from .bernstein import bernstein_coefficients, coefficient_range, split_tensor
+
+    if rel.op not in ("<", "<=", ">", ">="):
+        return False
+    vs = sorted(rel.poly.variables())
+    if not vs:
+        return rel.holds(_sign(rel.poly.constant_value()))
+    if any(v not in box for v in vs):
+        return False
+    sign = 1 if rel.op in (">", ">=") else -1
+    strict = rel.op in ("<", ">")
+    todo = [bernstein_coefficients(rel.poly * sign, box, vs)]
+    budget = splits
+    while todo:
+        t = todo.pop()
+        lo, _ = coefficient_range(t)
+        if lo > 0 or (lo == 0 and not strict):
+            continue
+        if budget == 0:
+            return False
+        budget -= 1
+        widest = max(range(len(vs)), key=lambda i: t.box[i][1] - t.box[i][0])
+        todo.extend(split_tensor(t, vs[widest]))
+    return True
+
+
+def _sign(c: Fraction) -> int:
+    return (c > 0) - (c < 0)
+
+
+def drop_implied_by_box(rels: list[Rel], deadline: float | None = None) -> list[Rel]:
+    """Remove nonlinear inequalities that hold on the bounding box of the linear relations.
+
+    The linear relations stay, so the conjunction keeps its meaning: on its solution set (a subset
+    of the box) a dropped relation holds anyway.
+    """
+    nonlinear = [i for i, r in enumerate(rels)
+                 if r.op in ("<", "<=", ">", ">=") and r.poly.degree() > 1]
+    if not nonlinear:
+        return rels
+    raw = linear_bounding_box(rels)
+    box = {v: (lo, hi) for v, (lo, hi) in raw.items() if lo is not None and hi is not None and lo < hi}
+    if not box:
+        return rels
+    drop = set()
+    for i in nonlinear:
+        if deadline is not None and time.monotonic() > deadline:
+            break
+        if holds_on_box(rels[i], box):
             drop.add(i)
     return [r for k, r in enumerate(rels) if k not in drop]
 
@@ -350,4 +441,5 @@ def _simplex_min(A: list[list[Fraction]], b: list[Fraction], cost: list[Fraction
     return y, sum(cost[j] * y[j] for j in range(n))
 
 
-__all__ = ["to_nnf", "prenex", "simplify", "substitute_formula", "drop_implied_linear", "sign_satisfies"]
+__all__ = ["to_nnf", "prenex", "simplify", "substitute_formula", "drop_implied_linear", "drop_implied_by_box",
+           "holds_on_box", "linear_bounding_box", "sign_satisfies"]

@@ -266,7 +266,8 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
                 for sk in lifter.skipped:
                     sk.truth = None
                     _build(sk, matrix, atom_data, lifter, quant, len(order), nfree, False)
-            formula_text, status = solution_formula(root, pset, nfree, describe.text)
+            formula_text, status = solution_formula(root, pset, nfree, describe.text,
+                                                      _deadline_check(deadline, opts.time_budget, "the solution formula"))
         if opts.full_dimensional_only and formula_text is not None:
             status = "exact on the full-dimensional cells only (full_dimensional_only)"
         stats["seconds_formula"] = round(time.monotonic() - t_f, 6)
@@ -337,13 +338,14 @@ def prune_level_one(pset: ProjectionSet, bounds: tuple[Fraction | None, Fraction
     return dropped
 
 
-def _deadline_check(deadline: float | None, budget: float | None) -> Callable[[], None]:
+def _deadline_check(deadline: float | None, budget: float | None, phase: str = "projection"
+                    ) -> Callable[[], None]:
     from .errors import BudgetExceededError
 
     def check() -> None:
         if deadline is not None and time.monotonic() > deadline:
             raise BudgetExceededError("time_budget", budget or 0.0,
-                                      f"time_budget of {budget} s exceeded during projection")
+                                      f"time_budget of {budget} s exceeded during {phase}")
 
     return check
 

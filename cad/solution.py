@@ -40,7 +40,8 @@ def _leaves(root: Cell, nfree: int) -> list[tuple[tuple[int, ...], bool]]:
 
 
 def solution_formula(root: Cell, pset: ProjectionSet, nfree: int,
-                     text: Callable[[int, int], str]) -> tuple[str | None, str]:
+                     text: Callable[[int, int], str],
+                     check: Callable[[], None] | None = None) -> tuple[str | None, str]:
     """An equivalent quantifier-free formula in the free variables, or (None, reason)."""
     factors = [(lvl, f.id) for lvl in range(1, nfree + 1) for f in pset.levels[lvl]]
     m = len(factors)
@@ -51,48 +52,55 @@ def solution_formula(root: Cell, pset: ProjectionSet, nfree: int,
         return "false", "exact"
     if not cubes_f:
         return "true", "exact"
-    full_t = {c for c in cubes_t if all(x in (1, 2, 4) for x in c)}
-    full_f = {c for c in cubes_f if all(x in (1, 2, 4) for x in c)}
-    clash = full_t & full_f
-    if clash:
-        return None, ("unavailable: true and false cells share a sign vector of the projection factors "
+    if _agree_somewhere([c for c, t in leaves if t], [c for c, t in leaves if not t],
+                        [sum(len(pset.levels[j]) for j in range(1, lvl + 1)) for lvl in range(1, nfree + 1)]):
+        return None, ("unavailable: a true and a false cell have the same signs on the projection factors "
                       "(the set is not projection-definable; derivative augmentation is not implemented)")
-    false_matrix = np.array(cubes_f, dtype=np.uint8).reshape(len(cubes_f), m)
+    true_matrix = np.array(cubes_t, dtype=np.uint8).reshape(len(cubes_t), m)
+    false_matrix = np.asfortranarray(np.array(cubes_f, dtype=np.uint8).reshape(len(cubes_f), m))
     # order positions: try to drop high-level factors first, then low-level ones
     positions = sorted(range(m), key=lambda i: -factors[i][0])
-    implicants: list[list[int]] = []
-    for cube in sorted(set(cubes_t), key=lambda c: -sum(bin(x).count("1") for x in c)):
-        if any(_inside(cube, imp) for imp in implicants):
+    implicants: list[np.ndarray] = []
+    covered = np.zeros(len(cubes_t), dtype=bool)
+    widths = [-sum(bin(x).count("1") for x in c) for c in cubes_t]
+    for t in sorted(range(len(cubes_t)), key=lambda t: widths[t]):
+        if covered[t]:
             continue
-        imp = list(cube)
+        if check:
+            check()
+        imp = true_matrix[t].copy()
+        conflicts = _conflicts(imp, false_matrix)
         for i in positions:  # drop a factor entirely when possible
-            if imp[i] == 7:
-                continue
-            old = imp[i]
-            imp[i] = 7
-            if _meets_any(imp, false_matrix):
-                imp[i] = old
+            if imp[i] != 7:
+                trial = conflicts - _misses(false_matrix[:, i], imp[i])
+                if trial.all():
+                    imp[i], conflicts = 7, trial
         for i in positions:  # then widen single signs to two
-            if imp[i] in (1, 2, 4):
-                for wider in (imp[i] | 2, imp[i] | 5 if imp[i] != 2 else 0, 3, 6):
-                    if wider and wider != imp[i] and (wider & imp[i]) == imp[i] and wider != 7:
-                        old = imp[i]
-                        imp[i] = wider
-                        if _meets_any(imp, false_matrix):
-                            imp[i] = old
-                        else:
-                            break
+            old = int(imp[i])
+            if old not in (1, 2, 4):
+                continue
+            for wider in (old | 2, old | 5 if old != 2 else 0, 3, 6):
+                if wider and wider != old and (wider & old) == old and wider != 7:
+                    col = false_matrix[:, i]
+                    trial = conflicts - _misses(col, old) + _misses(col, wider)
+                    if trial.all():
+                        imp[i], conflicts = wider, trial
+                        break
         implicants.append(imp)
-    # drop implicants covered by the others (on the true cubes they must cover)
-    keep = list(implicants)
-    for imp in list(implicants):
-        rest = [x for x in keep if x is not imp]
-        if rest and all(any(_inside(c, r) for r in rest) for c in cubes_t if _inside(c, imp)) and \
-                all(any(_inside(c, r) for r in rest) for c in cubes_t):
-            keep = rest
+        covered |= _inside_rows(true_matrix, imp)
+    # drop implicants whose true cubes the others cover
+    cover = np.stack([_inside_rows(true_matrix, imp) for imp in implicants], axis=1)
+    count = cover.sum(axis=1)
+    keep = []
+    for i, imp in enumerate(implicants):
+        mine = cover[:, i]
+        if (count[mine] >= 2).all():
+            count = count - mine
+        else:
+            keep.append(imp)
     terms = []
     for imp in keep:
-        conj = [f"{text(*factors[i])} {_REL[imp[i]]}" for i in range(m) if imp[i] != 7]
+        conj = [f"{text(*factors[i])} {_REL[int(imp[i])]}" for i in range(m) if imp[i] != 7]
         if not conj:
             return "true", "exact"
         terms.append(conj)
@@ -107,13 +115,30 @@ def _pad(c: tuple[int, ...], m: int) -> tuple[int, ...]:
     return c + (7,) * (m - len(c))
 
 
-def _inside(c: tuple[int, ...] | list[int], imp: list[int]) -> bool:
-    return all((x & ~y) == 0 for x, y in zip(c, imp))
+def _agree_somewhere(true: list[tuple[int, ...]], false: list[tuple[int, ...]],
+                     boundaries: list[int]) -> bool:
+    """Whether a true and a false cube meet: cubes fix whole levels, so one is a prefix of the other."""
+    true_full = set(true)
+    true_prefixes = {c[:b] for c in true for b in boundaries if b <= len(c)}
+    for c in false:
+        if c in true_prefixes or any(c[:b] in true_full for b in boundaries if b <= len(c)):
+            return True
+    return False
 
 
-def _meets_any(imp: list[int], cubes) -> bool:
-    """Whether the cube imp meets one of the cubes (rows of a uint8 matrix)."""
-    return bool(((cubes & np.array(imp, dtype=np.uint8)) != 0).all(axis=1).any())
+def _misses(column: np.ndarray, signs: int) -> np.ndarray:
+    """1 where a cube's sign set in this column is disjoint from ``signs``."""
+    return ((column & np.uint8(signs)) == 0).astype(np.int32)
+
+
+def _conflicts(imp: np.ndarray, cubes: np.ndarray) -> np.ndarray:
+    """Per cube (row), the number of positions where it is disjoint from the cube ``imp``."""
+    return ((cubes & imp) == 0).sum(axis=1, dtype=np.int32)
+
+
+def _inside_rows(cubes: np.ndarray, imp: np.ndarray) -> np.ndarray:
+    """Per cube (row), whether it lies inside the cube ``imp``."""
+    return ((cubes & ~imp) == 0).all(axis=1)
 
 
 __all__ = ["solution_formula", "from_flint"]

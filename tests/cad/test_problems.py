@@ -2,8 +2,8 @@
 
 Each problem is solved once per session, all of them at the same time in subprocesses (a module-scoped
 fixture), with ``time_budget = 60`` s; a subprocess still running well after its budget is killed.
-A problem that is not solved within the budget is an expected failure (xfail, with the reason), never a
-silent pass.  A solved problem's membership (from the cached ``to_dict`` form, as the service serves it)
+Every problem must be solved: running out of the (generous) budget is a failure, not an xfail; the
+60 s target itself is measured by benchmarks/run_benchmarks.py, not asserted here.  A solved problem's membership (from the cached ``to_dict`` form, as the service serves it)
 must equal direct exact evaluation of the input formula (quantifier-free problems) or the z3 oracle
 (quantified problems; points z3 cannot decide are skipped) at ~150 points of the problem's box, biased to
 corners, zero coordinates, small-denominator rationals and points on the boundaries of the relations;
@@ -35,7 +35,7 @@ from cad.qe import QeResult  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 PROBLEMS_PATH = (ROOT / ".." / "shared" / "benchmarks" / "problems.json").resolve()
-TIME_BUDGET = 60.0
+TIME_BUDGET = 180.0   # generous: CI machines are slower and the problems run side by side
 GRACE = 20.0          # the engine checks its deadline between steps; allow it this long to notice
 N_POINTS = 150
 
@@ -189,11 +189,9 @@ def test_problems_file_present():
 def test_problem(name, runs):
     p = next(q for q in PROBLEMS if q["name"] == name)
     out = runs.get(name)
-    if out["status"] == "budget":
-        pytest.xfail(f"not solved within budget: {out['message']} (after {out['seconds']:.1f} s)")
-    if out["status"] == "killed":
-        pytest.xfail(f"not solved within budget: still running {out['seconds']:.1f} s after the start with a "
-                     f"{TIME_BUDGET:.0f} s time_budget (killed)")
+    assert out["status"] != "budget", f"{name}: not solved within budget: {out['message']}"
+    assert out["status"] != "killed", (f"{name}: still running {out['seconds']:.1f} s after the start with a "
+                                       f"{TIME_BUDGET:.0f} s time_budget (killed)")
     assert out["status"] == "ok", f"{name}: engine error {out.get('type')}: {out.get('message')}"
     res = QeResult.from_dict(out["result"])
     assert res.free_variables == p["variables"]

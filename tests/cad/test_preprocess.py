@@ -1,0 +1,106 @@
+"""Preprocessing: relations implied by the bounding box of the linear ones are dropped, soundly.
+
+Checked two ways: the simplified conjunction must agree with the input at random and corner points
+(exact evaluation), and a relation declared to hold on a box must hold at every sampled box point.
+"""
+
+from __future__ import annotations
+
+import random
+from fractions import Fraction
+from itertools import product
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from cad.formula import And, Rel, evaluate_at, parse_formula
+from cad.poly import Poly
+from cad.preprocess import holds_on_box, linear_bounding_box, simplify
+
+F = Fraction
+VEHICLE_3D = ("0 < 4*a1 < 10 and 0 < a1 + 3*a2/2 < 10 and 0 < 4*a1^2/7 - 5*a1/7 + 12*a2/7 + 3*a3/7 < 10 and "
+              "0 < 6*a1*a2/7 - 10*a1/7 + 15*a2/14 + a3 + 1/14 < 10 and "
+              "0 < 16*a1*a3/35 - 10*a1/7 + 18*a2^2/35 + 10*a3/7 + 2/7 < 10 and "
+              "0 < -6*a1/7 + 6*a2*a3/7 - 15*a2/14 + 10*a3/7 + 5/7 < 10 and "
+              "0 < -3*a1/7 - 9*a2/7 + 4*a3^2/7 + 5*a3/7 + 10/7 < 10 and 0 < 5/2 - 3*a2/2 < 10 and "
+              "0 < 5 - 4*a3 < 10")
+
+
+def _rels(f):
+    return list(f.args) if isinstance(f, And) else [f]
+
+
+def test_vehicle_bounding_box_is_exact():
+    box = linear_bounding_box(_rels(simplify(parse_formula(VEHICLE_3D), set())))
+    assert box == {"a1": (F(0), F(5, 2)), "a2": (F(-5, 3), F(5, 3)), "a3": (F(-5, 4), F(5, 4))}
+
+
+def test_vehicle_upper_bounds_are_dropped_and_meaning_kept():
+    f = parse_formula(VEHICLE_3D)
+    g = simplify(f, set())
+    kept = _rels(g)
+    # the five nonlinear "u < 10" relations hold on the box of the linear ones; the lower ones do not
+    assert len(kept) == 11
+    assert sum(1 for r in kept if r.poly.degree() > 1) == 5
+    rng = random.Random(7)
+    for _ in range(300):
+        pt = {"a1": F(rng.randint(-10, 110), 40), "a2": F(rng.randint(-80, 80), 45),
+              "a3": F(rng.randint(-60, 60), 45)}
+        assert evaluate_at(f, pt) == evaluate_at(g, pt)
+
+
+def test_holds_on_box_examples():
+    unit = {"x": (F(0), F(1)), "y": (F(-1), F(1))}
+    assert holds_on_box(parse_formula("x*y - 2 < 0"), unit)
+    assert holds_on_box(parse_formula("x^2 + y^2 + 1 > 0"), unit)
+    assert holds_on_box(parse_formula("x^2 + y^2 >= 0"), unit)
+    assert not holds_on_box(parse_formula("x^2 + y^2 > 0"), unit)      # zero at the origin
+    assert not holds_on_box(parse_formula("x - 1/2 > 0"), unit)
+    assert not holds_on_box(parse_formula("x*y + z > 0"), unit)        # z is not bounded
+    assert not holds_on_box(parse_formula("x*y != 3"), unit)           # only <, <=, >, >=
+
+
+_COEF = st.integers(-6, 6)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.tuples(_COEF, st.integers(0, 2), st.integers(0, 2)), min_size=1, max_size=6),
+       st.sampled_from(["<", "<=", ">", ">="]),
+       st.tuples(st.integers(-4, 3), st.integers(1, 4), st.integers(-4, 3), st.integers(1, 4)),
+       st.integers(0, 10**6))
+def test_holds_on_box_is_sound(terms, op, box_ints, seed):
+    x, y = Poly.var("x"), Poly.var("y")
+    p = Poly.const(0)
+    for c, i, j in terms:
+        p = p + Poly.const(c) * x ** i * y ** j
+    rel = Rel(p, op)
+    xl, xw, yl, yw = box_ints
+    box = {"x": (F(xl), F(xl + xw)), "y": (F(yl), F(yl + yw))}
+    if not holds_on_box(rel, box):
+        return
+    rng = random.Random(seed)
+    pts = [dict(zip("xy", c, strict=True)) for c in product(box["x"], box["y"])]
+    pts += [{"x": F(xl) + F(rng.randint(0, 8 * xw), 8), "y": F(yl) + F(rng.randint(0, 8 * yw), 8)}
+            for _ in range(40)]
+    for pt in pts:
+        assert evaluate_at(rel, pt), (str(p), op, box, pt)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.tuples(_COEF, _COEF, _COEF), min_size=2, max_size=5),
+       st.lists(st.tuples(_COEF, _COEF, _COEF, _COEF, st.sampled_from(["<", ">", "<=", ">="])),
+                min_size=1, max_size=3),
+       st.integers(0, 10**6))
+def test_simplified_conjunction_is_equivalent(linear, quadratic, seed):
+    x, y = Poly.var("x"), Poly.var("y")
+    rels = [Rel(Poly.const(a) * x + Poly.const(b) * y + Poly.const(c), "<") for a, b, c in linear]
+    rels += [Rel(x * x * Poly.const(a) + x * y * Poly.const(b) + Poly.const(c) * y + Poly.const(d), op)
+             for a, b, c, d, op in quadratic]
+    rels += [Rel(x - Poly.const(3), "<"), Rel(x + Poly.const(3), ">"), Rel(y - Poly.const(2), "<="),
+             Rel(y + Poly.const(2), ">=")]
+    f = And(tuple(rels))
+    g = simplify(f, {"x", "y"})
+    rng = random.Random(seed)
+    for _ in range(60):
+        pt = {"x": F(rng.randint(-28, 28), 8), "y": F(rng.randint(-20, 20), 8)}
+        assert evaluate_at(f, pt) == evaluate_at(g, pt)
