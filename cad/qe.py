@@ -266,8 +266,8 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
                 for sk in lifter.skipped:
                     sk.truth = None
                     _build(sk, matrix, atom_data, lifter, quant, len(order), nfree, False)
-            formula_text, status = solution_formula(root, pset, nfree, describe.text,
-                                                      _deadline_check(deadline, opts.time_budget, "the solution formula"))
+            check = _deadline_check(deadline, opts.time_budget, "the solution formula")
+            formula_text, status = solution_formula(root, pset, nfree, describe.text, check)
         if opts.full_dimensional_only and formula_text is not None:
             status = "exact on the full-dimensional cells only (full_dimensional_only)"
         stats["seconds_formula"] = round(time.monotonic() - t_f, 6)

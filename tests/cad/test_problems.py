@@ -1,13 +1,14 @@
 """Every benchmark problem of ../shared/benchmarks/problems.json, checked at random rational points.
 
 Each problem is solved once per session, all of them at the same time in subprocesses (a module-scoped
-fixture), with ``time_budget = 60`` s; a subprocess still running well after its budget is killed.
-Every problem must be solved: running out of the (generous) budget is a failure, not an xfail; the
-60 s target itself is measured by benchmarks/run_benchmarks.py, not asserted here.  A solved problem's membership (from the cached ``to_dict`` form, as the service serves it)
-must equal direct exact evaluation of the input formula (quantifier-free problems) or the z3 oracle
-(quantified problems; points z3 cannot decide are skipped) at ~150 points of the problem's box, biased to
-corners, zero coordinates, small-denominator rationals and points on the boundaries of the relations;
-the returned quantifier-free formula, when exact, must agree at the same points.
+fixture), with a generous ``time_budget``; a subprocess still running well after its budget is killed.
+Every problem must be solved: running out of the budget is a failure, not an xfail (the 60 s target
+itself is measured by benchmarks/run_benchmarks.py, not asserted here).  A solved problem's
+membership (from the cached ``to_dict`` form, as the service serves it) must equal direct exact
+evaluation of the input formula (quantifier-free problems) or the z3 oracle (quantified problems;
+points z3 cannot decide are skipped) at ~150 points of the problem's box, biased to corners, zero
+coordinates, small-denominator rationals and points on the boundaries of the relations; the
+returned quantifier-free formula, when exact, must agree at the same points.
 """
 
 from __future__ import annotations
