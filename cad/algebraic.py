@@ -17,7 +17,7 @@ from fractions import Fraction
 from functools import lru_cache
 from typing import Sequence, Union
 
-from flint import arb, fmpq, fmpq_poly, fmpz_poly
+from flint import arb, arb_poly, fmpq, fmpq_poly, fmpz_poly
 
 from .errors import CannotDecideError
 from .flintbridge import arb_of_interval, arb_sign, fraction, to_fmpq, working_precision
@@ -283,12 +283,8 @@ class NumberField:
 
 
 def eval_fmpq_poly_arb(p: fmpq_poly, x: arb) -> arb:
-    """Ball enclosure of p(x) by Horner's rule."""
-    coeffs = p.coeffs()
-    acc = arb(0)
-    for c in reversed(coeffs):
-        acc = acc * x + arb(c)
-    return acc
+    """Ball enclosure of p(x): the integer numerator evaluated in arb, divided by the denominator."""
+    return arb_poly(p.numer())(x) / p.denom()
 
 
 KPoly = list  # univariate polynomial over a number field: list of fmpq_poly, ascending degree

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from fractions import Fraction
 
-from flint import arb, fmpq_poly
+from flint import arb, arb_poly, fmpq_poly
 
 from .algebraic import (
     Coordinate,
@@ -24,7 +24,7 @@ from .algebraic import (
     kpoly_trim,
     real_roots,
 )
-from .flintbridge import univariate_factors, working_precision
+from .flintbridge import arb_sign, to_fmpq, univariate_factors, working_precision
 
 
 def sturm_sequence_ff(K: NumberField, a: KPoly) -> list[KPoly]:
@@ -88,11 +88,38 @@ class KRoot:
         self.K: NumberField | None = None
 
     def __float__(self) -> float:
+        """A float approximation (labelled as such wherever it is shown)."""
         K = self.K
         assert K is not None
+        approx = self._float_by_balls(K)
+        if approx is not None:
+            return approx
         while self.hi - self.lo > Fraction(1, 2**52) * (1 + abs(self.lo)):
             self.refine(K)
         return float((self.lo + self.hi) / 2)
+
+    def _float_by_balls(self, K: NumberField) -> float | None:
+        # bisection on the sign of R(theta, x) in ball arithmetic; needs a sign change at the ends
+        if self.lo == self.hi:
+            return float(self.lo)
+        K.theta.refine_to(Fraction(1, 2**90))
+        with working_precision(160):
+            th = K.theta.ball()
+            P = arb_poly([eval_fmpq_poly_arb(c, th) for c in self.R])
+            lo, hi = self.lo, self.hi
+            slo, shi = arb_sign(P(arb(to_fmpq(lo)))), arb_sign(P(arb(to_fmpq(hi))))
+            if slo is None or shi is None or slo == shi or 0 in (slo, shi):
+                return None
+            while hi - lo > Fraction(1, 2**54) * (1 + abs(lo)):
+                mid = (lo + hi) / 2
+                s = arb_sign(P(arb(to_fmpq(mid))))
+                if s is None or s == 0:
+                    return float(mid)
+                if s == slo:
+                    lo = mid
+                else:
+                    hi = mid
+        return float((lo + hi) / 2)
 
     def refine(self, K: NumberField) -> None:
         if self.lo == self.hi:
@@ -166,17 +193,21 @@ def isolate_kroots(K: NumberField, R: KPoly, owner: int) -> list[KRoot]:
     return out
 
 
-def _same_root(K: NumberField, a: KRoot, b: KRoot) -> bool:
-    """Whether two overlapping isolated roots are equal (exact, through their gcd over K)."""
+def _same_root(K: NumberField, a: KRoot, b: KRoot, common: tuple[KPoly, list[KPoly]] | None) -> bool:
+    """Whether two overlapping isolated roots are equal, given g = gcd(a.R, b.R) over K and its
+    Sturm sequence (None when g = 1).
+
+    A root of g in the intersection of the intervals is the only root of a.R there and the only
+    root of b.R there, so it is both roots; otherwise they differ.
+    """
     lo, hi = max(a.lo, b.lo), min(a.hi, b.hi)
     if a.lo == a.hi and b.lo == b.hi:
         return a.lo == b.lo
-    g = gcd_up_to_unit(K, a.R, b.R)
-    if len(g) <= 1:
+    if common is None:
         return False
+    g, seq = common
     if lo == hi:
         return kpoly_eval_rational(K, g, lo).is_zero()
-    seq = sturm_sequence_ff(K, g)
     # endpoints might be roots of g only if they are the exact rational root of a or b
     if kpoly_eval_rational(K, g, lo).is_zero() or kpoly_eval_rational(K, g, hi).is_zero():
         return True
@@ -186,6 +217,15 @@ def _same_root(K: NumberField, a: KRoot, b: KRoot) -> bool:
 def merge_roots(K: NumberField, groups: list[list[KRoot]]) -> list[KRoot]:
     """All roots of all factors, distinct, ascending, with pairwise disjoint intervals."""
     roots = [r for g in groups for r in g]
+    gcds: dict[tuple[int, int], tuple[KPoly, list[KPoly]] | None] = {}
+
+    def common(a: KRoot, b: KRoot) -> tuple[KPoly, list[KPoly]] | None:
+        key = (min(id(a.R), id(b.R)), max(id(a.R), id(b.R)))
+        if key not in gcds:
+            g = gcd_up_to_unit(K, a.R, b.R)
+            gcds[key] = (g, sturm_sequence_ff(K, g)) if len(g) > 1 else None
+        return gcds[key]
+
     for _ in range(10000):
         roots.sort(key=lambda r: r.lo)
         clash = None
@@ -201,7 +241,7 @@ def merge_roots(K: NumberField, groups: list[list[KRoot]]) -> list[KRoot]:
             b.refine(K)
             continue
         wa, wb = a.hi - a.lo, b.hi - b.lo
-        if max(wa, wb) < Fraction(1, 2**40) * (1 + abs(a.lo)) and _same_root(K, a, b):
+        if _same_root(K, a, b, common(a, b)):
             a.owners.extend(b.owners)
             if b.hi - b.lo < a.hi - a.lo:
                 a.lo, a.hi = b.lo, b.hi
