@@ -104,3 +104,4 @@ def test_simplified_conjunction_is_equivalent(linear, quadratic, seed):
     for _ in range(60):
         pt = {"x": F(rng.randint(-28, 28), 8), "y": F(rng.randint(-20, 20), 8)}
         assert evaluate_at(f, pt) == evaluate_at(g, pt)
+
