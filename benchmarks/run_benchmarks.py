@@ -12,7 +12,10 @@ Agreement: at 200 rational points of the problem's box (corners, zeros, small-de
 random rationals), flatcad's exact membership against QEPCAD's solution formula, parsed into the project's
 formula language and evaluated exactly.
 
-    python benchmarks/run_benchmarks.py [--only NAME] [--timeout S] [--budget S] [--points N]
+    python benchmarks/run_benchmarks.py [--only NAME] [--timeout S] [--budget S] [--points N] [--preprocessed]
+
+With ``--preprocessed`` QEPCAD B is given flatcad's preprocessed formula (prenex normal form with implied
+relations removed, as ``cad.preprocess.simplify`` computes it) instead of the original one.
 
 The Markdown table is printed and written to benchmarks/results.md.
 """
@@ -285,6 +288,18 @@ def fmt_s(x: float | None) -> str:
     return "-" if x is None else f"{x:.2f}"
 
 
+def preprocessed(problem: dict) -> dict:
+    """The problem with its formula replaced by flatcad's preprocessed, equivalent formula."""
+    from cad.formula import to_text
+    from cad.preprocess import prenex, simplify, to_nnf
+
+    blocks, matrix = prenex(to_nnf(parse_formula(problem["formula"])))
+    text = to_text(simplify(matrix, set()))
+    for kind, names in reversed(blocks):
+        text = f"{kind} {', '.join(names)}: {text}"
+    return dict(problem, formula=text)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--only", action="append", help="run only this problem (repeatable)")
@@ -293,6 +308,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--points", type=int, default=200, help="random points for the agreement check")
     ap.add_argument("--problems", type=Path, default=DEFAULT_PROBLEMS)
     ap.add_argument("--output", type=Path, default=RESULTS)
+    ap.add_argument("--preprocessed", action="store_true",
+                    help="give QEPCAD B flatcad's preprocessed formula (implied relations removed)")
     args = ap.parse_args(argv)
     if not args.problems.exists():
         print(f"problems file not found: {args.problems}", file=sys.stderr)
@@ -311,8 +328,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"... {p['name']}: flatcad", file=sys.stderr, flush=True)
         fc = run_flatcad(p, args.budget)
         print(f"... {p['name']}: QEPCAD B", file=sys.stderr, flush=True)
-        qp = run_qepcad(p, args.timeout)
-        qs = run_qepcad(p, args.timeout, QEPCAD_SMALL) if qp["status"] == "ok" else None
+        q_input = preprocessed(p) if args.preprocessed else p
+        qp = run_qepcad(q_input, args.timeout)
+        qs = run_qepcad(q_input, args.timeout, QEPCAD_SMALL) if qp["status"] == "ok" else None
         fc_ok = fc["status"] == "ok"
         res = QeResult.from_dict(fc["result"]) if fc_ok else None
         if fc_ok:
@@ -352,7 +370,8 @@ def main(argv: list[str] | None = None) -> int:
              f"subprocess); QEPCAD B: `qepcad {QEPCAD_CELLS}` (wall time of the process), timeout "
              f"{args.timeout:.0f} s, and the problems it solves again with `{QEPCAD_SMALL}`; agreement: flatcad's "
              f"exact membership vs QEPCAD's solution formula evaluated exactly, at {args.points} random rational "
-             "points of each box (corners, zeros, small-denominator and random rationals)."]
+             "points of each box (corners, zeros, small-denominator and random rationals)."
+             + (" QEPCAD B was given flatcad's preprocessed formulas (--preprocessed)." if args.preprocessed else "")]
     table = "\n".join(lines)
     print()
     print(table)
