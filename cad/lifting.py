@@ -249,6 +249,10 @@ def _roots_among(K: NumberField, R: KPoly, cands: list[Coordinate]) -> list[Coor
 
 
 # ---------------------------------------------------------------------------- lifting
+class NullifiedConstraint(Exception):
+    """An equational constraint vanishes identically on a fibre: its reduced projection is void."""
+
+
 class Lifter:
     """Builds stacks over cells for the projection set ``pset``."""
 
@@ -267,6 +271,13 @@ class Lifter:
         self.progress = progress
         self._last_progress = time.monotonic()
         self._root_cache: dict[tuple, Coordinate] = {}
+        # (level, factor ids) of an equational constraint whose reduced projection was used
+        self.constraint: tuple[int, frozenset[int]] | None = None
+
+    def _guard(self, k: int, nullified: dict[int, tuple[int, ...]]) -> None:
+        if self.constraint is not None and k == self.constraint[0] and \
+                any(fid in nullified for fid in self.constraint[1]):
+            raise NullifiedConstraint(f"the equational constraint vanishes identically on a fibre of level {k - 1}")
 
     def _tick(self, level: int) -> None:
         self.cells += 1
@@ -353,6 +364,7 @@ class Lifter:
             if any(nu):
                 nullified[fac.id] = nu
             roots_of.append(mine)
+        self._guard(k, nullified)
         # order the distinct roots
         distinct = list(values.values())
         distinct.sort(key=cmp_to_key(compare))
@@ -486,6 +498,7 @@ class Lifter:
             if any(nu):
                 nullified[fac.id] = nu
             groups.append(isolate_kroots(K, R, fac.id) if len(R) > 1 else [])
+        self._guard(k, nullified)
         roots = merge_roots(K, groups)
         nf = len(factors)
 
@@ -556,4 +569,4 @@ def _key(r: Coordinate) -> tuple:
     return ("q", r) if isinstance(r, Fraction) else ("a",) + r.key()
 
 
-__all__ = ["Cell", "Lifter", "RootInfo", "fraction", "RealAlgebraic"]
+__all__ = ["Cell", "Lifter", "NullifiedConstraint", "RootInfo", "fraction", "RealAlgebraic"]

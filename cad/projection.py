@@ -58,12 +58,14 @@ class ProjectionSet:
 
 def lazard_projection(polys: list[fmpq_mpoly], k: int,
                      check: Callable[[], None] | None = None,
-                     pair_filter: Callable[[int, fmpq_mpoly, fmpq_mpoly], bool] | None = None
+                     pair_filter: Callable[[int, fmpq_mpoly, fmpq_mpoly], bool] | None = None,
+                     discriminant_filter: Callable[[int, fmpq_mpoly], bool] | None = None
                      ) -> list[tuple[fmpq_mpoly, str]]:
     """Lazard's projection of irreducible polynomials of level k (generator k-1), with origins.
 
     Leading and trailing coefficients and discriminants of every f, resultants of every pair
-    (minus the pairs that ``pair_filter`` proves irrelevant).
+    (minus the pairs that ``pair_filter`` and the discriminants that ``discriminant_filter``
+    prove irrelevant).
     """
     g = k - 1
     out: list[tuple[fmpq_mpoly, str]] = []
@@ -73,7 +75,7 @@ def lazard_projection(polys: list[fmpq_mpoly], k: int,
         co = coefficients_in(f, g)
         out.append((co[max(co)], f"coefficient of level {k}"))
         out.append((co[min(co)], f"coefficient of level {k}"))
-        if degree_in(f, g) >= 2:
+        if degree_in(f, g) >= 2 and (discriminant_filter is None or discriminant_filter(k, f)):
             out.append((discriminant(f, g), f"discriminant of level {k}"))
     for f, h in combinations(polys, 2):
         if check:
@@ -87,13 +89,14 @@ def lazard_projection(polys: list[fmpq_mpoly], k: int,
 def project(pset: ProjectionSet, deadline: float | None = None,
             progress: Callable[[dict], None] | None = None,
             check: Callable[[], None] | None = None,
-            pair_filter: Callable[[int, fmpq_mpoly, fmpq_mpoly], bool] | None = None) -> ProjectionSet:
+            pair_filter: Callable[[int, fmpq_mpoly, fmpq_mpoly], bool] | None = None,
+            discriminant_filter: Callable[[int, fmpq_mpoly], bool] | None = None) -> ProjectionSet:
     """Close pset under the Lazard projection, from level n down to level 2."""
     for k in range(pset.n, 1, -1):
         if progress:
             progress({"phase": "projection", "level": k, "factors": pset.count()})
         polys = [f.poly for f in pset.levels[k]]
-        for p, origin in lazard_projection(polys, k, check, pair_filter):
+        for p, origin in lazard_projection(polys, k, check, pair_filter, discriminant_filter):
             for q in irreducible_factors(p):
                 pset.add(q, origin)
     return pset

@@ -35,7 +35,7 @@ from .formula import (
     parse_formula,
     to_text,
 )
-from .lifting import Cell, Lifter, RootInfo
+from .lifting import Cell, Lifter, NullifiedConstraint, RootInfo
 from .linear import LinearPlan, linear_conjunction
 from .poly import Poly
 from .preprocess import prenex, simplify, to_nnf
@@ -53,6 +53,7 @@ class QeOptions:
     simplify: bool = True                   # preprocessing (redundant relations, merging)
     solution_formula: bool = True
     merge: bool = True                      # merge adjacent true cells
+    equational_constraints: bool = True     # reduced projection for an equation of the innermost exists
 
     @staticmethod
     def coerce(o: QeOptions | Mapping[str, Any] | None) -> QeOptions:
@@ -223,8 +224,25 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
             assert lvl_id is not None
             items.append((lvl_id[0], lvl_id[1], e))
         atom_data[id(r)] = (sgn, items)
+    constraint = None
+    discriminant_filter = None
+    if opts.equational_constraints and lin is None and len(order) > max(nfree, 1) and quant_kinds[-1] == "exists":
+        constraint = _equational_constraint(matrix, order, ctx, pset)
+    if constraint is not None:
+        rel, keys, _ = constraint
+        stats["equational_constraint"] = to_text(rel)
+        n_top = len(order)
+
+        def pair_filter(level: int, f: Any, g: Any) -> bool:
+            # McCallum's reduced projection, Lazard-style (Nair, Davenport, Sankaran): at the level
+            # of the constraint only resultants with it; the lifting checks it is never nullified
+            return level != n_top or str(f) in keys or str(g) in keys
+
+        def discriminant_filter(level: int, f: Any) -> bool:
+            return level != n_top or str(f) in keys
     t_proj = time.monotonic()
-    project(pset, deadline, progress, check=_deadline_check(deadline, opts.time_budget), pair_filter=pair_filter)
+    project(pset, deadline, progress, check=_deadline_check(deadline, opts.time_budget), pair_filter=pair_filter,
+            discriminant_filter=discriminant_filter)
     stats["seconds_projection"] = round(time.monotonic() - t_proj, 6)
     stats["projection_factors"] = pset.count()
     stats["projection_factors_per_level"] = {order[k - 1]: len(pset.levels[k]) for k in range(1, len(order) + 1)}
@@ -238,9 +256,20 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
     quant = [None] * (nfree + 1) + [kind for kind, vs in blocks for _ in vs]  # quant[level]
     lifter = Lifter(pset, deadline, opts.cell_budget, sections=not opts.full_dimensional_only,
                     progress=progress, time_budget=opts.time_budget)
+    if constraint is not None:
+        lifter.constraint = (len(order), constraint[2])
     t_lift = time.monotonic()
     root = Cell(0, None, None, "root")
-    _build(root, matrix, atom_data, lifter, quant, len(order), nfree, open_set)
+    try:
+        _build(root, matrix, atom_data, lifter, quant, len(order), nfree, open_set)
+    except NullifiedConstraint as e:
+        # the reduced projection is only valid where the constraint is not nullified: start again
+        again = QeOptions(**{**asdict(opts), "equational_constraints": False})
+        if deadline is not None:
+            again.time_budget = max(0.0, deadline - time.monotonic())
+        res = qe(formula, variables, parameters, again, progress)
+        res.stats["equational_constraint"] = f"not used: {e}; recomputed with the full projection"
+        return res
     stats["seconds_lifting"] = round(time.monotonic() - t_lift, 6)
     stats["cells_built"] = lifter.cells
 
@@ -275,6 +304,32 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
     stats["seconds_total"] = round(time.monotonic() - t0, 6)
     truth = None
     return QeResult(free_order, params, truth, cells, formula_text, status, stats, input_text)
+
+
+def _equational_constraint(matrix: Formula, order: list[str], ctx: Any, pset: ProjectionSet
+                           ) -> tuple[Rel, set[str], frozenset[int]] | None:
+    """An equation of the top-level conjunction in the last variable, all of whose irreducible
+    factors contain it: (relation, factor texts, factor ids at the last level)."""
+    from .flintbridge import canonical, main_level
+
+    n = len(order)
+    last = order[-1]
+    rels = list(matrix.args) if isinstance(matrix, And) else [matrix]
+    cands = [r for r in rels if isinstance(r, Rel) and r.op == "=" and r.poly.degree(last) >= 1]
+    if not cands or len(rels) < 2:
+        return None
+    for r in sorted(cands, key=lambda r: (r.poly.degree(last), r.poly.degree(), len(r.poly.terms))):
+        _, facs = to_flint(r.poly, ctx).factor()
+        polys = [canonical(g) for g, _ in facs if not g.is_constant()]
+        if not polys or any(main_level(g) != n for g in polys):
+            continue
+        ids = []
+        for g in polys:
+            lvl_id = pset.add(g)
+            assert lvl_id is not None
+            ids.append(lvl_id[1])
+        return r, {str(g) for g in polys}, frozenset(ids)
+    return None
 
 
 def _constant_bounds(matrix: Formula, var: str) -> tuple[Fraction | None, Fraction | None] | None:

@@ -1,0 +1,90 @@
+"""Equational constraints: the reduced projection gives the same set as the full one.
+
+For ``exists z: f = 0 and ...`` the projection at the level of z keeps only the resultants with the
+factors of f (and their discriminants); the lifting checks that f is never nullified on a fibre and
+otherwise starts again with the full projection. Checked three ways at random rational points: with
+the reduced projection, with the full one (``equational_constraints: False``) and with z3.
+"""
+
+from __future__ import annotations
+
+import random
+import sys
+from fractions import Fraction
+from pathlib import Path
+
+from hypothesis import HealthCheck, event, given, reject, settings
+from hypothesis import strategies as st
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from oracle import decide  # noqa: E402
+
+from cad.errors import BudgetExceededError  # noqa: E402
+from cad.formula import parse_formula  # noqa: E402
+from cad.qe import qe  # noqa: E402
+
+F = Fraction
+
+
+def _points(names: list[str], n: int, seed: int) -> list[dict[str, Fraction]]:
+    rng = random.Random(seed)
+    pts = [{v: F(0) for v in names}, {v: F(1) for v in names}, {v: F(-1) for v in names}]
+    while len(pts) < n:
+        pts.append({v: F(rng.randint(-9, 9), rng.choice([1, 1, 2, 3, 4])) for v in names})
+    return pts
+
+
+def _check(text: str, free: list[str], seed: int, n: int = 60) -> dict:
+    with_ec = qe(text, variables=free, options={"time_budget": 20})
+    without = qe(text, variables=free, options={"time_budget": 20, "equational_constraints": False})
+    assert "equational_constraint" not in without.stats
+    f = parse_formula(text)
+    pts = _points(free, n, seed)
+    a, b = with_ec.contains(pts), without.contains(pts)
+    for pt, x, y in zip(pts, a, b, strict=True):
+        assert x == y, (text, pt, x, y)
+        want = decide(f, pt)
+        if want is not None:
+            assert x == want, (text, pt, x, want)
+    return with_ec.stats
+
+
+def test_sphere_section_uses_the_constraint():
+    stats = _check("exists z: x^2 + y^2 + z^2 - 1 = 0 and x + y + z > 1 and x*y*z < 1/10", ["x", "y"], 1)
+    assert stats["equational_constraint"] == "x^2 + y^2 + z^2 - 1 = 0"
+
+
+def test_nullified_constraint_falls_back_to_the_full_projection():
+    # a*x^2 + b*x + c vanishes identically over a = b = c = 0
+    stats = _check("exists x: a*x^2 + b*x + c = 0 and x > 0", ["a", "b", "c"], 2)
+    assert stats["equational_constraint"].startswith("not used: the equational constraint vanishes identically")
+
+
+def test_two_quantified_variables():
+    stats = _check("exists y, z: x^2 + y^2 + z^2 = 1 and x*y + z > 1/2 and x - y < z", ["x"], 3)
+    assert stats["equational_constraint"] == "x^2 + y^2 + z^2 - 1 = 0"
+
+
+_MONOS = ["", "x", "y", "z", "x^2", "x*y", "x*z", "y*z", "z^2", "y^2"]
+
+
+@st.composite
+def _poly(draw, need_z: bool) -> str:
+    monos = draw(st.lists(st.sampled_from(_MONOS), min_size=1, max_size=4, unique=True))
+    if need_z and not any("z" in m for m in monos):
+        monos.append(draw(st.sampled_from(["z", "z^2", "x*z", "y*z"])))
+    terms = [f"({draw(st.sampled_from([1, -1, 2, -2, 3]))})" + (f"*{m}" if m else "") for m in monos]
+    return " + ".join(terms)
+
+
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_poly(True), st.lists(st.tuples(_poly(False), st.sampled_from(["<", "<=", ">", ">=", "!="])),
+                             min_size=1, max_size=2), st.integers(0, 10**6))
+def test_random_constraints_agree(eq, rels, seed):
+    text = f"exists z: {eq} = 0 and " + " and ".join(f"{p} {op} 0" for p, op in rels)
+    try:
+        stats = _check(text, ["x", "y"], seed, n=30)
+    except BudgetExceededError:
+        reject()
+    event(str(stats.get("equational_constraint", "none"))[:8])
