@@ -50,7 +50,8 @@ class QeOptionsIn(BaseModel):
     cell_budget: int | None = Field(None, ge=1, le=10**9,
                                     description="Most CAD cells; capped by FLATCAD_CELL_BUDGET.")
     full_dimensional_only: bool = Field(False, description="Return only full-dimensional cells.")
-    simplify: bool = Field(True, description="Simplify the solution formula.")
+    simplify: bool = Field(True, description="Preprocess the input: merge relations on the same polynomial and drop "
+                                                 "relations implied by the others (exact LP, Bernstein).")
     solution_formula: bool = Field(True, description="Construct an equivalent quantifier-free formula.")
 
 
