@@ -18,8 +18,8 @@ from .algebraic import Coordinate, coord_text
 from .cells import coerce_point, exact_number
 from .cells import contains as cells_contain
 from .cells import contains_float as cells_contain_float
-from .errors import InvalidInputError, NotSupportedError
-from .flintbridge import from_flint, make_context, to_flint
+from .errors import BudgetExceededError, InvalidInputError, NotSupportedError
+from .flintbridge import canonical, degree_in, from_flint, make_context, to_flint
 from .formula import (
     FALSE,
     TRUE,
@@ -135,8 +135,60 @@ def _atoms(f: Formula) -> list[Rel]:
 def qe(formula: str | Formula, variables: Sequence[str] | None = None,
        parameters: Sequence[str] | None = None, options: QeOptions | Mapping[str, Any] | None = None,
        progress: Callable[[dict], None] | None = None) -> QeResult:
-    """Eliminate the quantifiers of ``formula``; return the exact set of its free variables."""
+    """Eliminate the quantifiers of ``formula``; return the exact set of its free variables.
+
+    When the signs of the projection factors do not separate true from false cells, the
+    derivatives of the free-variable factors join the projection set and the decomposition is
+    computed again (Brown's derivative augmentation), up to ``AUGMENTATION_ROUNDS`` times.
+    """
     opts = QeOptions.coerce(options)
+    t0 = time.monotonic()
+    res, factors = _solve(formula, variables, parameters, opts, progress, ())
+    extra: list[Poly] = []
+    for _ in range(AUGMENTATION_ROUNDS):
+        if res.formula is not None or not res.formula_status.startswith(_CLASH):
+            break
+        known = {str(p) for p in extra}
+        new = [d for d in _derivatives(factors) if str(d) not in known]
+        if not new:
+            break
+        extra += new
+        again = QeOptions(**asdict(opts))
+        if opts.time_budget is not None:
+            again.time_budget = float(opts.time_budget) - (time.monotonic() - t0)
+            if again.time_budget <= 0:
+                res.formula_status += "; derivative augmentation ran out of time"
+                break
+        try:
+            res, factors = _solve(formula, variables, parameters, again, progress, tuple(extra))
+        except BudgetExceededError:
+            res.formula_status += "; derivative augmentation ran out of time"
+            break
+        res.stats["derivatives_added"] = len(extra)
+    if extra and res.formula is None and res.formula_status.startswith(_CLASH):
+        res.formula_status += f"; {len(extra)} derivatives added did not separate them"
+    res.stats["seconds_total"] = round(time.monotonic() - t0, 6)
+    return res
+
+
+AUGMENTATION_ROUNDS = 3
+_CLASH = "unavailable: a true and a false cell have the same signs"
+
+
+def _derivatives(factors: list[tuple[int, Any]]) -> list[Poly]:
+    """d f / d x_k for every free-variable projection factor f of level k and degree >= 2 in x_k."""
+    out = []
+    for level, f in factors:
+        if degree_in(f, level - 1) >= 2:
+            out.append(from_flint(f.derivative(f.context().names()[level - 1])))
+    return out
+
+
+def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: Sequence[str] | None,
+           opts: QeOptions, progress: Callable[[dict], None] | None, extra: tuple[Poly, ...]
+           ) -> tuple[QeResult, list[tuple[int, Any]]]:
+    """One decomposition, with the polynomials ``extra`` added to the projection set; also returns
+    the free-variable projection factors as (level, polynomial)."""
     t0 = time.monotonic()
     deadline = None if opts.time_budget is None else t0 + float(opts.time_budget)
     f = parse_formula(formula) if isinstance(formula, str) else formula
@@ -177,7 +229,7 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
 
     if isinstance(matrix, Const) or not order:
         truth_const = matrix.value if isinstance(matrix, Const) else evaluate_at(matrix, {})
-        return _constant_result(truth_const, free_order, params, input_text, stats, t0)
+        return _constant_result(truth_const, free_order, params, input_text, stats, t0), []
 
     pair_filter = None
     linear_formula: str | None = None
@@ -196,7 +248,7 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
             def pair_filter(level: int, f: Any, g: Any) -> bool:
                 return plan.pair_needed(level, from_flint(f), from_flint(g))
     if isinstance(matrix, Const):
-        return _constant_result(matrix.value, free_order, params, input_text, stats, t0)
+        return _constant_result(matrix.value, free_order, params, input_text, stats, t0), []
 
     ctx = make_context(order)
     pset = ProjectionSet(ctx, len(order))
@@ -213,8 +265,6 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
                 if g.to_dict() and list(g.to_dict().values())[0] < 0 and e % 2:
                     sgn = -sgn
                 continue
-            from .flintbridge import canonical
-
             cg = canonical(g)
             # canonical may flip the sign: keep track of it
             ratio = list((g * 1).to_dict().values())[0] / list(cg.to_dict().values())[0]
@@ -224,6 +274,10 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
             assert lvl_id is not None
             items.append((lvl_id[0], lvl_id[1], e))
         atom_data[id(r)] = (sgn, items)
+    for p in extra:  # derivatives from an earlier round: projection factors, not atoms
+        for g, _ in to_flint(p, ctx).factor()[1]:
+            if not g.is_constant():
+                pset.add(canonical(g), "derivative")
     constraint = None
     discriminant_filter = None
     if opts.equational_constraints and lin is None and len(order) > max(nfree, 1) and quant_kinds[-1] == "exists":
@@ -267,14 +321,14 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
         again = QeOptions(**{**asdict(opts), "equational_constraints": False})
         if deadline is not None:
             again.time_budget = max(0.0, deadline - time.monotonic())
-        res = qe(formula, variables, parameters, again, progress)
+        res, factors = _solve(formula, variables, parameters, again, progress, extra)
         res.stats["equational_constraint"] = f"not used: {e}; recomputed with the full projection"
-        return res
+        return res, factors
     stats["seconds_lifting"] = round(time.monotonic() - t_lift, 6)
     stats["cells_built"] = lifter.cells
 
     if nfree == 0:
-        return _constant_result(bool(root.truth), free_order, params, input_text, stats, t0)
+        return _constant_result(bool(root.truth), free_order, params, input_text, stats, t0), []
 
     t_out = time.monotonic()
     describe = _Describer(pset, order)
@@ -303,7 +357,8 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
     stats["cells_true"] = len(cells)
     stats["seconds_total"] = round(time.monotonic() - t0, 6)
     truth = None
-    return QeResult(free_order, params, truth, cells, formula_text, status, stats, input_text)
+    free_factors = [(lvl, f.poly) for lvl in range(1, nfree + 1) for f in pset.levels[lvl]]
+    return QeResult(free_order, params, truth, cells, formula_text, status, stats, input_text), free_factors
 
 
 def _equational_constraint(matrix: Formula, order: list[str], ctx: Any, pset: ProjectionSet

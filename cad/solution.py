@@ -55,7 +55,7 @@ def solution_formula(root: Cell, pset: ProjectionSet, nfree: int,
     if _agree_somewhere([c for c, t in leaves if t], [c for c, t in leaves if not t],
                         [sum(len(pset.levels[j]) for j in range(1, lvl + 1)) for lvl in range(1, nfree + 1)]):
         return None, ("unavailable: a true and a false cell have the same signs on the projection factors "
-                      "(the set is not projection-definable; derivative augmentation is not implemented)")
+                      "(the set is not defined by their signs)")
     true_matrix = np.array(cubes_t, dtype=np.uint8).reshape(len(cubes_t), m)
     false_matrix = np.asfortranarray(np.array(cubes_f, dtype=np.uint8).reshape(len(cubes_f), m))
     # order positions: try to drop high-level factors first, then low-level ones

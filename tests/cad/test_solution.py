@@ -2,7 +2,22 @@
 
 from __future__ import annotations
 
-from cad.solution import _agree_somewhere
+import random
+import sys
+from fractions import Fraction
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from oracle import decide  # noqa: E402
+
+from cad.formula import evaluate_at, parse_formula  # noqa: E402
+from cad.qe import qe  # noqa: E402
+from cad.solution import _agree_somewhere  # noqa: E402
+
+F = Fraction
 
 
 def test_solution_formula_refuses_a_true_prefix_of_a_false_cube():
@@ -13,3 +28,32 @@ def test_solution_formula_refuses_a_true_prefix_of_a_false_cube():
     assert _agree_somewhere([(4, 1, 2)], [(4, 1)], boundaries)
     assert not _agree_somewhere([(4, 1)], [(4, 4, 2), (1, 1)], boundaries)
     assert not _agree_somewhere([(4, 1, 4)], [(4, 1, 2)], boundaries)
+
+
+# found by random testing: the signs of the projection factors do not separate true and false cells,
+# so the derivatives of the free-variable factors are added (Brown's augmentation)
+NOT_PROJECTION_DEFINABLE = [
+    "exists z: x - 2*x*y + 2*z + x^2*z >= 0 and 1 + 3*x^2*z - y*z > 0 and 3*x^2 + 2*y*z + 3*z^2 = 0",
+    "exists z: z^3 > 0 and -2*x*y + z^2 - x^2*z <= 0 and x*y + 3*y^2 - 2*z <= 0",
+]
+
+
+@pytest.mark.parametrize("text", NOT_PROJECTION_DEFINABLE)
+def test_derivative_augmentation_gives_an_equivalent_formula(text):
+    res = qe(text, variables=["x", "y"])
+    assert res.formula_status == "exact"
+    assert res.stats["derivatives_added"] >= 1
+    f, g = parse_formula(text), parse_formula(res.formula)
+    rng = random.Random(11)
+    pts = [{"x": F(rng.randint(-12, 12), rng.randint(1, 4)), "y": F(rng.randint(-12, 12), rng.randint(1, 4))}
+           for _ in range(120)]
+    pts += [{"x": F(0), "y": F(0)}, {"x": F(1), "y": F(-1)}, {"x": F(-1), "y": F(1)}]
+    decided = 0
+    for pt, inside in zip(pts, res.contains(pts), strict=True):
+        want = decide(f, pt)
+        if want is None:
+            continue
+        decided += 1
+        assert inside == want, pt
+        assert evaluate_at(g, pt) == want, pt
+    assert decided >= 100
