@@ -11,7 +11,7 @@ import random
 import time
 from fractions import Fraction
 from itertools import pairwise
-from math import comb, gcd
+from math import gcd
 from pathlib import Path
 
 import pytest
@@ -32,6 +32,7 @@ from cad.boxes import BoxLimits, approximate, box_volume, certify_box, split_box
 from cad.errors import CadError, FormulaSyntaxError, InvalidInputError, NotSupportedError
 from cad.formula import And, Quantified, Rel, atoms, evaluate_at, parse_formula
 from cad.poly import Poly
+from models.scenarios import quadrotor_formula
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -241,34 +242,6 @@ def grid_count(formula: str, box: dict, n: int) -> tuple[int, list[tuple[Fractio
             if ok:
                 feasible.append((F(X, Q), F(Y, Q)))
     return len(feasible), feasible
-
-
-def quadrotor_formula(n_free: int = 5, elevate: int = 16) -> tuple[str, dict]:
-    """Tilt and thrust bounds on x(t) with control points (0, 0, 0, a1..a_n, 2, 2, 2), T = 10.
-
-    x'' has the polygon d_i = n(n-1)/T^2 (P_{i+2} - 2 P_{i+1} + P_i), elevated to degree 16 for the
-    tilt bound -3.222 < x'' < 1.682; the thrust of level flight, u1 = m sqrt(x''^2 + g^2) <= 1.05 m g,
-    bounds the Bernstein coefficients of x''^2 (degree 2(n-2)) below (1.05^2 - 1) g^2.
-    """
-    names = [f"a{i}" for i in range(1, n_free + 1)]
-    P = [Poly.const(0)] * 3 + [Poly.var(v) for v in names] + [Poly.const(2)] * 3
-    n = len(P) - 1
-    d = [(P[i + 2] - 2 * P[i + 1] + P[i]) * F(n * (n - 1), 100) for i in range(n - 1)]
-    m = n - 2
-    rels = []
-    for k in range(elevate + 1):
-        e = sum((d[i] * F(comb(m, i) * comb(elevate - m, k - i), comb(elevate, k))
-                 for i in range(max(0, k - elevate + m), min(m, k) + 1)), Poly())
-        if not e.is_constant():
-            rels.append(f"-3.222 < {e} < 1.682")
-    g = F(49, 5)
-    bound = (F(21, 20) ** 2 - 1) * g * g
-    for k in range(2 * m + 1):
-        s = sum((d[i] * d[k - i] * F(comb(m, i) * comb(m, k - i), comb(2 * m, k))
-                 for i in range(max(0, k - m), min(m, k) + 1)), Poly())
-        if not s.is_constant():
-            rels.append(f"{s} < {bound}")
-    return " and ".join(rels), {v: (F(-20), F(40)) for v in names}
 
 
 # ---------------------------------------------------------------------------- Bernstein properties
