@@ -138,6 +138,31 @@ def canonical(f: fmpq_mpoly) -> fmpq_mpoly:
     return f * scale
 
 
+def signed_factorization(f: fmpq_mpoly) -> tuple[int, list[tuple[fmpq_mpoly, int]]]:
+    """(s, [(g_i, e_i)]) with f = s * c * prod g_i^e_i, g_i canonical irreducible, c > 0, s = +-1.
+
+    >>> from flint import fmpq_mpoly_ctx
+    >>> x, y = fmpq_mpoly_ctx.get(("x", "y"), "lex").gens()
+    >>> signed_factorization(-2 * x**2 * y + 4 * y)
+    (-1, [(y, 1), (x^2 - 2, 1)])
+    """
+    c, facs = f.factor()
+    sign = 1 if c > 0 else -1
+    out: list[tuple[fmpq_mpoly, int]] = []
+    for g, e in facs:
+        e = int(e)
+        if g.is_constant():
+            if g.to_dict() and list(g.to_dict().values())[0] < 0 and e % 2:
+                sign = -sign
+            continue
+        cg = canonical(g)
+        # canonical() may flip the sign of g
+        if list(g.to_dict().values())[0] / list(cg.to_dict().values())[0] < 0 and e % 2:
+            sign = -sign
+        out.append((cg, e))
+    return sign, out
+
+
 def substitute_rationals(f: fmpq_mpoly, values: dict[int, fmpq]) -> fmpq_mpoly:
     """Replace generators (0-based index -> rational value) in f."""
     if not values:

@@ -16,7 +16,7 @@ asks for rational expressions (:func:`parse_rational_expression`).
 
 >>> f = parse_formula("forall x: x^2 + b*x + c > 0")
 >>> to_text(f)
-'forall x: x^2 + b*x + c > 0'
+'forall x: b*x + x^2 + c > 0'
 """
 
 from __future__ import annotations

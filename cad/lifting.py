@@ -249,6 +249,17 @@ def _roots_among(K: NumberField, R: KPoly, cands: list[Coordinate]) -> list[Coor
 
 
 # ---------------------------------------------------------------------------- lifting
+def _stack_cell(k: int, parent: Cell, value: Coordinate, kind: str, nullified: dict[int, tuple[int, ...]],
+                signs: list[int], position: int, truth: bool | None) -> Cell:
+    """A sector or section of the stack over ``parent`` with its signs and place in the stack."""
+    c = Cell(k, parent, value, kind)
+    c.nullified = nullified
+    c.signs = signs
+    c.position = position
+    c.truth = truth
+    return c
+
+
 class NullifiedConstraint(Exception):
     """An equational constraint vanishes identically on a fibre: its reduced projection is void."""
 
@@ -443,12 +454,8 @@ class Lifter:
             if keep is None or verdict:
                 if x is None:
                     x = between(prev.value if prev else None, nxt.value if nxt else None)
-                sec = Cell(k, cell, x, "sector")
+                sec = _stack_cell(k, cell, x, "sector", nullified, signs, position, verdict)
                 sec.lower, sec.upper = prev, nxt
-                sec.nullified = nullified
-                sec.signs = signs
-                sec.position = position
-                sec.truth = verdict
                 stack.append(sec)
                 if verdict and stop_at_true:
                     return stack
@@ -462,14 +469,10 @@ class Lifter:
                 self._tick(k)
                 verdict = keep(signs, "section") if keep is not None else None
                 if keep is None or verdict:
-                    sc = Cell(k, cell, nxt.value, "section")
+                    sc = _stack_cell(k, cell, nxt.value, "section", nullified, signs, position, verdict)
                     sc.root = nxt
                     if not rational and nxt.describers:
                         sc.relative = residues[nxt.describers[0][0]]
-                    sc.nullified = nullified
-                    sc.signs = signs
-                    sc.position = position
-                    sc.truth = verdict
                     stack.append(sc)
                     if verdict and stop_at_true:
                         return stack
@@ -519,13 +522,9 @@ class Lifter:
             self._tick(k)
             verdict = keep(signs, "sector")
             if verdict:
-                sec = Cell(k, cell, x, "sector")
+                sec = _stack_cell(k, cell, x, "sector", nullified, signs, position, True)
                 sec.lower = infos[i - 1] if i > 0 else None
                 sec.upper = infos[i] if i < len(roots) else None
-                sec.nullified = nullified
-                sec.signs = signs
-                sec.position = position
-                sec.truth = True
                 stack.append(sec)
                 if stop_at_true:
                     return stack
@@ -544,12 +543,8 @@ class Lifter:
                     # a quantified leaf only reports its truth: its exact coordinate is not needed
                     value = coordinate_of(K, nxt) if need_coordinates else nxt.lo
                     info = RootInfo(value, infos[i].describers, infos[i].nullified_describers)
-                    sc = Cell(k, cell, value, "section")
+                    sc = _stack_cell(k, cell, value, "section", nullified, signs, position, True)
                     sc.root = info
-                    sc.nullified = nullified
-                    sc.signs = signs
-                    sc.position = position
-                    sc.truth = True
                     stack.append(sc)
                     if stop_at_true:
                         return stack

@@ -19,7 +19,7 @@ from .cells import coerce_point, exact_number
 from .cells import contains as cells_contain
 from .cells import contains_float as cells_contain_float
 from .errors import BudgetExceededError, InvalidInputError, NotSupportedError
-from .flintbridge import canonical, degree_in, from_flint, make_context, to_flint
+from .flintbridge import canonical, degree_in, from_flint, make_context, signed_factorization, to_flint
 from .formula import (
     FALSE,
     TRUE,
@@ -256,20 +256,9 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     for r in _atoms(matrix):
         if id(r) in atom_data:
             continue
-        fp = to_flint(r.poly, ctx)
-        c, facs = fp.factor()
-        sgn = 1 if c > 0 else -1
+        sgn, facs = signed_factorization(to_flint(r.poly, ctx))
         items = []
-        for g, e in facs:
-            if g.is_constant():
-                if g.to_dict() and list(g.to_dict().values())[0] < 0 and e % 2:
-                    sgn = -sgn
-                continue
-            cg = canonical(g)
-            # canonical may flip the sign: keep track of it
-            ratio = list((g * 1).to_dict().values())[0] / list(cg.to_dict().values())[0]
-            if ratio < 0 and e % 2:
-                sgn = -sgn
+        for cg, e in facs:
             lvl_id = pset.add(cg)
             assert lvl_id is not None
             items.append((lvl_id[0], lvl_id[1], e))
