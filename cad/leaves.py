@@ -11,8 +11,9 @@ coordinate as a Q-algebraic number, which is then computed from the norm.
 from __future__ import annotations
 
 from fractions import Fraction
+from typing import Callable
 
-from flint import arb, arb_poly, fmpq_poly
+from flint import arb, arb_poly, fmpq, fmpq_poly
 
 from .algebraic import (
     Coordinate,
@@ -60,11 +61,35 @@ def positive_pseudo_remainder(K: NumberField, num: KPoly, den: KPoly) -> KPoly:
         steps += 1
     if steps % 2:
         r = [K.mul(lc, c) for c in r]
-    return r
+    return _primitive_over_q(r)
+
+
+def _primitive_over_q(r: KPoly) -> KPoly:
+    """r times the positive rational that makes all its rational coefficients coprime integers.
+
+    A positive factor changes neither roots nor signs; it stops the coefficient growth of
+    repeated pseudo-remainders.
+    """
+    from math import gcd, lcm
+
+    den = 1
+    num = 0
+    for c in r:
+        if not c.is_zero():
+            den = lcm(den, int(c.denom()))
+            for x in c.numer().coeffs():
+                num = gcd(num, int(x))
+    if num == 0 or (den == 1 and num == 1):
+        return r
+    scale = fmpq(den, num)
+    return [c * scale for c in r]
 
 
 def gcd_up_to_unit(K: NumberField, a: KPoly, b: KPoly) -> KPoly:
-    """A gcd of a and b in K[x] (some non-zero multiple of the monic one), without inverses."""
+    """A gcd of a and b in K[x] (a non-zero multiple of the monic one).
+
+    Remainders are pseudo-remainders made primitive over Q (see positive_pseudo_remainder).
+    """
     a = kpoly_trim(list(a))
     b = kpoly_trim(list(b))
     if len(a) < len(b):
@@ -162,7 +187,8 @@ def _cauchy_bound(K: NumberField, R: KPoly) -> Fraction:
     raise RuntimeError("no root bound could be certified")
 
 
-def isolate_kroots(K: NumberField, R: KPoly, owner: int) -> list[KRoot]:
+def isolate_kroots(K: NumberField, R: KPoly, owner: int, check: Callable[[], None] | None = None
+                   ) -> list[KRoot]:
     """Disjoint rational isolating intervals of the distinct real roots of R in K[x], ascending."""
     R = kpoly_trim(list(R))
     if len(R) <= 1:
@@ -172,6 +198,8 @@ def isolate_kroots(K: NumberField, R: KPoly, owner: int) -> list[KRoot]:
     out: list[KRoot] = []
     todo = [(-B, B, _variations(K, seq, -B), _variations(K, seq, B))]
     while todo:
+        if check:
+            check()
         lo, hi, vlo, vhi = todo.pop()
         c = vlo - vhi
         if c == 0:
@@ -214,7 +242,11 @@ def _same_root(K: NumberField, a: KRoot, b: KRoot, common: tuple[KPoly, list[KPo
     return _variations(K, seq, lo) - _variations(K, seq, hi) == 1
 
 
-def merge_roots(K: NumberField, groups: list[list[KRoot]]) -> list[KRoot]:
+PATIENCE = 8  # bisections of an overlapping pair before its gcd is computed
+
+
+def merge_roots(K: NumberField, groups: list[list[KRoot]], check: Callable[[], None] | None = None
+                ) -> list[KRoot]:
     """All roots of all factors, distinct, ascending, with pairwise disjoint intervals."""
     roots = [r for g in groups for r in g]
     gcds: dict[tuple[int, int], tuple[KPoly, list[KPoly]] | None] = {}
@@ -226,7 +258,10 @@ def merge_roots(K: NumberField, groups: list[list[KRoot]]) -> list[KRoot]:
             gcds[key] = (g, sturm_sequence_ff(K, g)) if len(g) > 1 else None
         return gcds[key]
 
+    clashes: dict[tuple[int, int], int] = {}
     for _ in range(10000):
+        if check:
+            check()
         roots.sort(key=lambda r: r.lo)
         clash = None
         for a, b in zip(roots, roots[1:]):
@@ -241,7 +276,10 @@ def merge_roots(K: NumberField, groups: list[list[KRoot]]) -> list[KRoot]:
             b.refine(K)
             continue
         wa, wb = a.hi - a.lo, b.hi - b.lo
-        if _same_root(K, a, b, common(a, b)):
+        pair = (min(id(a.R), id(b.R)), max(id(a.R), id(b.R)))
+        clashes[pair] = clashes.get(pair, 0) + 1
+        # most overlaps separate after a few bisections; a gcd over K can be far more expensive
+        if clashes[pair] >= PATIENCE and _same_root(K, a, b, common(a, b)):
             a.owners.extend(b.owners)
             if b.hi - b.lo < a.hi - a.lo:
                 a.lo, a.hi = b.lo, b.hi

@@ -118,6 +118,11 @@ class Cell:
 def _rational_residue(f: fmpq_mpoly, names: tuple[str, ...], values: list[Fraction], k: int
                       ) -> tuple[fmpq_poly, tuple[int, ...]]:
     """Lazard residue of f at a rational point of level k-1, as a polynomial in x_k."""
+    if values:
+        # if f does not vanish at the whole point at once, no partial substitution vanished either
+        g = f.subs({names[i]: to_fmpq(v) for i, v in enumerate(values)})
+        if not g.is_zero():
+            return to_univariate(g, k - 1), (0,) * len(values)
     nu: list[int] = []
     g = f
     for i, v in enumerate(values):
@@ -302,6 +307,12 @@ class Lifter:
         if self.progress and now - self._last_progress > 0.5:
             self._last_progress = now
             self.progress({"phase": "lifting", "level": level, "cells": self.cells})
+
+    def check_deadline(self) -> None:
+        """Raise when the time budget is spent (for long steps inside one stack)."""
+        if self.deadline is not None and time.monotonic() > self.deadline:
+            raise BudgetExceededError("time_budget", self.time_budget,
+                                      f"time_budget of {self.time_budget} s exceeded during lifting")
 
     def _note_false(self, cell: Cell, signs: list[int]) -> None:
         """Keep the sign vector of a false leaf that is not built (for the solution formula)."""
@@ -500,9 +511,9 @@ class Lifter:
             residues.append(R)
             if any(nu):
                 nullified[fac.id] = nu
-            groups.append(isolate_kroots(K, R, fac.id) if len(R) > 1 else [])
+            groups.append(isolate_kroots(K, R, fac.id, self.check_deadline) if len(R) > 1 else [])
         self._guard(k, nullified)
-        roots = merge_roots(K, groups)
+        roots = merge_roots(K, groups, self.check_deadline)
         nf = len(factors)
 
         def signs_at(x: Fraction) -> list[int]:
@@ -561,7 +572,8 @@ LARGE_FIELD = 6  # from this degree of Q(theta) on, leaf stacks avoid norms
 
 
 def _key(r: Coordinate) -> tuple:
-    return ("q", r) if isinstance(r, Fraction) else ("a",) + r.key()
+    # integers hash much faster than Fractions
+    return ("q", r.numerator, r.denominator) if isinstance(r, Fraction) else ("a",) + r.key()
 
 
 __all__ = ["Cell", "Lifter", "NullifiedConstraint", "RootInfo", "fraction", "RealAlgebraic"]

@@ -88,3 +88,11 @@ def test_random_constraints_agree(eq, rels, seed):
     except BudgetExceededError:
         reject()
     event(str(stats.get("equational_constraint", "none"))[:8])
+
+
+def test_regression_overlapping_leaf_roots_separate_before_any_gcd():
+    # regression (found by test_random_constraints_agree): computing the gcd over Q(theta) of every
+    # overlapping pair of leaf roots at once, instead of bisecting first, did not finish in minutes
+    stats = _check("exists z: 2 - 2*x*z + y*z - y^2 = 0 and x*z + 3*z^2 - x^2 + 3 < 0 and 2*y + x*z < 0",
+                   ["x", "y"], 4)
+    assert "equational_constraint" in stats
