@@ -19,7 +19,16 @@ from .cells import coerce_point, exact_number
 from .cells import contains as cells_contain
 from .cells import contains_float as cells_contain_float
 from .errors import BudgetExceededError, InvalidInputError, NotSupportedError
-from .flintbridge import canonical, degree_in, from_flint, make_context, signed_factorization, to_flint
+from .flintbridge import (
+    canonical,
+    coefficients_in,
+    degree_in,
+    from_flint,
+    main_level,
+    make_context,
+    signed_factorization,
+    to_flint,
+)
 from .formula import (
     FALSE,
     TRUE,
@@ -270,7 +279,10 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     constraint = None
     discriminant_filter = None
     if opts.equational_constraints and lin is None and len(order) > max(nfree, 1) and quant_kinds[-1] == "exists":
-        constraint = _equational_constraint(matrix, order, ctx, pset)
+        constraint = _equational_constraint(matrix, order, ctx, pset, deadline)
+    if isinstance(constraint, str):
+        stats["equational_constraint"] = constraint
+        constraint = None
     if constraint is not None:
         rel, keys, _ = constraint
         stats["equational_constraint"] = to_text(rel)
@@ -350,22 +362,26 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     return QeResult(free_order, params, truth, cells, formula_text, status, stats, input_text), free_factors
 
 
-def _equational_constraint(matrix: Formula, order: list[str], ctx: Any, pset: ProjectionSet
-                           ) -> tuple[Rel, set[str], frozenset[int]] | None:
+def _equational_constraint(matrix: Formula, order: list[str], ctx: Any, pset: ProjectionSet,
+                           deadline: float | None = None) -> tuple[Rel, set[str], frozenset[int]] | str | None:
     """An equation of the top-level conjunction in the last variable, all of whose irreducible
-    factors contain it: (relation, factor texts, factor ids at the last level)."""
-    from .flintbridge import canonical, main_level
-
+    factors contain it and have no curtain: (relation, factor texts, factor ids at the last level);
+    a reason when the only candidates have curtains."""
     n = len(order)
     last = order[-1]
     rels = list(matrix.args) if isinstance(matrix, And) else [matrix]
     cands = [r for r in rels if isinstance(r, Rel) and r.op == "=" and r.poly.degree(last) >= 1]
     if not cands or len(rels) < 2:
         return None
+    reason = None
     for r in sorted(cands, key=lambda r: (r.poly.degree(last), r.poly.degree(), len(r.poly.terms))):
         _, facs = to_flint(r.poly, ctx).factor()
         polys = [canonical(g) for g, _ in facs if not g.is_constant()]
         if not polys or any(main_level(g) != n for g in polys):
+            continue
+        if any(_has_curtain(g, n, deadline) for g in polys):
+            reason = (f"not used: {to_text(r)} vanishes identically in {last} over some real point "
+                      "(or that was not decided in time)")
             continue
         ids = []
         for g in polys:
@@ -373,7 +389,23 @@ def _equational_constraint(matrix: Formula, order: list[str], ctx: Any, pset: Pr
             assert lvl_id is not None
             ids.append(lvl_id[1])
         return r, {str(g) for g in polys}, frozenset(ids)
-    return None
+    return reason
+
+
+def _has_curtain(g: Any, n: int, deadline: float | None) -> bool:
+    """Whether g vanishes identically in x_n over some real point (all its coefficients in x_n
+    have a common real zero), decided by a small closed QE problem; True when undecided in time."""
+    coeffs = list(coefficients_in(g, n - 1).values())
+    if any(c.is_constant() for c in coeffs):
+        return False
+    system = " and ".join(f"{from_flint(c)} = 0" for c in coeffs)
+    names = sorted({v for c in coeffs for v in from_flint(c).variables()})
+    budget = 5.0 if deadline is None else min(5.0, max(0.0, (deadline - time.monotonic()) / 10))
+    try:
+        sub = qe(f"exists {', '.join(names)}: {system}", options={"time_budget": budget, "solution_formula": False})
+    except BudgetExceededError:
+        return True
+    return bool(sub.truth)
 
 
 def _constant_bounds(matrix: Formula, var: str) -> tuple[Fraction | None, Fraction | None] | None:

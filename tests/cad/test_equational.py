@@ -55,8 +55,17 @@ def test_sphere_section_uses_the_constraint():
     assert stats["equational_constraint"] == "x^2 + y^2 + z^2 - 1 = 0"
 
 
-def test_nullified_constraint_falls_back_to_the_full_projection():
-    # a*x^2 + b*x + c vanishes identically over a = b = c = 0
+def test_constraint_with_a_curtain_is_not_used():
+    # a*x^2 + b*x + c vanishes identically over a = b = c = 0: decided before any projection
+    stats = _check("exists x: a*x^2 + b*x + c = 0 and x > 0", ["a", "b", "c"], 2)
+    assert stats["equational_constraint"].startswith("not used: a*x^2 + b*x + c = 0 vanishes identically in x")
+
+
+def test_nullified_constraint_falls_back_to_the_full_projection(monkeypatch):
+    # the lifting's own check, behind the curtain test: with that test disabled it must still hold
+    import cad.qe as engine
+
+    monkeypatch.setattr(engine, "_has_curtain", lambda g, n, deadline: False)
     stats = _check("exists x: a*x^2 + b*x + c = 0 and x > 0", ["a", "b", "c"], 2)
     assert stats["equational_constraint"].startswith("not used: the equational constraint vanishes identically")
 
