@@ -52,6 +52,26 @@ def test_feasible_set_vehicle_matches_the_benchmark(client: TestClient) -> None:
     assert stored.status_code == 200 and stored.json()["qe"]["id"] == qe["id"]
 
 
+def test_feasible_set_vehicle_degree_4_exact(client: TestClient) -> None:
+    # the chapter's degree-4 problem with every inner control point free (QEPCAD B fails on it)
+    req = {"model": "vehicle_longitudinal", "parameters": {"M": "1", "r": "1", "Ca": "1"}, "horizon": "1",
+           "flat_outputs": {"V": {"degree": 4, "initial": ["0"], "final": ["1"]}},
+           "constraints": [{"signal": "u", "lower": "0", "upper": "10", "strict": True}],
+           "options": {"time_budget": 240}}
+    r = client.post("/v1/trajectories/feasible-set", json=req)
+    assert r.status_code == 200, r.text
+    qe = r.json()["qe"]
+    assert sorted(qe["free_variables"]) == ["V_1", "V_2", "V_3"] and qe["formula_status"] == "exact"
+    samples = [{s["var"]: s["exact"] for s in cell["sample"]} for cell in qe["cells"]
+               if not any("root" in s["exact"] for s in cell["sample"])]  # rational sample points
+    assert samples
+    # the chapter's simulation choice V = (0, 2, 2.3, 1.3, 1) violates u > 0 (u_8 = 5 - 4*1.3 < 0)
+    pts = client.post(f"/v1/qe/{qe['id']}/contains",
+                      json={"points": samples + [{"V_1": "2", "V_2": "2.3", "V_3": "1.3"}]})
+    assert pts.status_code == 200
+    assert pts.json()["contains"] == [True] * len(samples) + [False]
+
+
 def test_feasible_set_async(client: TestClient) -> None:
     req = {**ex.TRAJECTORY_REQUEST, "constraints": [{"signal": "u", "lower": "0", "upper": "8", "strict": True}],
            "async": True}
