@@ -49,7 +49,7 @@ def _isolate_irreducible(coeffs: tuple[int, ...]) -> tuple[tuple[Fraction, Fract
         a, b = coeffs[0], coeffs[1]
         r = Fraction(-a, b)
         return ((r, r),)
-    roots = h.complex_roots()
+    roots: list = h.complex_roots()  # [(acb ball, multiplicity)]
     out: list[tuple[Fraction, Fraction]] = []
     for z, _mult in roots:
         if not z.imag.is_zero():
@@ -145,7 +145,7 @@ class RealAlgebraic:
         return self._ball
 
     def __float__(self) -> float:
-        self.refine_to(Fraction(1, 2**60) * max(1, abs(self.lo)))
+        self.refine_to(Fraction(1, 2**60) * max(Fraction(1), abs(self.lo)))
         return float((self.lo + self.hi) / 2)
 
     def __str__(self) -> str:

@@ -195,7 +195,7 @@ def _norm(K: NumberField, R: KPoly) -> fmpq_poly:
         for i, a in enumerate(c.coeffs()):
             if a:
                 d[(i, j)] = d.get((i, j), fmpq(0)) + a
-    Rm = ctx.from_dict(d)
+    Rm = ctx.from_dict(d)  # type: ignore[arg-type]  # flint's stub wants a tuple[int, ...] key
     mm = ctx.from_dict({(i, 0): fmpq(a) for i, a in enumerate(K.theta.coeffs) if a})
     if Rm.degrees()[0] == 0:
         res = Rm
@@ -302,7 +302,7 @@ class Lifter:
                                       f"cell_budget of {self.cell_budget} cells exceeded")
         now = time.monotonic()
         if self.deadline is not None and now > self.deadline:
-            raise BudgetExceededError("time_budget", self.time_budget,
+            raise BudgetExceededError("time_budget", self.time_budget or 0.0,
                                       f"time_budget of {self.time_budget} s exceeded during lifting")
         if self.progress and now - self._last_progress > 0.5:
             self._last_progress = now
@@ -311,7 +311,7 @@ class Lifter:
     def check_deadline(self) -> None:
         """Raise when the time budget is spent (for long steps inside one stack)."""
         if self.deadline is not None and time.monotonic() > self.deadline:
-            raise BudgetExceededError("time_budget", self.time_budget,
+            raise BudgetExceededError("time_budget", self.time_budget or 0.0,
                                       f"time_budget of {self.time_budget} s exceeded during lifting")
 
     def _note_false(self, cell: Cell, signs: list[int]) -> None:
@@ -373,13 +373,13 @@ class Lifter:
                 multiplicities.append(mult)
             else:
                 assert K is not None
-                R, nu = _field_residue(fac.poly, K, reps, k)
-                residues.append(R)
+                KR, nu = _field_residue(fac.poly, K, reps, k)
+                residues.append(KR)
                 mine = []
-                if len(R) > 1:
-                    N = _norm(K, R)
+                if len(KR) > 1:
+                    N = _norm(K, KR)
                     cands = [self._canon(r) for h in univariate_factors(N) for r in real_roots(h)]
-                    for r in _roots_among(K, R, cands):
+                    for r in _roots_among(K, KR, cands):
                         key = _key(r)
                         values[key] = r
                         mine.append(key)

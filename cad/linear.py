@@ -63,7 +63,9 @@ def _to_rel(h: Half) -> Rel | None:
 
 def fourier_motzkin(halves: list[Half], var: str) -> list[Half] | None:
     """Eliminate var from a system of half-spaces; None if it is certified infeasible."""
-    lower, upper, rest = [], [], []
+    lower: list[Half] = []
+    upper: list[Half] = []
+    rest: list[Half] = []
     for h in halves:
         c = h[0].get(var, Fraction(0))
         (upper if c > 0 else lower if c < 0 else rest).append(h)

@@ -103,7 +103,7 @@ class Poly:
             return other
         if isinstance(other, (int, Fraction)):
             return Poly.const(other)
-        return NotImplemented  # type: ignore[return-value]
+        return NotImplemented
 
     def __add__(self, other: object) -> Poly:
         o = self._coerce(other)

@@ -200,7 +200,7 @@ def _merge_relations(rels: list[Rel], conjunction: bool) -> list[Formula] | Cons
 
 def _simplify_disjunction(args: list[Formula]) -> Formula:
     rels = [a for a in args if isinstance(a, Rel)]
-    rest = [a for a in args if not isinstance(a, Rel)]
+    rest: list[Formula] = [a for a in args if not isinstance(a, Rel)]
     merged = _merge_relations(rels, conjunction=False)
     if isinstance(merged, Const):
         return merged
@@ -209,16 +209,15 @@ def _simplify_disjunction(args: list[Formula]) -> Formula:
 
 def _simplify_conjunction(args: list[Formula], deadline: float | None) -> Formula:
     rels = [a for a in args if isinstance(a, Rel)]
-    rest = [a for a in args if not isinstance(a, Rel)]
+    rest: list[Formula] = [a for a in args if not isinstance(a, Rel)]
     merged = _merge_relations(rels, conjunction=True)
     if isinstance(merged, Const):
         return merged
-    rels2 = [r for r in merged if isinstance(r, Rel)]
-    rels2 = drop_implied_linear(rels2, deadline)
-    if rels2 is None:
+    kept = drop_implied_linear([r for r in merged if isinstance(r, Rel)], deadline)
+    if kept is None:
         return FALSE
-    rels2 = drop_implied_by_box(rels2, deadline)
-    return conj(list(rels2) + rest)
+    out: list[Formula] = list(drop_implied_by_box(kept, deadline))
+    return conj(out + rest)
 
 
 # ---------------------------------------------------------------------------- exact linear programming
@@ -438,7 +437,7 @@ def _simplex_min(A: list[list[Fraction]], b: list[Fraction], cost: list[Fraction
     for i in range(rows):
         if basis[i] < n:
             y[basis[i]] = T[i][-1]
-    return y, sum(cost[j] * y[j] for j in range(n))
+    return y, sum((cost[j] * y[j] for j in range(n)), Fraction(0))
 
 
 __all__ = ["to_nnf", "prenex", "simplify", "substitute_formula", "drop_implied_linear", "drop_implied_by_box",

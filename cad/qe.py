@@ -781,6 +781,7 @@ def _output_cells(root: Cell, nfree: int, describe: _Describer, merge: bool, nam
         for p in pieces:
             lvl = len(conds)
             v = names[lvl]
+            c: dict[str, Any]
             if p.kind == "equals":
                 c = {"var": v, "equals": _bound_json(p.equals)}
             else:
