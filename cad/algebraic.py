@@ -17,7 +17,7 @@ from fractions import Fraction
 from functools import lru_cache
 from typing import Sequence, Union
 
-from flint import arb, arb_poly, fmpq, fmpq_poly, fmpz_poly
+from flint import arb, arb_poly, fmpq, fmpq_mat, fmpq_poly, fmpz_poly
 
 from .errors import CannotDecideError
 from .flintbridge import arb_of_interval, arb_sign, fraction, to_fmpq, working_precision
@@ -450,6 +450,51 @@ def extend_field(K: NumberField | None, reps: Sequence[Rep], beta: RealAlgebraic
 
 
 def _theta_in_eta(K: NumberField, relative: KPoly, c: int, K2: NumberField) -> fmpq_poly:
+    """theta as a polynomial in eta = beta + c*theta, beta a root of ``relative`` over Q(theta).
+
+    In A = K[b]/(g), g = relative, of dimension N = deg(m) * deg(g) over Q, eta = b + c*theta
+    generates A because Res_t(m(t), g(t, z - c*t)) is square-free (checked by the caller); so the
+    coordinates of 1, eta, ..., eta^(N-1) in the basis theta^i b^j form an invertible matrix and
+    solving it for the coordinates of theta gives P with theta = P(eta) in A, hence in K2.
+    """
+    dm = K.degree
+    g = kpoly_trim(list(relative))
+    dg = len(g) - 1
+    inv = K.inv(g[-1])
+    g = [K.mul(inv, a) for a in g]  # monic in b
+    n = dm * dg
+    c_theta = fmpq_poly([0, c])
+
+    def times_eta(e: list[fmpq_poly]) -> list[fmpq_poly]:
+        shifted = [fmpq_poly(0)] + e
+        top = shifted.pop()
+        out = [K.reduce(shifted[j] + K.mul(e[j], c_theta)) for j in range(dg)]
+        if not top.is_zero():
+            out = [K.reduce(out[j] - K.mul(top, g[j])) for j in range(dg)]
+        return out
+
+    def coordinates(e: list[fmpq_poly]) -> list[fmpq]:
+        v: list[fmpq] = []
+        for j in range(dg):
+            cs = e[j].coeffs()
+            v += [fmpq(cs[i]) if i < len(cs) else fmpq(0) for i in range(dm)]
+        return v
+
+    cur = [fmpq_poly([1])] + [fmpq_poly(0) for _ in range(dg - 1)]
+    columns = []
+    for _ in range(n):
+        columns.append(coordinates(cur))
+        cur = times_eta(cur)
+    M = fmpq_mat(n, n, [columns[k][r] for r in range(n) for k in range(n)])
+    theta = [fmpq_poly([0, 1])] + [fmpq_poly(0) for _ in range(dg - 1)]
+    try:
+        x = M.solve(fmpq_mat(n, 1, coordinates([K.reduce(a) for a in theta])))
+    except ZeroDivisionError:
+        return _theta_in_eta_by_resultant(K, relative, c, K2)
+    return K2.reduce(fmpq_poly([x[k, 0] for k in range(n)]))
+
+
+def _theta_in_eta_by_resultant(K: NumberField, relative: KPoly, c: int, K2: NumberField) -> fmpq_poly:
     """theta as a polynomial in eta = beta + c*theta, beta a root of ``relative`` over Q(theta).
 
     With R(z, s) = Res_t(m(t), g(t, z - s*t)), R(beta + s*theta, s) vanishes identically in s, so

@@ -117,20 +117,55 @@ class KRoot:
         K = self.K
         assert K is not None
         approx = self._float_by_balls(K)
+        if approx is None:
+            approx = self._float_by_numpy(K)
         if approx is not None:
             return approx
-        while self.hi - self.lo > Fraction(1, 2**52) * (1 + abs(self.lo)):
+        # a bounded number of exact bisections: this is a label, not worth an unbounded refinement
+        for _ in range(40):
+            if self.hi - self.lo <= Fraction(1, 2**52) * (1 + abs(self.lo)):
+                break
             self.refine(K)
         return float((self.lo + self.hi) / 2)
+
+    def _coefficient_balls(self, K: NumberField) -> list[arb] | None:
+        """Balls for the coefficients of R at theta, narrowed until they carry ~60 good bits."""
+        prec, width = 160, Fraction(1, 2**90)
+        for _ in range(5):
+            K.theta.refine_to(width)
+            with working_precision(prec):
+                th = K.theta.ball()
+                balls = [eval_fmpq_poly_arb(c, th) for c in self.R]
+                if all(b.is_exact() or b.rad() <= abs(b.mid()) * arb(2) ** -60 for b in balls):
+                    return balls
+            prec, width = 2 * prec, width * width
+        return None
+
+    def _float_by_numpy(self, K: NumberField) -> float | None:
+        # a multiple root has no sign change: take the floating-point root inside the interval
+        import numpy as np
+
+        balls = self._coefficient_balls(K)
+        if balls is None:
+            return None
+        coeffs = [float(b.mid()) for b in balls]
+        if not coeffs or coeffs[-1] == 0.0 or not all(np.isfinite(coeffs)):
+            return None
+        lo, hi = float(self.lo), float(self.hi)
+        slack = 1e-9 * (1 + abs(lo) + abs(hi))
+        inside = [z.real for z in np.roots(coeffs[::-1])
+                  if abs(z.imag) <= 1e-6 * (1 + abs(z.real)) and lo - slack <= z.real <= hi + slack]
+        return float(np.mean(inside)) if inside else None
 
     def _float_by_balls(self, K: NumberField) -> float | None:
         # bisection on the sign of R(theta, x) in ball arithmetic; needs a sign change at the ends
         if self.lo == self.hi:
             return float(self.lo)
-        K.theta.refine_to(Fraction(1, 2**90))
+        balls = self._coefficient_balls(K)
+        if balls is None:
+            return None
         with working_precision(160):
-            th = K.theta.ball()
-            P = arb_poly([eval_fmpq_poly_arb(c, th) for c in self.R])
+            P = arb_poly(balls)
             lo, hi = self.lo, self.hi
             slo, shi = arb_sign(P(arb(to_fmpq(lo)))), arb_sign(P(arb(to_fmpq(hi))))
             if slo is None or shi is None or slo == shi or 0 in (slo, shi):

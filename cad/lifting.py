@@ -15,7 +15,7 @@ from fractions import Fraction
 from functools import cmp_to_key
 from typing import Callable
 
-from flint import fmpq, fmpq_mpoly, fmpq_mpoly_ctx, fmpq_poly
+from flint import fmpq, fmpq_mat, fmpq_mpoly, fmpq_mpoly_ctx, fmpq_poly
 
 from .algebraic import (
     Coordinate,
@@ -188,6 +188,37 @@ def _field_residue(f: fmpq_mpoly, K: NumberField, reps: list[Rep], k: int
 
 
 def _norm(K: NumberField, R: KPoly) -> fmpq_poly:
+    """The norm of R over Q: the characteristic polynomial of multiplication by x on K[x]/(R).
+
+    A rational polynomial vanishing at every root of R (the same, up to a constant, as
+    Res_t(m(t), R(t, x))); an N x N rational matrix, N = deg(m) * deg(R), instead of a
+    bivariate resultant, whose cost explodes with the degrees.
+    """
+    R = kpoly_trim(list(R))
+    if len(R) <= 1 or all(c.degree() <= 0 for c in R):
+        return _norm_by_resultant(K, R)
+    dm, dr = K.degree, len(R) - 1
+    inv = K.inv(R[-1])
+    monic = [K.mul(inv, c) for c in R]
+    n = dm * dr
+    entries = [fmpq(0)] * (n * n)
+    for j in range(dr):
+        for i in range(dm):
+            col = j * dm + i
+            if j + 1 < dr:
+                entries[((j + 1) * dm + i) * n + col] = fmpq(1)
+                continue
+            # x * theta^i x^(dr-1) = -theta^i * (monic(x) - x^dr)
+            t_i = fmpq_poly([0] * i + [1])
+            for l in range(dr):
+                cs = K.reduce(-K.mul(t_i, monic[l])).coeffs()
+                for i2, a in enumerate(cs):
+                    if a:
+                        entries[(l * dm + i2) * n + col] = fmpq(a)
+    return fmpq_mat(n, n, entries).charpoly()
+
+
+def _norm_by_resultant(K: NumberField, R: KPoly) -> fmpq_poly:
     """Res_t(m(t), R(t, x)): a rational polynomial vanishing at every root of R."""
     ctx = fmpq_mpoly_ctx.get(("t", "x"), "lex")
     d: dict[tuple[int, int], fmpq] = {}

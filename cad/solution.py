@@ -70,7 +70,9 @@ def solution_formula(root: Cell, pset: ProjectionSet, nfree: int,
             check()
         imp = true_matrix[t].copy()
         conflicts = _conflicts(imp, false_matrix)
-        for i in positions:  # drop a factor entirely when possible
+        for step, i in enumerate(positions):  # drop a factor entirely when possible
+            if check and step % 32 == 31:
+                check()
             if imp[i] != 7:
                 trial = conflicts - _misses(false_matrix[:, i], imp[i])
                 if trial.all():
