@@ -400,18 +400,27 @@ from cad.qe import qe
 from cad.errors import BudgetExceededError
 t = time.monotonic()
 try:
-    qe(sys.argv[1], variables=["x", "y"], options={"time_budget": float(sys.argv[2])})
+    qe(sys.argv[1], variables=sys.argv[3].split(","), options={"time_budget": float(sys.argv[2])})
     print("solved", time.monotonic() - t)
 except BudgetExceededError as e:
     print("budget", e.limit, time.monotonic() - t)
 """
 
 
-def test_time_budget_is_honoured_promptly():
+@pytest.mark.parametrize("formula, variables", [
     # one lifting step over a number field ran 25-55 s past a 4 s budget (norms in lifting._norm)
-    budget, grace = 4.0, 20.0  # generous: CI machines are shared; the old bug overran by 25-55 s
+    pytest.param(SLOW_STEP_FORMULA, "x,y", id="norm-in-lifting"),
+    # found by random stress runs: a trivariate resultant for a primitive element, 180 s past 3 s
+    pytest.param("exists z: -2*x^2*z + y - x*y - 7*x*y*z - z > 0 and y + 2*x*z - x*y - x^2 != 0 and "
+                 "2*z^3 + 2*y^2 + 5 = 0", "x,y", id="primitive-element-resultant"),
+    # found by random stress runs: a norm by resultant and exact refinement for a float label, 70 s past 3 s
+    pytest.param("5*x - 7*x^3 >= 0 and 2*z - 2*x*y + 2*y^2*z^2 - x >= 0 and "
+                 "5*y^2*z^2 - x^2 + 2*y*z + 2*y - x*y*z < 0", "x,y,z", id="leaf-norm-and-float-label"),
+])
+def test_time_budget_is_honoured_promptly(formula, variables):
+    budget, grace = 4.0, 20.0  # generous: CI machines are shared; the old bugs overran by 25-180 s
     t0 = time.monotonic()
-    proc = subprocess.Popen([sys.executable, "-c", _BUDGET_WORKER, SLOW_STEP_FORMULA, str(budget)], cwd=str(ROOT),
+    proc = subprocess.Popen([sys.executable, "-c", _BUDGET_WORKER, formula, str(budget), variables], cwd=str(ROOT),
                             stdout=subprocess.PIPE, text=True,
                             env={**os.environ, "PYTHONPATH": str(ROOT)})
     try:
