@@ -121,11 +121,8 @@ class KRoot:
             approx = self._float_by_numpy(K)
         if approx is not None:
             return approx
-        # a bounded number of exact bisections: this is a label, not worth an unbounded refinement
-        for _ in range(40):
-            if self.hi - self.lo <= Fraction(1, 2**52) * (1 + abs(self.lo)):
-                break
-            self.refine(K)
+        # a label only: no exact refinement (a sign at a point extremely close to a root can
+        # need theta to thousands of bits); the isolating interval's midpoint
         return float((self.lo + self.hi) / 2)
 
     def _coefficient_balls(self, K: NumberField) -> list[arb] | None:
@@ -136,7 +133,8 @@ class KRoot:
             with working_precision(prec):
                 th = K.theta.ball()
                 balls = [eval_fmpq_poly_arb(c, th) for c in self.R]
-                if all(b.is_exact() or b.rad() <= abs(b.mid()) * arb(2) ** -60 for b in balls):
+                scale = max(abs(arb(b.mid())) for b in balls)
+                if all(b.rad() <= scale * arb(2) ** -60 for b in balls):
                     return balls
             prec, width = 2 * prec, width * width
         return None

@@ -416,6 +416,9 @@ except BudgetExceededError as e:
     # found by random stress runs: a norm by resultant and exact refinement for a float label, 70 s past 3 s
     pytest.param("5*x - 7*x^3 >= 0 and 2*z - 2*x*y + 2*y^2*z^2 - x >= 0 and "
                  "5*y^2*z^2 - x^2 + 2*y*z + 2*y - x*y*z < 0", "x,y,z", id="leaf-norm-and-float-label"),
+    # found by random stress runs: exact refinement of a root for its float label, 70 s past 3 s
+    pytest.param("x*y*z + 5*y^2*z^2 + z^2 + y + x^2*z != 0 and -x*z + x^2 - 2*z^2 != 0", "x,y,z",
+                 id="float-label-refinement"),
 ])
 def test_time_budget_is_honoured_promptly(formula, variables):
     budget, grace = 4.0, 20.0  # generous: CI machines are shared; the old bugs overran by 25-180 s
