@@ -530,7 +530,7 @@ class Lifter:
                            keep: Callable[[list[int], str], bool], stop_at_true: bool,
                            stop_at_false: bool, need_coordinates: bool = True) -> list[Cell] | None:
         """Leaf stack over a point of a large field: roots isolated over K, no norms (see leaves)."""
-        from .leaves import coordinate_of, isolate_kroots, merge_roots
+        from .leaves import isolate_kroots, merge_roots
 
         k = cell.level + 1
         factors = self.pset.levels[k]
@@ -582,8 +582,10 @@ class Lifter:
                 self._tick(k)
                 verdict = keep(signs, "section")
                 if verdict:
-                    # a quantified leaf only reports its truth: its exact coordinate is not needed
-                    value = coordinate_of(K, nxt) if need_coordinates else nxt.lo
+                    # a quantified leaf only reports its truth: its exact coordinate is not needed;
+                    # a free one keeps the isolated root, made Q-algebraic only if it becomes an
+                    # output sample (a norm over a large field can take seconds)
+                    value: Coordinate = nxt if need_coordinates else nxt.lo  # type: ignore[assignment]
                     info = RootInfo(value, infos[i].describers, infos[i].nullified_describers)
                     sc = _stack_cell(k, cell, value, "section", nullified, signs, position, True)
                     sc.root = info
