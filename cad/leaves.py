@@ -116,11 +116,15 @@ class KRoot:
         """A float approximation (labelled as such wherever it is shown)."""
         K = self.K
         assert K is not None
-        approx = self._float_by_balls(K)
-        if approx is None:
-            approx = self._float_by_numpy(K)
-        if approx is not None:
-            return approx
+        if self.lo == self.hi:
+            return float(self.lo)
+        balls = self._coefficient_balls(K)
+        if balls is not None:
+            approx = self._float_by_balls(balls)
+            if approx is None:
+                approx = self._float_by_numpy(balls)
+            if approx is not None:
+                return approx
         # a label only: no exact refinement (a sign at a point extremely close to a root can
         # need theta to thousands of bits); the isolating interval's midpoint
         return float((self.lo + self.hi) / 2)
@@ -139,13 +143,10 @@ class KRoot:
             prec, width = 2 * prec, width * width
         return None
 
-    def _float_by_numpy(self, K: NumberField) -> float | None:
+    def _float_by_numpy(self, balls: list[arb]) -> float | None:
         # a multiple root has no sign change: take the floating-point root inside the interval
         import numpy as np
 
-        balls = self._coefficient_balls(K)
-        if balls is None:
-            return None
         coeffs = [float(b.mid()) for b in balls]
         if not coeffs or coeffs[-1] == 0.0 or not all(np.isfinite(coeffs)):
             return None
@@ -155,13 +156,8 @@ class KRoot:
                   if abs(z.imag) <= 1e-6 * (1 + abs(z.real)) and lo - slack <= z.real <= hi + slack]
         return float(np.mean(inside)) if inside else None
 
-    def _float_by_balls(self, K: NumberField) -> float | None:
+    def _float_by_balls(self, balls: list[arb]) -> float | None:
         # bisection on the sign of R(theta, x) in ball arithmetic; needs a sign change at the ends
-        if self.lo == self.hi:
-            return float(self.lo)
-        balls = self._coefficient_balls(K)
-        if balls is None:
-            return None
         with working_precision(160):
             P = arb_poly(balls)
             lo, hi = self.lo, self.hi

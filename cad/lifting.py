@@ -286,13 +286,15 @@ def _roots_among(K: NumberField, R: KPoly, cands: list[Coordinate]) -> list[Coor
 
 # ---------------------------------------------------------------------------- lifting
 def _stack_cell(k: int, parent: Cell, value: Coordinate, kind: str, nullified: dict[int, tuple[int, ...]],
-                signs: list[int], position: int, truth: bool | None) -> Cell:
-    """A sector or section of the stack over ``parent`` with its signs and place in the stack."""
+                signs: list[int], position: int, truth: bool | None, lower: RootInfo | None = None,
+                upper: RootInfo | None = None, root: RootInfo | None = None) -> Cell:
+    """A sector (between ``lower`` and ``upper``) or section (at ``root``) of the stack over ``parent``."""
     c = Cell(k, parent, value, kind)
     c.nullified = nullified
     c.signs = signs
     c.position = position
     c.truth = truth
+    c.lower, c.upper, c.root = lower, upper, root
     return c
 
 
@@ -344,6 +346,21 @@ class Lifter:
         if self.deadline is not None and time.monotonic() > self.deadline:
             raise BudgetExceededError("time_budget", self.time_budget or 0.0,
                                       f"time_budget of {self.time_budget} s exceeded during lifting")
+
+    def _settle(self, stack: list[Cell], cell: Cell, verdict: bool | None, signs: list[int],
+                make: Callable[[], Cell], stop_at_true: bool, stop_at_false: bool) -> str | None:
+        """Place one cell of the stack over ``cell`` by its verdict (None: no formula, keep it).
+
+        A kept cell is built by ``make``; a false one is only recorded. Returns "true" or
+        "false" when the stack can stop there (``stop_at_true`` / ``stop_at_false``).
+        """
+        if verdict is None or verdict:
+            stack.append(make())
+            return "true" if verdict and stop_at_true else None
+        if stop_at_false:
+            return "false"
+        self._note_false(cell, signs)
+        return None
 
     def _note_false(self, cell: Cell, signs: list[int]) -> None:
         """Keep the sign vector of a false leaf that is not built (for the solution formula)."""
@@ -493,35 +510,32 @@ class Lifter:
             signs = sector_signs_at(i, x)  # type: ignore[arg-type]
             self._tick(k)
             verdict = keep(signs, "sector") if keep is not None else None
-            if keep is None or verdict:
+
+            def sector(x: Coordinate | None = x, lo: RootInfo | None = prev, hi: RootInfo | None = nxt,
+                       signs: list[int] = signs, verdict: bool | None = verdict, position: int = position) -> Cell:
                 if x is None:
-                    x = between(prev.value if prev else None, nxt.value if nxt else None)
-                sec = _stack_cell(k, cell, x, "sector", nullified, signs, position, verdict)
-                sec.lower, sec.upper = prev, nxt
-                stack.append(sec)
-                if verdict and stop_at_true:
-                    return stack
-            elif verdict is False:
-                if stop_at_false:
-                    return None
-                self._note_false(cell, signs)
+                    x = between(lo.value if lo else None, hi.value if hi else None)
+                return _stack_cell(k, cell, x, "sector", nullified, signs, position, verdict, lower=lo, upper=hi)
+
+            outcome = self._settle(stack, cell, verdict, signs, sector, stop_at_true, stop_at_false)
+            if outcome is not None:
+                return stack if outcome == "true" else None
             position += 1
             if nxt is not None and self.sections:
                 signs = section_signs_at(i, nxt)
                 self._tick(k)
                 verdict = keep(signs, "section") if keep is not None else None
-                if keep is None or verdict:
-                    sc = _stack_cell(k, cell, nxt.value, "section", nullified, signs, position, verdict)
-                    sc.root = nxt
-                    if not rational and nxt.describers:
-                        sc.relative = residues[nxt.describers[0][0]]
-                    stack.append(sc)
-                    if verdict and stop_at_true:
-                        return stack
-                elif verdict is False:
-                    if stop_at_false:
-                        return None
-                    self._note_false(cell, signs)
+
+                def section(root: RootInfo = nxt, signs: list[int] = signs, verdict: bool | None = verdict,
+                            position: int = position) -> Cell:
+                    sc = _stack_cell(k, cell, root.value, "section", nullified, signs, position, verdict, root=root)
+                    if not rational and root.describers:
+                        sc.relative = residues[root.describers[0][0]]
+                    return sc
+
+                outcome = self._settle(stack, cell, verdict, signs, section, stop_at_true, stop_at_false)
+                if outcome is not None:
+                    return stack if outcome == "true" else None
                 position += 1
             prev = nxt
         return stack
@@ -530,7 +544,7 @@ class Lifter:
                            keep: Callable[[list[int], str], bool], stop_at_true: bool,
                            stop_at_false: bool, need_coordinates: bool = True) -> list[Cell] | None:
         """Leaf stack over a point of a large field: roots isolated over K, no norms (see leaves)."""
-        from .leaves import isolate_kroots, merge_roots
+        from .leaves import KRoot, isolate_kroots, merge_roots
 
         k = cell.level + 1
         factors = self.pset.levels[k]
@@ -562,18 +576,15 @@ class Lifter:
             x = between(prev.hi if prev else None, nxt.lo if nxt else None)
             signs = signs_at(x)
             self._tick(k)
+            lower = infos[i - 1] if i > 0 else None
+            upper = infos[i] if i < len(roots) else None
             verdict = keep(signs, "sector")
-            if verdict:
-                sec = _stack_cell(k, cell, x, "sector", nullified, signs, position, True)
-                sec.lower = infos[i - 1] if i > 0 else None
-                sec.upper = infos[i] if i < len(roots) else None
-                stack.append(sec)
-                if stop_at_true:
-                    return stack
-            elif stop_at_false:
-                return None
-            else:
-                self._note_false(cell, signs)
+            outcome = self._settle(stack, cell, verdict, signs,
+                                   lambda: _stack_cell(k, cell, x, "sector", nullified, signs, position, True,
+                                                       lower=lower, upper=upper),
+                                   stop_at_true, stop_at_false)
+            if outcome is not None:
+                return stack if outcome == "true" else None
             position += 1
             if nxt is not None and self.sections:
                 owners = {o[0] for o in nxt.owners}
@@ -581,21 +592,18 @@ class Lifter:
                          K.sign(kpoly_eval_rational(K, residues[fid], nxt.lo)) for fid in range(nf)]
                 self._tick(k)
                 verdict = keep(signs, "section")
-                if verdict:
+
+                def section(root: KRoot = nxt, info: RootInfo = infos[i], signs: list[int] = signs) -> Cell:
                     # a quantified leaf only reports its truth: its exact coordinate is not needed;
                     # a free one keeps the isolated root, made Q-algebraic only if it becomes an
                     # output sample (a norm over a large field can take seconds)
-                    value: Coordinate = nxt if need_coordinates else nxt.lo  # type: ignore[assignment]
-                    info = RootInfo(value, infos[i].describers, infos[i].nullified_describers)
-                    sc = _stack_cell(k, cell, value, "section", nullified, signs, position, True)
-                    sc.root = info
-                    stack.append(sc)
-                    if stop_at_true:
-                        return stack
-                elif stop_at_false:
-                    return None
-                else:
-                    self._note_false(cell, signs)
+                    value: Coordinate = root if need_coordinates else root.lo  # type: ignore[assignment]
+                    at = RootInfo(value, info.describers, info.nullified_describers)
+                    return _stack_cell(k, cell, value, "section", nullified, signs, position, True, root=at)
+
+                outcome = self._settle(stack, cell, verdict, signs, section, stop_at_true, stop_at_false)
+                if outcome is not None:
+                    return stack if outcome == "true" else None
                 position += 1
             prev = nxt
         return stack

@@ -33,6 +33,13 @@ def _kpoly(K: NumberField, raw: list[list[int]]) -> list[fmpq_poly]:
     return [K.reduce(fmpq_poly([fmpq(c) for c in coeffs])) for coeffs in raw]
 
 
+def _field_and_poly(i: int, j: int, raw: list[list[int]]) -> tuple[NumberField, list[fmpq_poly]]:
+    K = _field(i, j)
+    R = _kpoly(K, raw)
+    assume(not R[-1].is_zero())
+    return K, R
+
+
 def _monic(p: fmpq_poly) -> fmpq_poly:
     return p / p.coeffs()[-1] if not p.is_zero() else p
 
@@ -40,18 +47,14 @@ def _monic(p: fmpq_poly) -> fmpq_poly:
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.integers(0, len(MINIMAL) - 1), st.integers(0, 3), st.lists(_elem, min_size=2, max_size=4))
 def test_norm_by_charpoly_equals_the_resultant(i, j, raw):
-    K = _field(i, j)
-    R = _kpoly(K, raw)
-    assume(not R[-1].is_zero())
+    K, R = _field_and_poly(i, j, raw)
     assert _monic(_norm(K, R)) == _monic(_norm_by_resultant(K, R))
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.integers(0, len(MINIMAL) - 1), st.integers(0, 3), st.lists(_elem, min_size=2, max_size=3))
 def test_primitive_element_two_ways(i, j, raw):
-    K = _field(i, j)
-    R = _kpoly(K, raw)
-    assume(not R[-1].is_zero())
+    K, R = _field_and_poly(i, j, raw)
     cands = [r for h in _factors(_norm(K, R)) for r in real_roots(h)]
     betas = [b for b in _roots_among(K, R, cands) if not isinstance(b, Fraction)]
     assume(betas)
