@@ -13,7 +13,7 @@ import time
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cmp_to_key
-from typing import Callable
+from typing import Any, Callable
 
 from flint import fmpq, fmpq_mat, fmpq_mpoly, fmpq_mpoly_ctx, fmpq_poly
 
@@ -36,6 +36,7 @@ from .algebraic import (
 from .errors import BudgetExceededError, CannotDecideError
 from .flintbridge import (
     arb_sign,
+    degree_in,
     fraction,
     to_fmpq,
     to_univariate,
@@ -43,7 +44,7 @@ from .flintbridge import (
     univariate_factors_with_multiplicity,
     working_precision,
 )
-from .projection import ProjectionSet
+from .projection import ProjectionFactor, ProjectionSet
 
 
 @dataclass
@@ -298,8 +299,24 @@ def _stack_cell(k: int, parent: Cell, value: Coordinate, kind: str, nullified: d
     return c
 
 
-class NullifiedConstraint(Exception):
+class InvalidProjection(Exception):
+    """A reduced projection turned out invalid on a cell; ``fallback`` names the option changes
+    (of cad.qe.QeOptions) under which the computation is valid."""
+
+    fallback: dict[str, Any] = {}
+
+
+class NullifiedConstraint(InvalidProjection):
     """An equational constraint vanishes identically on a fibre: its reduced projection is void."""
+
+    fallback = {"equational_constraints": False}
+
+
+class NotWellOriented(InvalidProjection):
+    """A factor is nullified, or drops degree on a cell of positive dimension: McCallum's reduced
+    projection is not valid there (Lazard's is)."""
+
+    fallback = {"projection": "lazard"}
 
 
 class Lifter:
@@ -307,8 +324,11 @@ class Lifter:
 
     def __init__(self, pset: ProjectionSet, deadline: float | None, cell_budget: int | None,
                  sections: bool = True, progress: Callable[[dict], None] | None = None,
-                 time_budget: float | None = None):
+                 time_budget: float | None = None, well_oriented: bool = False):
         self.pset = pset
+        # McCallum's projection (reduced to leading coefficients) is in use: check its hypotheses
+        self.well_oriented = well_oriented
+        self._degrees: dict[tuple[int, int], int] = {}
         self.names = pset.ctx.names()
         self.deadline = deadline
         self.cell_budget = cell_budget
@@ -323,10 +343,36 @@ class Lifter:
         # (level, factor ids) of an equational constraint whose reduced projection was used
         self.constraint: tuple[int, frozenset[int]] | None = None
 
-    def _guard(self, k: int, nullified: dict[int, tuple[int, ...]]) -> None:
+    def _guard(self, k: int, nullified: dict[int, tuple[int, ...]], cell: Cell | None = None,
+               degrees: list[int] | None = None) -> None:
+        if self.well_oriented and cell is not None:
+            self._check_well_oriented(k, nullified, cell, degrees or [])
         if self.constraint is not None and k == self.constraint[0] and \
                 any(fid in nullified for fid in self.constraint[1]):
             raise NullifiedConstraint(f"the equational constraint vanishes identically on a fibre of level {k - 1}")
+
+    def _check_well_oriented(self, k: int, nullified: dict[int, tuple[int, ...]], cell: Cell,
+                             degrees: list[int]) -> None:
+        """McCallum's hypotheses over ``cell`` (checked at its sample, which suffices: the leading
+        coefficients are sign-invariant on the cell, so a degree drop or a nullification at the
+        sample is one on the whole cell): no factor of level k vanishes identically over a cell of
+        positive dimension, nor over a point below the top level (its order would be unknown in
+        the stack), and none drops degree over a cell of positive dimension."""
+        positive = cell.dimension > 0
+        if nullified and (positive or k < self.pset.n):
+            raise NotWellOriented(f"a factor of level {k} vanishes identically over a cell of level {k - 1}")
+        if positive:
+            for fac, d in zip(self.pset.levels[k], degrees):
+                if fac.id not in nullified and d < self._degree(k, fac):
+                    raise NotWellOriented(f"a factor of level {k} drops degree over a cell of level {k - 1} "
+                                          f"of dimension {cell.dimension}")
+
+    def _degree(self, k: int, fac: ProjectionFactor) -> int:
+        key = (k, fac.id)
+        d = self._degrees.get(key)
+        if d is None:
+            d = self._degrees[key] = degree_in(fac.poly, k - 1)
+        return d
 
     def _tick(self, level: int) -> None:
         self.cells += 1
@@ -404,9 +450,11 @@ class Lifter:
         roots_of: list[list[tuple]] = []
         multiplicities: list[dict[tuple, int]] = []
         values: dict[tuple, Coordinate] = {}
+        degrees: list[int] = []
         for fac in factors:
             if rational:
                 R, nu = _rational_residue(fac.poly, self.names, coords, k)  # type: ignore[arg-type]
+                degrees.append(R.degree())
                 lc_sign, facs = univariate_factors_with_multiplicity(R)
                 residues.append(lc_sign)
                 mine = []
@@ -423,6 +471,7 @@ class Lifter:
                 assert K is not None
                 KR, nu = _field_residue(fac.poly, K, reps, k)
                 residues.append(KR)
+                degrees.append(len(KR) - 1)
                 mine = []
                 if len(KR) > 1:
                     N = _norm(K, KR)
@@ -434,7 +483,7 @@ class Lifter:
             if any(nu):
                 nullified[fac.id] = nu
             roots_of.append(mine)
-        self._guard(k, nullified)
+        self._guard(k, nullified, cell, degrees)
         # order the distinct roots
         distinct = list(values.values())
         distinct.sort(key=cmp_to_key(compare))
@@ -557,7 +606,7 @@ class Lifter:
             if any(nu):
                 nullified[fac.id] = nu
             groups.append(isolate_kroots(K, R, fac.id, self.check_deadline) if len(R) > 1 else [])
-        self._guard(k, nullified)
+        self._guard(k, nullified, cell, [len(R) - 1 for R in residues])
         roots = merge_roots(K, groups, self.check_deadline)
         nf = len(factors)
 
@@ -617,4 +666,4 @@ def _key(r: Coordinate) -> tuple:
     return ("q", r.numerator, r.denominator) if isinstance(r, Fraction) else ("a",) + r.key()
 
 
-__all__ = ["Cell", "Lifter", "NullifiedConstraint", "RootInfo", "fraction", "RealAlgebraic"]
+__all__ = ["Cell", "InvalidProjection", "Lifter", "NotWellOriented", "NullifiedConstraint", "RootInfo", "fraction", "RealAlgebraic"]

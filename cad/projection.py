@@ -1,8 +1,18 @@
-"""Lazard projection: the complete projection operator (McCallum, Parusinski, Paunescu 2019).
+"""Projection operators and the projection set.
 
-For a set F of irreducible polynomials of level k (main variable x_k), the projection is
-{leading and trailing coefficients, discriminants of every f in F} together with
-{resultants of every pair}; its irreducible factors populate the lower levels.
+For a set F of irreducible polynomials of level k (main variable x_k):
+
+* Lazard's projection, the complete operator (McCallum, Parusinski, Paunescu 2019): the leading
+  and trailing coefficients and the discriminant of every f in F, and the resultant of every pair.
+* McCallum's projection reduced to leading coefficients (Brown 2001, "Improved projection for
+  cylindrical algebraic decomposition"): the leading coefficient and discriminant of every f, and
+  the resultant of every pair. It is valid where the input is well oriented: by McCallum's
+  theorem (1998, Thm. 2 and 3) f is analytic delineable and order-invariant in its sections over
+  a connected cell on which f is degree-invariant and not identically zero and its discriminant is
+  order-invariant. The lifting checks both conditions at every sample (``Lifter`` with
+  ``well_oriented``) and the engine falls back to Lazard's projection when one fails.
+
+The irreducible factors of a projection populate the lower levels.
 """
 
 from __future__ import annotations
@@ -120,14 +130,18 @@ class BoxPruner:
         return hit
 
 
-def lazard_projection(polys: list[fmpq_mpoly], k: int,
-                     check: Callable[[], None] | None = None,
-                     pair_filter: Callable[[int, fmpq_mpoly, fmpq_mpoly], bool] | None = None,
-                     discriminant_filter: Callable[[int, fmpq_mpoly], bool] | None = None
-                     ) -> list[tuple[fmpq_mpoly, str]]:
-    """Lazard's projection of irreducible polynomials of level k (generator k-1), with origins.
+OPERATORS = ("lazard", "mccallum")
 
-    Leading and trailing coefficients and discriminants of every f, resultants of every pair
+
+def lazard_projection(polys: list[fmpq_mpoly], k: int,
+                      check: Callable[[], None] | None = None,
+                      pair_filter: Callable[[int, fmpq_mpoly, fmpq_mpoly], bool] | None = None,
+                      discriminant_filter: Callable[[int, fmpq_mpoly], bool] | None = None,
+                      trailing: bool = True) -> list[tuple[fmpq_mpoly, str]]:
+    """Lazard's projection of irreducible polynomials of level k (generator k-1), with origins;
+    without the trailing coefficients (``trailing=False``) it is Brown's reduced McCallum projection.
+
+    Leading (and trailing) coefficients and discriminants of every f, resultants of every pair
     (minus the pairs that ``pair_filter`` and the discriminants that ``discriminant_filter``
     prove irrelevant).
     """
@@ -138,7 +152,8 @@ def lazard_projection(polys: list[fmpq_mpoly], k: int,
             check()
         co = coefficients_in(f, g)
         out.append((co[max(co)], f"coefficient of level {k}"))
-        out.append((co[min(co)], f"coefficient of level {k}"))
+        if trailing:
+            out.append((co[min(co)], f"coefficient of level {k}"))
         if degree_in(f, g) >= 2 and (discriminant_filter is None or discriminant_filter(k, f)):
             out.append((discriminant(f, g), f"discriminant of level {k}"))
     for f, h in combinations(polys, 2):
@@ -155,16 +170,21 @@ def project(pset: ProjectionSet, deadline: float | None = None,
             check: Callable[[], None] | None = None,
             pair_filter: Callable[[int, fmpq_mpoly, fmpq_mpoly], bool] | None = None,
             discriminant_filter: Callable[[int, fmpq_mpoly], bool] | None = None,
-            needless: Callable[[ProjectionFactor], bool] | None = None) -> ProjectionSet:
-    """Close pset under the Lazard projection, from level n down to level 2; derived factors that
-    ``needless`` rejects are dropped before their level is projected (and at level 1)."""
+            needless: Callable[[ProjectionFactor], bool] | None = None,
+            operator: str = "lazard") -> ProjectionSet:
+    """Close pset under the projection ``operator`` (one of OPERATORS), from level n down to level
+    2; derived factors that ``needless`` rejects are dropped before their level is projected (and
+    at level 1)."""
+    if operator not in OPERATORS:
+        raise ValueError(f"unknown projection operator {operator!r}")
     for k in range(pset.n, 1, -1):
         if progress:
             progress({"phase": "projection", "level": k, "factors": pset.count()})
         if needless is not None:
             pset.drop(k, needless)
         polys = [f.poly for f in pset.levels[k]]
-        for p, origin in lazard_projection(polys, k, check, pair_filter, discriminant_filter):
+        for p, origin in lazard_projection(polys, k, check, pair_filter, discriminant_filter,
+                                           trailing=operator == "lazard"):
             for q in irreducible_factors(p):
                 pset.add(q, origin)
     if needless is not None:
@@ -172,4 +192,4 @@ def project(pset: ProjectionSet, deadline: float | None = None,
     return pset
 
 
-__all__ = ["ProjectionFactor", "ProjectionSet", "BoxPruner", "lazard_projection", "project"]
+__all__ = ["OPERATORS", "ProjectionFactor", "ProjectionSet", "BoxPruner", "lazard_projection", "project"]

@@ -45,12 +45,12 @@ from .formula import (
     parse_formula,
     to_text,
 )
-from .lifting import Cell, Lifter, NullifiedConstraint, RootInfo
+from .lifting import Cell, InvalidProjection, Lifter, RootInfo
 from .ordering import brown_order, sotd_order
 from .poly import Poly
 from .polyhedra import Polyhedron, linear_conjunction
 from .preprocess import prenex, simplify, to_nnf
-from .projection import BoxPruner, ProjectionSet, project
+from .projection import OPERATORS, BoxPruner, ProjectionSet, project
 from .solution import solution_formula
 
 
@@ -65,6 +65,9 @@ class QeOptions:
     solution_formula: bool = True
     merge: bool = True                      # merge adjacent true cells
     equational_constraints: bool = True     # reduced projection for an equation of the innermost exists
+    # "mccallum": McCallum's projection reduced to leading coefficients, checked during lifting and
+    # replaced by Lazard's where the input is not well oriented; "lazard": Lazard's from the start
+    projection: str = "mccallum"
 
     @staticmethod
     def coerce(o: QeOptions | Mapping[str, Any] | None) -> QeOptions:
@@ -186,6 +189,8 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     the free-variable projection factors as (level, polynomial)."""
     t0 = time.monotonic()
     deadline = None if opts.time_budget is None else t0 + float(opts.time_budget)
+    if opts.projection not in OPERATORS:
+        raise InvalidInputError(f"projection must be one of {list(OPERATORS)}", opts.projection)
     f = parse_formula(formula) if isinstance(formula, str) else formula
     input_text = to_text(f)
     blocks, matrix = prenex(to_nnf(f))
@@ -281,7 +286,8 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     t_proj = time.monotonic()
     needless = BoxPruner.of(matrix, stats) if opts.simplify else None
     project(pset, deadline, progress, check=_deadline_check(deadline, opts.time_budget), pair_filter=pair_filter,
-            discriminant_filter=discriminant_filter, needless=needless)
+            discriminant_filter=discriminant_filter, needless=needless, operator=opts.projection)
+    stats["projection"] = opts.projection
     if needless is not None:
         stats["factors_without_zeros_in_box"] = needless.dropped
     stats["seconds_projection"] = round(time.monotonic() - t_proj, 6)
@@ -296,20 +302,30 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     stats["open_set"] = open_set
     quant = [None] * (nfree + 1) + [kind for kind, vs in blocks for _ in vs]  # quant[level]
     lifter = Lifter(pset, deadline, opts.cell_budget, sections=not opts.full_dimensional_only,
-                    progress=progress, time_budget=opts.time_budget)
+                    progress=progress, time_budget=opts.time_budget,
+                    well_oriented=opts.projection == "mccallum")
     if constraint is not None:
         lifter.constraint = (len(order), constraint[2])
     t_lift = time.monotonic()
     root = Cell(0, None, None, "root")
     try:
         _build(root, matrix, atom_data, lifter, quant, len(order), nfree, open_set)
-    except NullifiedConstraint as e:
-        # the reduced projection is only valid where the constraint is not nullified: start again
-        again = QeOptions(**{**asdict(opts), "equational_constraints": False})
+        if nfree and opts.solution_formula and len(lifter.skipped) <= 400:
+            # sections skipped by the open-set rule are false, but their sign vectors are
+            # needed for a short formula: lift them now (they stay false)
+            for sk in lifter.skipped:
+                sk.truth = None
+                _build(sk, matrix, atom_data, lifter, quant, len(order), nfree, False)
+    except InvalidProjection as e:
+        # a reduced projection is only valid where its hypotheses hold: start again without it
+        again = QeOptions(**{**asdict(opts), **e.fallback})
         if deadline is not None:
             again.time_budget = max(0.0, deadline - time.monotonic())
         res, factors = _solve(formula, variables, parameters, again, progress, extra)
-        res.stats["equational_constraint"] = f"not used: {e}; recomputed with the full projection"
+        note = f"{e}; recomputed with " + ", ".join(f"{k}={v!r}" for k, v in e.fallback.items())
+        res.stats.setdefault("recomputed", []).insert(0, note)
+        if "equational_constraints" in e.fallback:
+            res.stats["equational_constraint"] = f"not used: {e}; recomputed with the full projection"
         return res, factors
     stats["seconds_lifting"] = round(time.monotonic() - t_lift, 6)
     stats["cells_built"] = lifter.cells
@@ -327,12 +343,6 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         t_f = time.monotonic()
         if progress:
             progress({"phase": "formula", "level": nfree, "cells": lifter.cells})
-        if len(lifter.skipped) <= 400:
-            # sections skipped by the open-set rule are false, but their sign vectors are
-            # needed for a short formula: lift them now (they stay false)
-            for sk in lifter.skipped:
-                sk.truth = None
-                _build(sk, matrix, atom_data, lifter, quant, len(order), nfree, False)
         check = _deadline_check(deadline, opts.time_budget, "the solution formula")
         formula_text, status = solution_formula(root, pset, nfree, describe.text, check)
         if opts.full_dimensional_only and formula_text is not None:
