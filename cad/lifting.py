@@ -36,7 +36,7 @@ from .algebraic import (
 from .errors import BudgetExceededError, CannotDecideError
 from .flintbridge import (
     arb_sign,
-    degree_in,
+    coefficients_in,
     fraction,
     to_fmpq,
     to_univariate,
@@ -44,7 +44,7 @@ from .flintbridge import (
     univariate_factors_with_multiplicity,
     working_precision,
 )
-from .projection import ProjectionFactor, ProjectionSet
+from .projection import BoxPruner, ProjectionFactor, ProjectionSet, invariance_degrees
 
 
 @dataclass
@@ -324,11 +324,15 @@ class Lifter:
 
     def __init__(self, pset: ProjectionSet, deadline: float | None, cell_budget: int | None,
                  sections: bool = True, progress: Callable[[dict], None] | None = None,
-                 time_budget: float | None = None, well_oriented: bool = False):
+                 time_budget: float | None = None, well_oriented: bool = False,
+                 box: BoxPruner | None = None):
         self.pset = pset
         # McCallum's projection (reduced to leading coefficients) is in use: check its hypotheses
         self.well_oriented = well_oriented
-        self._degrees: dict[tuple[int, int], int] = {}
+        self._floors: dict[tuple[int, int], int] = {}
+        # outside the bounding box of the linear conjuncts every point is false, so the stacks
+        # there need not be valid (see BoxPruner): the checks are skipped for samples outside it
+        self.box = box
         self.names = pset.ctx.names()
         self.deadline = deadline
         self.cell_budget = cell_budget
@@ -357,21 +361,27 @@ class Lifter:
         coefficients are sign-invariant on the cell, so a degree drop or a nullification at the
         sample is one on the whole cell): no factor of level k vanishes identically over a cell of
         positive dimension, nor over a point below the top level (its order would be unknown in
-        the stack), and none drops degree over a cell of positive dimension."""
+        the stack), and over a cell of positive dimension none drops below the degree of the last
+        coefficient the projection kept (above it, the kept coefficients fix the degree)."""
+        if self.box is not None and self.box.outside(dict(zip(self.names, cell.coords()))):
+            return
         positive = cell.dimension > 0
         if nullified and (positive or k < self.pset.n):
             raise NotWellOriented(f"a factor of level {k} vanishes identically over a cell of level {k - 1}")
         if positive:
             for fac, d in zip(self.pset.levels[k], degrees):
-                if fac.id not in nullified and d < self._degree(k, fac):
+                if fac.id not in nullified and d < self._floor(k, fac):
                     raise NotWellOriented(f"a factor of level {k} drops degree over a cell of level {k - 1} "
                                           f"of dimension {cell.dimension}")
 
-    def _degree(self, k: int, fac: ProjectionFactor) -> int:
+    def _floor(self, k: int, fac: ProjectionFactor) -> int:
+        """The least degree of fac over a sample at which it is degree-invariant on the cell: that
+        of the last coefficient the projection kept (see projection.invariance_degrees)."""
         key = (k, fac.id)
-        d = self._degrees.get(key)
+        d = self._floors.get(key)
         if d is None:
-            d = self._degrees[key] = degree_in(fac.poly, k - 1)
+            may_vanish = self.box.may_vanish if self.box is not None else (lambda c: True)
+            d = self._floors[key] = invariance_degrees(coefficients_in(fac.poly, k - 1), may_vanish)[-1]
         return d
 
     def _tick(self, level: int) -> None:

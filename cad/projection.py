@@ -120,26 +120,61 @@ class BoxPruner:
         return BoxPruner(box)
 
     def __call__(self, fac: Any) -> bool:
-        from .preprocess import holds_on_box
-
-        p = from_flint(fac.poly)
-        if any(v not in self.box for v in p.variables()):
-            return False
-        hit = holds_on_box(Rel(p, ">"), self.box) or holds_on_box(Rel(p, "<"), self.box)
+        hit = not self.may_vanish(fac.poly)
         self.dropped += hit
         return hit
 
+    def may_vanish(self, poly: fmpq_mpoly) -> bool:
+        """False when ``poly`` provably has no zero on the closed box."""
+        from .preprocess import holds_on_box
+
+        p = from_flint(poly)
+        if any(v not in self.box for v in p.variables()):
+            return True
+        return not (holds_on_box(Rel(p, ">"), self.box) or holds_on_box(Rel(p, "<"), self.box))
+
+    def outside(self, point: Mapping[str, Any]) -> bool:
+        """Whether a point (exact coordinates, some of the box's variables) lies outside the box."""
+        from .algebraic import compare
+
+        for v, x in point.items():
+            if v in self.box:
+                lo, hi = self.box[v]
+                if compare(x, lo) < 0 or compare(x, hi) > 0:
+                    return True
+        return False
+
 
 OPERATORS = ("lazard", "mccallum")
+
+
+def invariance_degrees(co: Mapping[int, fmpq_mpoly], may_vanish: Callable[[fmpq_mpoly], bool] | None
+                       ) -> list[int]:
+    """The degrees of the coefficients that McCallum's reduced projection keeps, from the leading
+    one down: the next one is kept while the last is not constant and may vanish. On a cell where
+    they are sign-invariant and one of them is nonzero, f is degree-invariant."""
+    degrees = sorted(co, reverse=True)
+    kept = [degrees[0]]
+    if may_vanish is not None:
+        for d, below in zip(degrees, degrees[1:]):
+            if co[d].is_constant() or not may_vanish(co[d]):
+                break
+            kept.append(below)
+    return kept
 
 
 def lazard_projection(polys: list[fmpq_mpoly], k: int,
                       check: Callable[[], None] | None = None,
                       pair_filter: Callable[[int, fmpq_mpoly, fmpq_mpoly], bool] | None = None,
                       discriminant_filter: Callable[[int, fmpq_mpoly], bool] | None = None,
-                      trailing: bool = True) -> list[tuple[fmpq_mpoly, str]]:
+                      trailing: bool = True, may_vanish: Callable[[fmpq_mpoly], bool] | None = None
+                      ) -> list[tuple[fmpq_mpoly, str]]:
     """Lazard's projection of irreducible polynomials of level k (generator k-1), with origins;
-    without the trailing coefficients (``trailing=False``) it is Brown's reduced McCallum projection.
+    without the trailing coefficients (``trailing=False``) it is McCallum's projection reduced to
+    the coefficients that keep f degree-invariant: the leading one, then the next ones while the
+    last is not constant and ``may_vanish`` says it can vanish where cells matter (QEPCAD B's rule
+    with the bounding box for its zero test; without ``may_vanish``, the leading one only, as in
+    Brown 2001). The lifting checks degree invariance either way.
 
     Leading (and trailing) coefficients and discriminants of every f, resultants of every pair
     (minus the pairs that ``pair_filter`` and the discriminants that ``discriminant_filter``
@@ -151,9 +186,11 @@ def lazard_projection(polys: list[fmpq_mpoly], k: int,
         if check:
             check()
         co = coefficients_in(f, g)
-        out.append((co[max(co)], f"coefficient of level {k}"))
         if trailing:
+            out.append((co[max(co)], f"coefficient of level {k}"))
             out.append((co[min(co)], f"coefficient of level {k}"))
+        else:
+            out += [(co[d], f"coefficient of level {k}") for d in invariance_degrees(co, may_vanish)]
         if degree_in(f, g) >= 2 and (discriminant_filter is None or discriminant_filter(k, f)):
             out.append((discriminant(f, g), f"discriminant of level {k}"))
     for f, h in combinations(polys, 2):
@@ -165,12 +202,26 @@ def lazard_projection(polys: list[fmpq_mpoly], k: int,
     return out
 
 
+def never_nullified(f: fmpq_mpoly, k: int, may_vanish: Callable[[fmpq_mpoly], bool] | None) -> bool:
+    """Whether f of level k provably vanishes identically over no point (of the box): one of its
+    coefficients in x_k is a nonzero constant or has no zero on the box. At level 2 an
+    irreducible f never does (its coefficients have no common factor, so no common zero)."""
+    if k <= 2:
+        return True
+    return any(c.is_constant() or (may_vanish is not None and not may_vanish(c))
+               for c in coefficients_in(f, k - 1).values())
+
+
+def _anywhere(poly: fmpq_mpoly) -> bool:
+    return True
+
+
 def project(pset: ProjectionSet, deadline: float | None = None,
             progress: Callable[[dict], None] | None = None,
             check: Callable[[], None] | None = None,
             pair_filter: Callable[[int, fmpq_mpoly, fmpq_mpoly], bool] | None = None,
             discriminant_filter: Callable[[int, fmpq_mpoly], bool] | None = None,
-            needless: Callable[[ProjectionFactor], bool] | None = None,
+            needless: BoxPruner | None = None,
             operator: str = "lazard") -> ProjectionSet:
     """Close pset under the projection ``operator`` (one of OPERATORS), from level n down to level
     2; derived factors that ``needless`` rejects are dropped before their level is projected (and
@@ -184,7 +235,8 @@ def project(pset: ProjectionSet, deadline: float | None = None,
             pset.drop(k, needless)
         polys = [f.poly for f in pset.levels[k]]
         for p, origin in lazard_projection(polys, k, check, pair_filter, discriminant_filter,
-                                           trailing=operator == "lazard"):
+                                           trailing=operator == "lazard",
+                                           may_vanish=needless.may_vanish if needless is not None else _anywhere):
             for q in irreducible_factors(p):
                 pset.add(q, origin)
     if needless is not None:
@@ -192,4 +244,4 @@ def project(pset: ProjectionSet, deadline: float | None = None,
     return pset
 
 
-__all__ = ["OPERATORS", "ProjectionFactor", "ProjectionSet", "BoxPruner", "lazard_projection", "project"]
+__all__ = ["OPERATORS", "invariance_degrees", "never_nullified", "ProjectionFactor", "ProjectionSet", "BoxPruner", "lazard_projection", "project"]

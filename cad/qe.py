@@ -50,7 +50,7 @@ from .ordering import brown_order, sotd_order
 from .poly import Poly
 from .polyhedra import Polyhedron, linear_conjunction
 from .preprocess import prenex, simplify, to_nnf
-from .projection import OPERATORS, BoxPruner, ProjectionSet, project
+from .projection import OPERATORS, BoxPruner, ProjectionSet, never_nullified, project
 from .solution import solution_formula
 
 
@@ -288,6 +288,21 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     project(pset, deadline, progress, check=_deadline_check(deadline, opts.time_budget), pair_filter=pair_filter,
             discriminant_filter=discriminant_filter, needless=needless, operator=opts.projection)
     stats["projection"] = opts.projection
+    if opts.projection == "mccallum":
+        # a factor below the top level that may vanish identically over a point would make the
+        # reduced projection fail late in the lifting: take Lazard's at once (projection is cheap)
+        may_vanish = needless.may_vanish if needless is not None else None
+        risky = [k for k in range(3, len(order)) for fac in pset.levels[k]
+                 if not never_nullified(fac.poly, k, may_vanish)]
+        if risky:
+            again = QeOptions(**{**asdict(opts), "projection": "lazard"})
+            if deadline is not None:
+                again.time_budget = max(0.0, deadline - time.monotonic())
+            res, factors = _solve(formula, variables, parameters, again, progress, extra)
+            res.stats.setdefault("recomputed", []).insert(
+                0, f"a factor of level {risky[0]} may vanish identically over a point (no coefficient provably "
+                   "nonzero): projection='lazard'")
+            return res, factors
     if needless is not None:
         stats["factors_without_zeros_in_box"] = needless.dropped
     stats["seconds_projection"] = round(time.monotonic() - t_proj, 6)
@@ -303,7 +318,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     quant = [None] * (nfree + 1) + [kind for kind, vs in blocks for _ in vs]  # quant[level]
     lifter = Lifter(pset, deadline, opts.cell_budget, sections=not opts.full_dimensional_only,
                     progress=progress, time_budget=opts.time_budget,
-                    well_oriented=opts.projection == "mccallum")
+                    well_oriented=opts.projection == "mccallum", box=needless)
     if constraint is not None:
         lifter.constraint = (len(order), constraint[2])
     t_lift = time.monotonic()

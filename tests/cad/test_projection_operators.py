@@ -1,9 +1,9 @@
 """Contract test of the projection operators: McCallum's reduced projection (checked during lifting,
 with Lazard's as the fallback) and Lazard's describe the same set.
 
-Every operator in ``cad.projection.OPERATORS`` is run on the same random formulas (three free
-variables, or two and a quantified one, degree <= 2, so that leading coefficients vanish on curves
-and surfaces and force the fallback); membership of both results is compared with each other and,
+Every operator in ``cad.projection.OPERATORS`` is run on the same random formulas (three or four
+free variables, or two and a quantified one, degree <= 2, so that leading coefficients vanish on
+curves and surfaces and coefficients vanish together); membership of both results is compared with each other and,
 for quantifier-free formulas, with direct exact evaluation, at random rational points biased to
 corners and small denominators, at rational points on the relations' zero sets, and at the
 rational sample points of both results' cells.
@@ -17,6 +17,7 @@ from fractions import Fraction
 from pathlib import Path
 
 import pytest
+from flint import fmpq_mpoly_ctx
 from hypothesis import HealthCheck, event, given, reject, settings
 from hypothesis import strategies as st
 
@@ -26,7 +27,9 @@ from oracle import Algebraic, random_points, sample_of  # noqa: E402
 
 from cad.errors import BudgetExceededError  # noqa: E402
 from cad.formula import Quantified, atoms, evaluate_at, parse_formula  # noqa: E402
-from cad.projection import OPERATORS  # noqa: E402
+import cad.lifting as lifting  # noqa: E402
+from cad.flintbridge import coefficients_in, degree_in  # noqa: E402
+from cad.projection import OPERATORS, invariance_degrees  # noqa: E402
 from cad.qe import QeResult, qe  # noqa: E402
 
 F = Fraction
@@ -56,7 +59,10 @@ def matrices(draw, names: list[str], depth: int = 2) -> str:
 
 @st.composite
 def problems(draw) -> tuple[str, list[str]]:
-    if draw(st.booleans()):
+    kind = draw(st.integers(0, 4))
+    if kind == 0:  # four variables: factors below the top level, nullification over points and curves
+        return draw(matrices(["x", "y", "z", "w"], depth=1)), ["x", "y", "z", "w"]
+    if kind <= 2:
         return draw(matrices(["x", "y", "z"])), ["x", "y", "z"]
     q = draw(st.sampled_from(["exists", "forall"]))
     return f"{q} z: {draw(matrices(['x', 'y', 'z']))}", ["x", "y"]
@@ -97,8 +103,7 @@ def test_operators_describe_the_same_set(operator, problem, seed):
     text, free = problem
     ref = _solve(text, free, "lazard")
     got = _solve(text, free, operator)
-    if got.stats.get("recomputed"):
-        event("fell back to Lazard's projection")
+    event(f"projection used: {got.stats.get('projection')}")
     pts = _points(text, free, [ref, got], seed)
     want = ref.contains(pts)
     assert got.contains(pts) == want, text
@@ -108,22 +113,53 @@ def test_operators_describe_the_same_set(operator, problem, seed):
         assert want == [evaluate_at(f, p) for p in pts], text
 
 
-def test_a_leading_coefficient_vanishing_on_a_curve_falls_back_to_lazard():
-    # lc_z = x - y vanishes on the section x = y, a cell of dimension 1 that is lifted
+def test_a_leading_coefficient_vanishing_on_a_curve_keeps_the_next_coefficient():
+    # lc_z = x - y vanishes on the section x = y, a cell of dimension 1 that is lifted: the next
+    # coefficient (1) is kept, so z + ... stays degree-invariant there and no fallback is needed
     text = "(x - y)*z + 1 > 0 and z > 0"
     res = qe(text, variables=["x", "y", "z"])
-    assert res.stats["projection"] == "lazard"
-    assert "drops degree" in res.stats["recomputed"][0]
+    assert res.stats["projection"] == "mccallum" and "recomputed" not in res.stats
     ref = qe(text, variables=["x", "y", "z"], options={"projection": "lazard"})
     pts = random_points({v: (F(-2), F(2)) for v in "xyz"}, 60, seed=3, extra=[{"x": F(1), "y": F(1), "z": F(5)}])
     assert res.contains(pts) == ref.contains(pts) == [evaluate_at(parse_formula(text), p) for p in pts]
 
 
-def test_a_factor_nullified_over_a_point_below_the_top_falls_back_to_lazard():
+def test_invariance_degrees_follow_qepcads_rule():
+    ctx = fmpq_mpoly_ctx.get(("x", "y", "z"), "lex")
+    x, y, z = ctx.gens()
+    co = coefficients_in((x - y) * z**2 + x * z + 1, 2)
+    assert invariance_degrees(co, lambda c: True) == [2, 1, 0]   # x - y, then x, then the constant
+    assert invariance_degrees(co, lambda c: False) == [2]         # x - y has no zero where cells matter
+    assert invariance_degrees(co, None) == [2]                    # Brown: leading coefficient only
+    assert invariance_degrees(coefficients_in(3 * z**2 + x, 2), lambda c: True) == [2]
+
+
+def test_a_degree_drop_below_the_kept_coefficients_is_refused(monkeypatch):
+    # were only the leading coefficient kept, the cell x = y would break McCallum's hypothesis:
+    # the lifting must notice it and the engine recompute with Lazard's projection
+    monkeypatch.setattr(lifting.Lifter, "_floor", lambda self, k, fac: degree_in(fac.poly, k - 1))
+    res = qe("(x - y)*z + 1 > 0 and z > 0", variables=["x", "y", "z"])
+    assert res.stats["projection"] == "lazard"
+    assert "drops degree" in res.stats["recomputed"][0]
+    assert res.contains([{"x": 1, "y": 1, "z": 5}, {"x": 1, "y": 2, "z": 5}]) == [True, False]
+
+
+def test_a_factor_that_may_be_nullified_below_the_top_takes_lazard_at_once():
     res = qe("exists x: a*x^2 + b*x + c = 0", variables=["a", "b", "c"])
-    assert "vanishes identically" in res.stats["recomputed"][0]
+    assert "may vanish identically" in res.stats["recomputed"][0] and res.stats["projection"] == "lazard"
     assert res.contains([{"a": 0, "b": 0, "c": 0}, {"a": 0, "b": 0, "c": 1}, {"a": 1, "b": 0, "c": 1}]) == \
         [True, False, False]
+
+
+def test_a_top_level_factor_nullified_on_a_curve_falls_back_to_lazard():
+    # the coefficients x and y - z^2 + 1 of w vanish together on a curve of (x, y, z)-space
+    text = "x*w + y - z^2 + 1 > 0"
+    res = qe(text, variables=["x", "y", "z", "w"])
+    assert res.stats["projection"] == "lazard"
+    assert "vanishes identically" in res.stats["recomputed"][0]
+    pts = random_points({v: (F(-2), F(2)) for v in "xyzw"}, 60, seed=7,
+                        extra=[{"x": F(0), "y": F(3), "z": F(2), "w": F(1)}, {"x": F(0), "y": F(4), "z": F(2), "w": F(0)}])
+    assert res.contains(pts) == [evaluate_at(parse_formula(text), p) for p in pts]
 
 
 def test_well_oriented_input_keeps_the_reduced_projection_and_has_fewer_factors():
