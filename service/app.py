@@ -8,12 +8,13 @@ from typing import Any, AsyncIterator
 
 from fastapi import FastAPI
 from fastapi.routing import APIRoute
+from fastapi.staticfiles import StaticFiles
 from fastapi_offline import FastAPIOffline
 
 from service.compute import CancelOnDisconnectMiddleware, Computations
 from service.errors import BodySizeLimitMiddleware, CatchAllMiddleware, install_handlers
 from service.exact import ParseLimitsMiddleware
-from service.routes import approximate, health, jobs, models, plots, qe, trajectories
+from service.routes import approximate, health, jobs, models, page, plots, qe, trajectories
 from service.settings import Settings, get_settings
 from service.store import SqliteStore
 from service.version import VERSION
@@ -83,8 +84,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                          swagger_ui_parameters={"validatorUrl": None})
     app.state.settings = settings
     install_handlers(app)
-    for module in (qe, trajectories, approximate, plots, models, jobs, health):
+    for module in (qe, trajectories, approximate, plots, models, jobs, health, page):
         app.include_router(module.router)
+    app.mount(page.ASSETS_URL, StaticFiles(directory=page.STATIC_DIR), name="page-assets")
     app.add_middleware(ParseLimitsMiddleware, limits=settings.parse_limits())
     # a client that disconnects cancels its computation (inside the body limit: the body is read)
     app.add_middleware(CancelOnDisconnectMiddleware)

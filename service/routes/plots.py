@@ -36,6 +36,17 @@ IMAGE = {200: {"description": "The figure", "content": {"image/svg+xml": {"schem
                                                                                  "format": "binary"}}}},
          **ERRORS}
 
+# The figure's layout is automatic: a client that maps a click on the image to coordinates (the page at /)
+# learns where the axes are from this header instead of guessing.
+AXES_HEADER = "X-Plot-Axes"
+SET_IMAGE = {**IMAGE, 200: {**IMAGE[200], "headers": {AXES_HEADER: {
+    "description": "JSON {\"x\", \"y\": the variables, \"window\": [xmin, xmax, ymin, ymax], \"box\": [left, top, "
+    "right, bottom] of the plotting area as fractions of the image's width and height from its top-left corner}. "
+    "A click at fractions (fx, fy) of the image is x = xmin + (fx - left) / (right - left) * (xmax - xmin), "
+    "y = ymax - (fy - top) / (bottom - top) * (ymax - ymin), a float position: membership is decided by "
+    "POST /v1/qe/{id}/contains.",
+    "schema": {"type": "string"}}}}}
+
 
 def _size(width: int, height: int | None) -> tuple[float, float] | None:
     return (width / 100, height / 100) if height is not None else None
@@ -44,8 +55,9 @@ def _size(width: int, height: int | None) -> tuple[float, float] | None:
 async def _draw(compute: Computations, settings: Settings, kind: str, data: Any, fmt: str,
                 options: dict[str, Any], budget: float | None = None) -> Response:
     payload = {"kind": kind, "data": data, "format": fmt, "options": options}
-    content, media = decode(await compute.run_task(TASK, payload, time_budget(budget, settings)))
-    return Response(content=content, media_type=media)
+    content, media, axes = decode(await compute.run_task(TASK, payload, time_budget(budget, settings)))
+    headers = {AXES_HEADER: json.dumps(axes, separators=(",", ":"))} if axes is not None else None
+    return Response(content=content, media_type=media, headers=headers)
 
 
 def _window(xmin: float | None, xmax: float | None, ymin: float | None, ymax: float | None) -> dict[str, Any]:
@@ -66,7 +78,7 @@ def _set_options(at: str | None, resolution: int, width: int, height: int | None
     description="2-D cells are filled between their bounds, each traced along its root function; sections are "
     "drawn as curves, segments and points, sample points are marked; included boundaries are solid, excluded "
     "ones dashed, divisions between cells dotted. A set of three variables needs at, a value of the first.",
-    responses=IMAGE,
+    responses=SET_IMAGE,
 )
 async def qe_plot(id: Id, compute: ComputeDep, settings: SettingsDep, format: Format = "svg", at: At = None,
                   xmin: Bound = None, xmax: Bound = None, ymin: Bound = None, ymax: Bound = None,
@@ -83,7 +95,7 @@ async def qe_plot(id: Id, compute: ComputeDep, settings: SettingsDep, format: Fo
     summary="Figure of a stored feasible set: its exact cells, or its certified boxes",
     description="The exact set is drawn as by GET /v1/qe/{id}/plot (two kept control points, or three with at); "
     "a set answered by certified boxes shows its inner and undecided boxes.",
-    responses=IMAGE,
+    responses=SET_IMAGE,
 )
 async def feasible_set_plot(id: Id, compute: ComputeDep, settings: SettingsDep, format: Format = "svg",
                             at: At = None, xmin: Bound = None, xmax: Bound = None, ymin: Bound = None,
@@ -107,7 +119,7 @@ async def feasible_set_plot(id: Id, compute: ComputeDep, settings: SettingsDep, 
     operation_id="approximate_plot",
     response_class=Response,
     summary="Figure of stored certified boxes of a 2-D set: inner and undecided",
-    responses=IMAGE,
+    responses=SET_IMAGE,
 )
 async def approximate_plot(id: Id, compute: ComputeDep, settings: SettingsDep, format: Format = "svg",
                            xmin: Bound = None, xmax: Bound = None, ymin: Bound = None, ymax: Bound = None,

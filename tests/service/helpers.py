@@ -3,12 +3,23 @@
 from __future__ import annotations
 
 import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import httpx
+
 from service.settings import Settings
 
-PROBLEMS_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "problems.json"
+ROOT = Path(__file__).resolve().parents[2]
+
+PROBLEMS_PATH = ROOT / "benchmarks" / "problems.json"
 
 
 def benchmark(name: str) -> dict[str, Any]:
@@ -48,3 +59,50 @@ def error_of(resp: Any) -> dict[str, Any]:
     assert {"code", "message", "detail"} <= set(body["error"]), body
     assert "Traceback" not in resp.text
     return body["error"]
+
+
+# hang guard only: start-up on a loaded machine may take far longer than on an idle one
+SERVER_START_TIMEOUT = 600.0
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@contextmanager
+def uvicorn_server(tmp: Path, workers: int = 1) -> Iterator[str]:
+    """The real server, ``uvicorn service.app:app`` in a subprocess on a free port of 127.0.0.1 with its cache
+    at ``tmp/cache.sqlite3``; yields its base URL once /healthz answers."""
+    port = _free_port()
+    env = {**os.environ, "FLATCAD_CACHE_PATH": str(tmp / "cache.sqlite3"), "FLATCAD_WORKERS": str(workers),
+           "FLATCAD_WORKER_START_TIMEOUT": str(SERVER_START_TIMEOUT),
+           "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    # the server's output goes to a file: a pipe nobody reads could fill up and block the server
+    log = open(tmp / "uvicorn.log", "wb")  # closed in the finally below
+    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "service.app:app", "--host", "127.0.0.1",
+                             "--port", str(port)], cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + SERVER_START_TIMEOUT
+        while True:
+            try:
+                if httpx.get(f"{base}/healthz", timeout=5).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            if proc.poll() is not None or time.monotonic() > deadline:
+                log.flush()
+                out = (tmp / "uvicorn.log").read_text(errors="replace")
+                raise AssertionError(f"uvicorn did not start (exit code {proc.poll()}):\n{out}")
+            time.sleep(0.1)
+        yield base
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        log.close()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import io
+import json
 from typing import Any
 
 import pytest
@@ -42,6 +44,43 @@ def test_qe_plot_with_a_window(client: TestClient, vehicle_set: dict[str, Any]) 
     assert "window [-1, 3] x [-1, 2]" in svg
 
 
+def test_plot_axes_header_maps_the_image_to_coordinates(client: TestClient, vehicle_set: dict[str, Any]) -> None:
+    """X-Plot-Axes tells where the data lie in the image: mapped through it, points inside the exact set land
+    on the set's fill and points outside on the background (the page at / turns clicks into points this way)."""
+    from matplotlib.image import imread
+
+    url = f"/v1/trajectories/feasible-set/{vehicle_set['id']}/plot"
+    r = client.get(url, params={"format": "png", "width": 800, "height": 600,
+                                "xmin": -0.5, "xmax": 2.5, "ymin": -0.5, "ymax": 1.5})
+    assert r.status_code == 200
+    axes = json.loads(r.headers["x-plot-axes"])
+    assert axes["x"] == "V_1" and axes["y"] == "V_2" and axes["window"] == [-0.5, 2.5, -0.5, 1.5]
+    left, top, right, bottom = axes["box"]
+    assert 0 < left < right < 1 and 0 < top < bottom < 1
+    image = imread(io.BytesIO(r.content), format="png")
+    height, width = image.shape[:2]
+    assert (width, height) == (800, 600)
+    x0, x1, y0, y1 = axes["window"]
+
+    def pixel(x: float, y: float) -> Any:
+        fx = left + (x - x0) / (x1 - x0) * (right - left)
+        fy = top + (y1 - y) / (y1 - y0) * (bottom - top)
+        return image[int(fy * height), int(fx * width)]
+
+    # inside, near the boundary too (off the grid lines and the cells' sample dots)
+    for x, y in [(1.13, 0.93), (0.07, 0.45), (1.83, 0.81), (0.9, 1.3)]:
+        red, _, blue = pixel(x, y)[:3]
+        assert blue - red > 0.15, (x, y, pixel(x, y))
+    # outside: V_2 < 4/3, V_1 < 2, and below the curved boundary
+    for x, y in [(0.9, 1.37), (2.07, 0.93), (1.9, 0.07), (-0.07, 0.45)]:
+        red, _, blue = pixel(x, y)[:3]
+        assert abs(blue - red) < 0.05, (x, y, pixel(x, y))
+    svg = client.get(url)
+    assert json.loads(svg.headers["x-plot-axes"])["x"] == "V_1"  # every format, and the automatic window
+    r = client.post("/v1/trajectories/plot", json=ex.CHECK_REQUEST)
+    assert r.status_code == 200 and "x-plot-axes" not in r.headers  # a trajectory has many axes
+
+
 def test_slice_of_a_three_dimensional_result(client: TestClient) -> None:
     r = client.post("/v1/qe", json={"formula": "x^2 + y^2 + z^2 < 1 and z > x*y", "variables": ["x", "y", "z"]})
     assert r.status_code == 200
@@ -67,8 +106,10 @@ def test_boxes_feasible_set_plot(client: TestClient) -> None:
             "limits": {"max_depth": 5}}
     r = client.post("/v1/trajectories/feasible-set", json=body)
     assert r.status_code == 200
-    svg = _svg(client.get(f"/v1/trajectories/feasible-set/{r.json()['id']}/plot"))
-    assert "undecided (" in svg
+    plot = client.get(f"/v1/trajectories/feasible-set/{r.json()['id']}/plot", params={"xmin": -1, "xmax": 3})
+    assert "undecided (" in _svg(plot)
+    axes = json.loads(plot.headers["x-plot-axes"])
+    assert (axes["x"], axes["y"], axes["window"][:2]) == ("V_1", "V_2", [-1, 3])
     r = client.get(f"/v1/trajectories/feasible-set/{r.json()['id']}/plot", params={"at": "1"})
     assert r.status_code == 422
 
