@@ -188,6 +188,40 @@ def _field_residue(f: fmpq_mpoly, K: NumberField, reps: list[Rep], k: int
     return kpoly_trim(out), tuple(nu)
 
 
+def _delineating_residue(f: fmpq_mpoly, k: int, residue: Callable[[fmpq_mpoly], tuple[Any, tuple[int, ...]]]
+                         ) -> tuple[Any, tuple[int, ...]]:
+    """For f of level k vanishing identically over a point p: the residue at p of a partial
+    derivative of f in x_1..x_{k-1} of the least order m that does not vanish identically over p,
+    and its multi-index.
+
+    McCallum's delineating polynomial (Brown 2005, "The McCallum projection, lifting, and
+    order-invariance"): on the line over p the order of f is m exactly where some derivative of
+    order m is nonzero, so f is order-invariant in the cells of a stack that contains the roots of
+    one of them.
+    """
+    names = f.context().names()[:k - 1]
+    m = 1
+    while True:
+        for alpha in _multi_indices(len(names), m):
+            d = f
+            for name, e in zip(names, alpha):
+                for _ in range(e):
+                    d = d.derivative(name)
+            if d.is_zero():
+                continue
+            R, nu = residue(d)
+            if not any(nu):
+                return R, alpha
+        m += 1
+
+
+def _multi_indices(n: int, m: int) -> list[tuple[int, ...]]:
+    """The multi-indices of n entries and total m, lexicographically from the largest first entry."""
+    if n == 1:
+        return [(m,)]
+    return [(i, *rest) for i in range(m, -1, -1) for rest in _multi_indices(n - 1, m - i)]
+
+
 def _norm(K: NumberField, R: KPoly) -> fmpq_poly:
     """The norm of R over Q: the characteristic polynomial of multiplication by x on K[x]/(R).
 
@@ -360,19 +394,27 @@ class Lifter:
         """McCallum's hypotheses over ``cell`` (checked at its sample, which suffices: the leading
         coefficients are sign-invariant on the cell, so a degree drop or a nullification at the
         sample is one on the whole cell): no factor of level k vanishes identically over a cell of
-        positive dimension, nor over a point below the top level (its order would be unknown in
-        the stack), and over a cell of positive dimension none drops below the degree of the last
-        coefficient the projection kept (above it, the kept coefficients fix the degree)."""
+        positive dimension (over a point, a delineating derivative takes its place, see
+        _delineating_residue), and over a cell of positive dimension none drops below the degree
+        of the last coefficient the projection kept (above it, the kept coefficients fix the
+        degree)."""
         if self.box is not None and self.box.outside(dict(zip(self.names, cell.coords()))):
             return
         positive = cell.dimension > 0
-        if nullified and (positive or k < self.pset.n):
-            raise NotWellOriented(f"a factor of level {k} vanishes identically over a cell of level {k - 1}")
+        if nullified and positive:
+            raise NotWellOriented(f"a factor of level {k} vanishes identically over a cell of level {k - 1} "
+                                  f"of dimension {cell.dimension}")
         if positive:
             for fac, d in zip(self.pset.levels[k], degrees):
                 if fac.id not in nullified and d < self._floor(k, fac):
                     raise NotWellOriented(f"a factor of level {k} drops degree over a cell of level {k - 1} "
                                           f"of dimension {cell.dimension}")
+
+    def _delineate(self, cell: Cell, k: int) -> bool:
+        """Whether a factor of level k nullified over ``cell`` is replaced by a delineating
+        derivative: under McCallum's projection over a point below the top level (over a cell of
+        positive dimension the lifting refuses it; at the top level only signs matter)."""
+        return self.well_oriented and k < self.pset.n and cell.dimension == 0
 
     def _floor(self, k: int, fac: ProjectionFactor) -> int:
         """The least degree of fac over a sample at which it is degree-invariant on the cell: that
@@ -464,6 +506,9 @@ class Lifter:
         for fac in factors:
             if rational:
                 R, nu = _rational_residue(fac.poly, self.names, coords, k)  # type: ignore[arg-type]
+                if any(nu) and self._delineate(cell, k):
+                    R, nu = _delineating_residue(
+                        fac.poly, k, lambda d: _rational_residue(d, self.names, coords, k))  # type: ignore[arg-type]
                 degrees.append(R.degree())
                 lc_sign, facs = univariate_factors_with_multiplicity(R)
                 residues.append(lc_sign)
@@ -480,6 +525,8 @@ class Lifter:
             else:
                 assert K is not None
                 KR, nu = _field_residue(fac.poly, K, reps, k)
+                if any(nu) and self._delineate(cell, k):
+                    KR, nu = _delineating_residue(fac.poly, k, lambda d: _field_residue(d, K, reps, k))
                 residues.append(KR)
                 degrees.append(len(KR) - 1)
                 mine = []

@@ -202,16 +202,6 @@ def lazard_projection(polys: list[fmpq_mpoly], k: int,
     return out
 
 
-def never_nullified(f: fmpq_mpoly, k: int, may_vanish: Callable[[fmpq_mpoly], bool] | None) -> bool:
-    """Whether f of level k provably vanishes identically over no point (of the box): one of its
-    coefficients in x_k is a nonzero constant or has no zero on the box. At level 2 an
-    irreducible f never does (its coefficients have no common factor, so no common zero)."""
-    if k <= 2:
-        return True
-    return any(c.is_constant() or (may_vanish is not None and not may_vanish(c))
-               for c in coefficients_in(f, k - 1).values())
-
-
 def _anywhere(poly: fmpq_mpoly) -> bool:
     return True
 
@@ -244,4 +234,4 @@ def project(pset: ProjectionSet, deadline: float | None = None,
     return pset
 
 
-__all__ = ["OPERATORS", "invariance_degrees", "never_nullified", "ProjectionFactor", "ProjectionSet", "BoxPruner", "lazard_projection", "project"]
+__all__ = ["OPERATORS", "invariance_degrees", "ProjectionFactor", "ProjectionSet", "BoxPruner", "lazard_projection", "project"]

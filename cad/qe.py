@@ -50,7 +50,7 @@ from .ordering import brown_order, sotd_order
 from .poly import Poly
 from .polyhedra import Polyhedron, linear_conjunction
 from .preprocess import prenex, simplify, to_nnf
-from .projection import OPERATORS, BoxPruner, ProjectionSet, never_nullified, project
+from .projection import OPERATORS, BoxPruner, ProjectionSet, project
 from .solution import solution_formula
 
 
@@ -65,9 +65,10 @@ class QeOptions:
     solution_formula: bool = True
     merge: bool = True                      # merge adjacent true cells
     equational_constraints: bool = True     # reduced projection for an equation of the innermost exists
-    # "mccallum": McCallum's projection reduced to leading coefficients, checked during lifting and
-    # replaced by Lazard's where the input is not well oriented; "lazard": Lazard's from the start
-    projection: str = "mccallum"
+    # "mccallum": McCallum's projection reduced to the coefficients that fix the degree, checked
+    # during lifting and replaced by Lazard's where the input is not well oriented; "lazard": Lazard's;
+    # "auto": both projections are computed and the smaller one (sum of total degrees) is lifted
+    projection: str = "auto"
 
     @staticmethod
     def coerce(o: QeOptions | Mapping[str, Any] | None) -> QeOptions:
@@ -189,8 +190,8 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     the free-variable projection factors as (level, polynomial)."""
     t0 = time.monotonic()
     deadline = None if opts.time_budget is None else t0 + float(opts.time_budget)
-    if opts.projection not in OPERATORS:
-        raise InvalidInputError(f"projection must be one of {list(OPERATORS)}", opts.projection)
+    if opts.projection not in (*OPERATORS, "auto"):
+        raise InvalidInputError(f"projection must be one of {[*OPERATORS, 'auto']}", opts.projection)
     f = parse_formula(formula) if isinstance(formula, str) else formula
     input_text = to_text(f)
     blocks, matrix = prenex(to_nnf(f))
@@ -240,7 +241,6 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         truth_const = matrix.value if isinstance(matrix, Const) else evaluate_at(matrix, {})
         return _constant_result(truth_const, free_order, params, input_text, stats, t0), []
 
-    pair_filter = None
     quant_kinds = [kind for kind, vs in blocks for _ in vs]
     lin = linear_conjunction(matrix, quant_kinds) if opts.simplify else None
     if lin is not None:
@@ -248,63 +248,28 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
                                   _deadline_check(deadline, opts.time_budget, "the polyhedral projection")), []
 
     ctx = make_context(order)
-    pset = ProjectionSet(ctx, len(order))
-    atom_data: dict[int, tuple[int, list[tuple[int, int, int]]]] = {}
-    for r in _atoms(matrix):
-        if id(r) in atom_data:
-            continue
-        sgn, facs = signed_factorization(to_flint(r.poly, ctx))
-        items = []
-        for cg, e in facs:
-            lvl_id = pset.add(cg)
-            assert lvl_id is not None
-            items.append((lvl_id[0], lvl_id[1], e))
-        atom_data[id(r)] = (sgn, items)
-    for p in extra:  # derivatives from an earlier round: projection factors, not atoms
-        for g, _ in to_flint(p, ctx).factor()[1]:
-            if not g.is_constant():
-                pset.add(canonical(g), "derivative")
-    constraint = None
-    discriminant_filter = None
-    if opts.equational_constraints and len(order) > max(nfree, 1) and quant_kinds[-1] == "exists":
-        constraint = _equational_constraint(matrix, order, ctx, pset, deadline)
-    if isinstance(constraint, str):
-        stats["equational_constraint"] = constraint
-        constraint = None
-    if constraint is not None:
-        rel, keys, _ = constraint
-        stats["equational_constraint"] = to_text(rel)
-        n_top = len(order)
-
-        def pair_filter(level: int, f: Any, g: Any) -> bool:
-            # McCallum's reduced projection, Lazard-style (Nair, Davenport, Sankaran): at the level
-            # of the constraint only resultants with it; the lifting checks it is never nullified
-            return level != n_top or str(f) in keys or str(g) in keys
-
-        def discriminant_filter(level: int, f: Any) -> bool:
-            return level != n_top or str(f) in keys
     t_proj = time.monotonic()
     needless = BoxPruner.of(matrix, stats) if opts.simplify else None
-    project(pset, deadline, progress, check=_deadline_check(deadline, opts.time_budget), pair_filter=pair_filter,
-            discriminant_filter=discriminant_filter, needless=needless, operator=opts.projection)
-    stats["projection"] = opts.projection
-    if opts.projection == "mccallum":
-        # a factor below the top level that may vanish identically over a point would make the
-        # reduced projection fail late in the lifting: take Lazard's at once (projection is cheap)
-        may_vanish = needless.may_vanish if needless is not None else None
-        risky = [k for k in range(3, len(order)) for fac in pset.levels[k]
-                 if not never_nullified(fac.poly, k, may_vanish)]
-        if risky:
-            again = QeOptions(**{**asdict(opts), "projection": "lazard"})
-            if deadline is not None:
-                again.time_budget = max(0.0, deadline - time.monotonic())
-            res, factors = _solve(formula, variables, parameters, again, progress, extra)
-            res.stats.setdefault("recomputed", []).insert(
-                0, f"a factor of level {risky[0]} may vanish identically over a point (no coefficient provably "
-                   "nonzero): projection='lazard'")
-            return res, factors
+    operators = ["mccallum", "lazard"] if opts.projection == "auto" else [opts.projection]
+    candidates = []
+    pruned_in_box = []
+    for op in operators:
+        if needless is not None:
+            needless.dropped = 0
+        candidates.append(_projected(matrix, order, nfree, quant_kinds, ctx, extra, op, opts, stats, deadline,
+                                     progress, needless))
+        pruned_in_box.append(needless.dropped if needless is not None else 0)
+    if len(candidates) > 1:
+        # the smaller projection (sum of total degrees) builds fewer cells; McCallum's on a tie
+        sotd = {op: sum(from_flint(f.poly).degree() for level in c[0].levels for f in level)
+                for op, c in zip(operators, candidates)}
+        stats["projection_sotd"] = sotd
+    chosen = min(range(len(operators)), key=lambda i: sotd[operators[i]]) if len(candidates) > 1 else 0
+    pset, atom_data, constraint = candidates[chosen]
+    operator = operators[chosen]
+    stats["projection"] = operator
     if needless is not None:
-        stats["factors_without_zeros_in_box"] = needless.dropped
+        stats["factors_without_zeros_in_box"] = pruned_in_box[chosen]
     stats["seconds_projection"] = round(time.monotonic() - t_proj, 6)
     stats["projection_factors"] = pset.count()
     stats["projection_factors_per_level"] = {order[k - 1]: len(pset.levels[k]) for k in range(1, len(order) + 1)}
@@ -318,7 +283,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     quant = [None] * (nfree + 1) + [kind for kind, vs in blocks for _ in vs]  # quant[level]
     lifter = Lifter(pset, deadline, opts.cell_budget, sections=not opts.full_dimensional_only,
                     progress=progress, time_budget=opts.time_budget,
-                    well_oriented=opts.projection == "mccallum", box=needless)
+                    well_oriented=operator == "mccallum", box=needless)
     if constraint is not None:
         lifter.constraint = (len(order), constraint[2])
     t_lift = time.monotonic()
@@ -370,6 +335,53 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         formula_text, status = "false", "exact"  # no cell is true: the set is empty
     free_factors = [(lvl, f.poly) for lvl in range(1, nfree + 1) for f in pset.levels[lvl]]
     return QeResult(free_order, params, truth, cells, formula_text, status, stats, input_text), free_factors
+
+
+def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[str], ctx: Any,
+               extra: tuple[Poly, ...], operator: str, opts: QeOptions, stats: dict, deadline: float | None,
+               progress: Callable[[dict], None] | None, needless: BoxPruner | None
+               ) -> tuple[ProjectionSet, dict, Any]:
+    """The projection set of the matrix's factors under ``operator``, the atoms' factor ids, and
+    the equational constraint used (None when none is)."""
+    pset = ProjectionSet(ctx, len(order))
+    atom_data: dict[int, tuple[int, list[tuple[int, int, int]]]] = {}
+    for r in _atoms(matrix):
+        if id(r) in atom_data:
+            continue
+        sgn, facs = signed_factorization(to_flint(r.poly, ctx))
+        items = []
+        for cg, e in facs:
+            lvl_id = pset.add(cg)
+            assert lvl_id is not None
+            items.append((lvl_id[0], lvl_id[1], e))
+        atom_data[id(r)] = (sgn, items)
+    for p in extra:  # derivatives from an earlier round: projection factors, not atoms
+        for g, _ in to_flint(p, ctx).factor()[1]:
+            if not g.is_constant():
+                pset.add(canonical(g), "derivative")
+    constraint = None
+    pair_filter = None
+    discriminant_filter = None
+    if opts.equational_constraints and len(order) > max(nfree, 1) and quant_kinds[-1] == "exists":
+        constraint = _equational_constraint(matrix, order, ctx, pset, deadline)
+    if isinstance(constraint, str):
+        stats["equational_constraint"] = constraint
+        constraint = None
+    if constraint is not None:
+        rel, keys, _ = constraint
+        stats["equational_constraint"] = to_text(rel)
+        n_top = len(order)
+
+        def pair_filter(level: int, f: Any, g: Any) -> bool:
+            # McCallum's reduced projection, Lazard-style (Nair, Davenport, Sankaran): at the level
+            # of the constraint only resultants with it; the lifting checks it is never nullified
+            return level != n_top or str(f) in keys or str(g) in keys
+
+        def discriminant_filter(level: int, f: Any) -> bool:
+            return level != n_top or str(f) in keys
+    project(pset, deadline, progress, check=_deadline_check(deadline, opts.time_budget), pair_filter=pair_filter,
+            discriminant_filter=discriminant_filter, needless=needless, operator=operator)
+    return pset, atom_data, constraint
 
 
 def _polyhedral_result(rels: list[Rel], order: list[str], nfree: int, free_order: list[str], params: list[str],

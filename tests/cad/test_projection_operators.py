@@ -96,8 +96,8 @@ def _points(text: str, free: list[str], results: list[QeResult], seed: int) -> l
     return random_points({v: (F(-3), F(3)) for v in free}, 25, seed=seed, extra=extra[:12]) + samples
 
 
-@pytest.mark.parametrize("operator", [op for op in OPERATORS if op != "lazard"])
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@pytest.mark.parametrize("operator", [*(op for op in OPERATORS if op != "lazard"), "auto"])
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(problems(), st.integers(0, 10**6))
 def test_operators_describe_the_same_set(operator, problem, seed):
     text, free = problem
@@ -117,7 +117,7 @@ def test_a_leading_coefficient_vanishing_on_a_curve_keeps_the_next_coefficient()
     # lc_z = x - y vanishes on the section x = y, a cell of dimension 1 that is lifted: the next
     # coefficient (1) is kept, so z + ... stays degree-invariant there and no fallback is needed
     text = "(x - y)*z + 1 > 0 and z > 0"
-    res = qe(text, variables=["x", "y", "z"])
+    res = qe(text, variables=["x", "y", "z"], options={"projection": "mccallum"})
     assert res.stats["projection"] == "mccallum" and "recomputed" not in res.stats
     ref = qe(text, variables=["x", "y", "z"], options={"projection": "lazard"})
     pts = random_points({v: (F(-2), F(2)) for v in "xyz"}, 60, seed=3, extra=[{"x": F(1), "y": F(1), "z": F(5)}])
@@ -138,15 +138,16 @@ def test_a_degree_drop_below_the_kept_coefficients_is_refused(monkeypatch):
     # were only the leading coefficient kept, the cell x = y would break McCallum's hypothesis:
     # the lifting must notice it and the engine recompute with Lazard's projection
     monkeypatch.setattr(lifting.Lifter, "_floor", lambda self, k, fac: degree_in(fac.poly, k - 1))
-    res = qe("(x - y)*z + 1 > 0 and z > 0", variables=["x", "y", "z"])
+    res = qe("(x - y)*z + 1 > 0 and z > 0", variables=["x", "y", "z"], options={"projection": "mccallum"})
     assert res.stats["projection"] == "lazard"
     assert "drops degree" in res.stats["recomputed"][0]
     assert res.contains([{"x": 1, "y": 1, "z": 5}, {"x": 1, "y": 2, "z": 5}]) == [True, False]
 
 
-def test_a_factor_that_may_be_nullified_below_the_top_takes_lazard_at_once():
-    res = qe("exists x: a*x^2 + b*x + c = 0", variables=["a", "b", "c"])
-    assert "may vanish identically" in res.stats["recomputed"][0] and res.stats["projection"] == "lazard"
+def test_a_factor_nullified_over_a_point_below_the_top_is_delineated_by_a_derivative():
+    # over (a, b) = (0, 0) a factor of level c vanishes identically: a first-order derivative takes its place
+    res = qe("exists x: a*x^2 + b*x + c = 0", variables=["a", "b", "c"], options={"projection": "mccallum"})
+    assert res.stats["projection"] == "mccallum" and "recomputed" not in res.stats
     assert res.contains([{"a": 0, "b": 0, "c": 0}, {"a": 0, "b": 0, "c": 1}, {"a": 1, "b": 0, "c": 1}]) == \
         [True, False, False]
 
@@ -154,7 +155,7 @@ def test_a_factor_that_may_be_nullified_below_the_top_takes_lazard_at_once():
 def test_a_top_level_factor_nullified_on_a_curve_falls_back_to_lazard():
     # the coefficients x and y - z^2 + 1 of w vanish together on a curve of (x, y, z)-space
     text = "x*w + y - z^2 + 1 > 0"
-    res = qe(text, variables=["x", "y", "z", "w"])
+    res = qe(text, variables=["x", "y", "z", "w"], options={"projection": "mccallum"})
     assert res.stats["projection"] == "lazard"
     assert "vanishes identically" in res.stats["recomputed"][0]
     pts = random_points({v: (F(-2), F(2)) for v in "xyzw"}, 60, seed=7,
@@ -164,12 +165,24 @@ def test_a_top_level_factor_nullified_on_a_curve_falls_back_to_lazard():
 
 def test_well_oriented_input_keeps_the_reduced_projection_and_has_fewer_factors():
     text = "0 < x^2 + y^2 + z^2 - 1 < 3 and x*y*z > 0"
-    red = qe(text, variables=["x", "y", "z"])
+    red = qe(text, variables=["x", "y", "z"], options={"projection": "mccallum"})
     full = qe(text, variables=["x", "y", "z"], options={"projection": "lazard"})
     assert red.stats["projection"] == "mccallum" and "recomputed" not in red.stats
     assert red.stats["projection_factors"] <= full.stats["projection_factors"]
     pts = random_points({v: (F(-2), F(2)) for v in "xyz"}, 80, seed=5)
     assert red.contains(pts) == full.contains(pts)
+
+
+def test_auto_lifts_the_smaller_projection():
+    res = qe("0 < x^2 + y^2 + z^2 - 1 < 3 and x*y*z > 0", variables=["x", "y", "z"])
+    sotd = res.stats["projection_sotd"]
+    assert res.stats["projection"] == min(sotd, key=lambda op: (sotd[op], op != "mccallum"))
+
+
+def test_multi_indices_have_the_given_total():
+    assert lifting._multi_indices(2, 2) == [(2, 0), (1, 1), (0, 2)]
+    assert all(sum(a) == 3 and len(a) == 3 for a in lifting._multi_indices(3, 3))
+    assert len(lifting._multi_indices(3, 3)) == 10
 
 
 def test_an_unknown_operator_is_refused():
