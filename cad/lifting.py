@@ -723,4 +723,5 @@ def _key(r: Coordinate) -> tuple:
     return ("q", r.numerator, r.denominator) if isinstance(r, Fraction) else ("a",) + r.key()
 
 
-__all__ = ["Cell", "InvalidProjection", "Lifter", "NotWellOriented", "NullifiedConstraint", "RootInfo", "fraction", "RealAlgebraic"]
+__all__ = ["Cell", "InvalidProjection", "Lifter", "NotWellOriented", "NullifiedConstraint", "RootInfo", "fraction",
+           "RealAlgebraic"]

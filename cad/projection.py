@@ -234,4 +234,5 @@ def project(pset: ProjectionSet, deadline: float | None = None,
     return pset
 
 
-__all__ = ["OPERATORS", "invariance_degrees", "ProjectionFactor", "ProjectionSet", "BoxPruner", "lazard_projection", "project"]
+__all__ = ["OPERATORS", "BoxPruner", "ProjectionFactor", "ProjectionSet", "invariance_degrees", "lazard_projection",
+           "project"]

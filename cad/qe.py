@@ -251,21 +251,22 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     t_proj = time.monotonic()
     needless = BoxPruner.of(matrix, stats) if opts.simplify else None
     operators = ["mccallum", "lazard"] if opts.projection == "auto" else [opts.projection]
-    candidates = []
+    projections: list[tuple[ProjectionSet, dict, Any]] = []
     pruned_in_box = []
     for op in operators:
         if needless is not None:
             needless.dropped = 0
-        candidates.append(_projected(matrix, order, nfree, quant_kinds, ctx, extra, op, opts, stats, deadline,
-                                     progress, needless))
+        projections.append(_projected(matrix, order, nfree, quant_kinds, ctx, extra, op, opts, stats, deadline,
+                                      progress, needless))
         pruned_in_box.append(needless.dropped if needless is not None else 0)
-    if len(candidates) > 1:
+    chosen = 0
+    if len(projections) > 1:
         # the smaller projection (sum of total degrees) builds fewer cells; McCallum's on a tie
-        sotd = {op: sum(from_flint(f.poly).degree() for level in c[0].levels for f in level)
-                for op, c in zip(operators, candidates)}
+        sotd = {op: sum(from_flint(f.poly).degree() for level in p[0].levels for f in level)
+                for op, p in zip(operators, projections)}
         stats["projection_sotd"] = sotd
-    chosen = min(range(len(operators)), key=lambda i: sotd[operators[i]]) if len(candidates) > 1 else 0
-    pset, atom_data, constraint = candidates[chosen]
+        chosen = min(range(len(operators)), key=lambda i: sotd[operators[i]])
+    pset, atom_data, constraint = projections[chosen]
     operator = operators[chosen]
     stats["projection"] = operator
     if needless is not None:

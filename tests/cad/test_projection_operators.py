@@ -25,10 +25,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from oracle import Algebraic, random_points, sample_of  # noqa: E402
 
-from cad.errors import BudgetExceededError  # noqa: E402
-from cad.formula import Quantified, atoms, evaluate_at, parse_formula  # noqa: E402
 import cad.lifting as lifting  # noqa: E402
+from cad.errors import BudgetExceededError  # noqa: E402
 from cad.flintbridge import coefficients_in, degree_in  # noqa: E402
+from cad.formula import Quantified, atoms, evaluate_at, parse_formula  # noqa: E402
 from cad.projection import OPERATORS, invariance_degrees  # noqa: E402
 from cad.qe import QeResult, qe  # noqa: E402
 
@@ -159,7 +159,8 @@ def test_a_top_level_factor_nullified_on_a_curve_falls_back_to_lazard():
     assert res.stats["projection"] == "lazard"
     assert "vanishes identically" in res.stats["recomputed"][0]
     pts = random_points({v: (F(-2), F(2)) for v in "xyzw"}, 60, seed=7,
-                        extra=[{"x": F(0), "y": F(3), "z": F(2), "w": F(1)}, {"x": F(0), "y": F(4), "z": F(2), "w": F(0)}])
+                        extra=[{"x": F(0), "y": F(3), "z": F(2), "w": F(1)},
+                               {"x": F(0), "y": F(4), "z": F(2), "w": F(0)}])
     assert res.contains(pts) == [evaluate_at(parse_formula(text), p) for p in pts]
 
 
