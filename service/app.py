@@ -48,6 +48,32 @@ TAGS = [
 # Swagger UI and ReDoc are served by the app itself (bundled by fastapi-offline: Swagger UI under
 # Apache-2.0, ReDoc under MIT), so /docs and /redoc work with no network: labs, CI runners, robots.
 DOCS_ASSETS_URL = "/static/docs"
+# ReDoc's bundle hard-wires a badge image from cdn.redoc.ly; this policy makes the browser refuse it (and any
+# other host) before a request is made. The pages' own inline start-up scripts and styles need 'unsafe-inline'.
+DOCS_CSP = ("default-src 'self'; script-src 'self' 'unsafe-inline'; style-src 'self' 'unsafe-inline'; "
+            "img-src 'self' data:; font-src 'self' data:; worker-src 'self' blob:; connect-src 'self'; "
+            "base-uri 'none'; frame-ancestors 'none'")
+DOCS_PATHS = frozenset({"/docs", "/redoc", "/docs/oauth2-redirect"})
+
+
+class DocsPolicyMiddleware:
+    """Adds DOCS_CSP to the documentation pages' responses."""
+
+    def __init__(self, app: Any):
+        self.app = app
+
+    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        if scope["type"] != "http" or scope.get("path") not in DOCS_PATHS:
+            await self.app(scope, receive, send)
+            return
+
+        async def send_with_policy(message: dict) -> None:
+            if message["type"] == "http.response.start":
+                message["headers"] = [*message.get("headers", []),
+                                      (b"content-security-policy", DOCS_CSP.encode())]
+            await send(message)
+
+        await self.app(scope, receive, send_with_policy)
 
 
 def operation_id(route: APIRoute) -> str:
@@ -87,6 +113,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for module in (qe, trajectories, approximate, plots, models, jobs, health, page):
         app.include_router(module.router)
     app.mount(page.ASSETS_URL, StaticFiles(directory=page.STATIC_DIR), name="page-assets")
+    app.add_middleware(DocsPolicyMiddleware)
     app.add_middleware(ParseLimitsMiddleware, limits=settings.parse_limits())
     # a client that disconnects cancels its computation (inside the body limit: the body is read)
     app.add_middleware(CancelOnDisconnectMiddleware)

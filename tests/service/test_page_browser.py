@@ -158,9 +158,9 @@ def test_docs_render_in_a_browser(browser: Any, base_url: str, tmp_path: Path, p
     png = browser.get_screenshot_as_png()
     (tmp_path / f"{path.strip('/')}.png").write_bytes(png)
     _assert_not_blank(png)
-    # the one request to another host is ReDoc's badge image (cdn.redoc.ly), hard-wired in its bundle: offline it
-    # fails, ReDoc hides it, and the page is complete without it
-    others = [m for m in _severe_logs(browser) if "cdn.redoc.ly/redoc/logo-mini.svg" not in m]
+    # ReDoc's bundle asks for a badge image on cdn.redoc.ly: the page's Content-Security-Policy makes the browser
+    # refuse it before any request, so nothing leaves this host (the refusal is the one message allowed)
+    others = [m for m in _severe_logs(browser) if not ("cdn.redoc.ly" in m and "Content Security Policy" in m)]
     assert not others, others
 
 

@@ -195,3 +195,13 @@ def test_custom_model_errors_still_come_from_the_registry(client: TestClient) ->
     assert r.status_code == 422
     assert r.json()["error"]["code"] == "invalid_model_input"
     assert r.json()["error"]["detail"]["field"] == "model.signals.u"
+
+
+@pytest.mark.parametrize("page", ["/docs", "/redoc"])
+def test_docs_pages_forbid_other_hosts(client: TestClient, page: str) -> None:
+    # ReDoc's bundle would fetch a badge from cdn.redoc.ly: the policy makes the browser refuse it
+    policy = client.get(page).headers["content-security-policy"]
+    directives = dict(d.strip().split(" ", 1) for d in policy.split(";"))
+    assert directives["default-src"] == "'self'" and directives["img-src"] == "'self' data:"
+    assert "http" not in policy
+    assert "content-security-policy" not in client.get("/openapi.json").headers
