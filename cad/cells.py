@@ -18,6 +18,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .algebraic import Coordinate, compare, real_roots
+from .approx import root_values
 from .errors import InvalidInputError
 from .flintbridge import make_context, to_flint, to_fmpq, to_univariate, univariate_factors
 from .formula import parse_polynomial
@@ -195,14 +196,14 @@ def contains_float(cells: Sequence[Mapping[str, Any]], variables: Sequence[str],
         raise InvalidInputError("points must be an array of shape (m, number of variables)")
     result = np.zeros(len(pts), dtype=int)
     uncertain = np.zeros(len(pts), dtype=bool)
+    prefixes = [{v: pts[:, i] for i, v in enumerate(variables[:j])} for j in range(len(variables))]
     for cell in cells:
         inside = np.ones(len(pts), dtype=bool)
         unsure = np.zeros(len(pts), dtype=bool)
         for j, cond in enumerate(cell["conditions"]):
             x = pts[:, j]
-            prefix = pts[:, :j]
             if cond.get("equals") is not None:
-                r = _float_root(cond["equals"], variables[:j], cond["var"], prefix)
+                r = root_values(cond["equals"], cond["var"], prefixes[j], len(pts))
                 near = np.abs(x - r) <= tolerance * (1 + np.abs(r))
                 unsure |= near & inside
                 inside &= False
@@ -212,7 +213,7 @@ def contains_float(cells: Sequence[Mapping[str, Any]], variables: Sequence[str],
                 if b is None:
                     continue
                 for e, _ in bound_entries(b, None):
-                    r = _float_root(e, variables[:j], cond["var"], prefix)
+                    r = root_values(e, cond["var"], prefixes[j], len(pts))
                     d = sgn * (x - r)
                     near = np.abs(x - r) <= tolerance * (1 + np.abs(r))
                     unsure |= near & inside
@@ -221,41 +222,6 @@ def contains_float(cells: Sequence[Mapping[str, Any]], variables: Sequence[str],
         uncertain |= unsure
     result[(result == 0) & uncertain] = -1
     return result
-
-
-def _float_root(bound: Mapping[str, Any], prev_vars: Sequence[str], var: str, prefix: np.ndarray) -> np.ndarray:
-    p = _parsed(bound["poly"])
-    k = int(bound["index"])
-    out = np.full(len(prefix), np.nan)
-    coeffs = p.coefficients(var)
-    deg = max(coeffs)
-    for i in range(len(prefix)):
-        vals = {v: prefix[i, j] for j, v in enumerate(prev_vars)}
-        c = [float(_eval_float(coeffs.get(d, Poly()), vals)) for d in range(deg, -1, -1)]
-        while c and c[0] == 0:
-            c.pop(0)
-        if len(c) < 2:
-            continue
-        rr = np.roots(c)
-        real = np.sort(rr[np.abs(rr.imag) <= 1e-9 * (1 + np.abs(rr.real))].real)
-        if len(real):
-            uniq = [real[0]]
-            for r in real[1:]:
-                if abs(r - uniq[-1]) > 1e-9 * (1 + abs(r)):
-                    uniq.append(r)
-            if k <= len(uniq):
-                out[i] = uniq[k - 1]
-    return out
-
-
-def _eval_float(p: Poly, vals: Mapping[str, float]) -> float:
-    total = 0.0
-    for mono, c in p.terms.items():
-        t = float(c)
-        for v, e in mono:
-            t *= vals[v] ** e
-        total += t
-    return total
 
 
 __all__ = ["cell_contains", "contains", "contains_float", "coerce_point", "exact_number", "condition_holds",

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 from matplotlib.collections import PolyCollection
 
-from cad.cells import root_value
 from cad.errors import InvalidInputError
 from models import api, plot
 from service import examples as ex
@@ -26,34 +25,6 @@ def _svg_ok(data: bytes, min_size: int = 5_000) -> str:
     assert len(data) > min_size
     assert "<path" in text
     return text
-
-
-@pytest.mark.parametrize("poly, index, x, expected", [
-    ("b^2 - 4*c", 1, "2", "1"),                        # c = b^2 / 4
-    ("x^2 + y^2 - 1", 1, "3/5", "-4/5"),
-    ("x^2 + y^2 - 1", 2, "3/5", "4/5"),
-    ("(y - x)^2*(y + 1)", 2, "1/2", "1/2"),            # a double root counts once
-])
-def test_root_function_matches_the_exact_root(poly: str, index: int, x: str, expected: str) -> None:
-    var = "c" if "c" in poly else "y"
-    prev = "b" if var == "c" else "x"
-    bound = {"poly": poly, "index": index}
-    got = plot.root_function(bound, var, {prev: np.array([float(Fraction(x))])}, 1)[0]
-    exact = root_value(bound, var, ((prev, Fraction(x)),))
-    assert exact is not None and got == pytest.approx(float(Fraction(expected)), abs=1e-7)
-
-
-def test_root_function_of_max_and_min_bounds() -> None:
-    xs = np.array([0.0, 0.5, 1.0])
-    lo = plot.root_function({"max": [{"poly": "y", "index": 1}, {"poly": "y - x", "index": 1}]}, "y", {"x": xs}, 3)
-    hi = plot.root_function({"min": [{"poly": "y - 1", "index": 1}, {"poly": "y - 2*x", "index": 1}]}, "y",
-                            {"x": xs}, 3)
-    assert lo.tolist() == [0.0, 0.5, 1.0] and hi.tolist() == [0.0, 1.0, 1.0]
-
-
-def test_missing_root_is_nan() -> None:
-    v = plot.root_function({"poly": "x^2 + y^2 + 1", "index": 1}, "y", {"x": np.array([0.0])}, 1)
-    assert np.isnan(v[0])
 
 
 def _filled_points(fig) -> np.ndarray:  # type: ignore[no-untyped-def]
