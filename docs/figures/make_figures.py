@@ -15,11 +15,22 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 
 
+def quadrotor_check_request() -> dict:
+    """The chapter's quadrotor scenario 1 (x axis, acceleration bounds on the elevated polygon), at the
+    Chebyshev point of its exact feasible set (the deepest point of the polytope), as a check request."""
+    planner = {p["name"]: p for p in json.loads((ROOT / "benchmarks" / "planner.json").read_text())}
+    request = planner["quadrotor_x_scenario"]["request"]
+    point = api.points(api.feasible_set(request), count=1, strategy="chebyshev")[0]
+    return {**request, "control_points": point["control_points"]}
+
+
 def figures() -> dict[str, bytes]:
     """File name -> SVG bytes of every README figure."""
     problems = {p["name"]: p for p in json.loads((ROOT / "benchmarks" / "problems.json").read_text())}
     dh = problems["dabbene_henrion_2d"]
     return {
+        # the chapter's quadrotor scenario 1: x(t) and its acceleration against -3.222 <= x'' <= 1.682
+        "quadrotor-x.svg": plot.render(plot.trajectory_figure(quadrotor_check_request()), "svg"),
         # the reference chapter's vehicle: the feasible (V_1, V_2) of a degree-3 speed profile, 0 < u < 10
         "vehicle-set.svg": plot.render(plot.feasible_set_figure(api.feasible_set(ex.TRAJECTORY_REQUEST)), "svg"),
         # the chapter's simulated choice V = (0, 2, 2.3, 1.3, 1): u dips below 0
