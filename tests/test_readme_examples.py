@@ -67,7 +67,12 @@ def test_readme_figures_exist_and_are_regenerated_by_their_script() -> None:
     names = re.findall(r"!\[[^\]]*\]\((docs/figures/[^)]+)\)", text)
     assert len(names) >= 3
     root = README.parent
-    for name in names:
+    # the page's screenshot is taken by tests/service/test_page_browser.py (FLATCAD_PAGE_SCREENSHOT)
+    shots = [n for n in names if n.endswith(".png")]
+    assert shots == ["docs/figures/page.png"]
+    assert (root / shots[0]).read_bytes().startswith(b"\x89PNG") and (root / shots[0]).stat().st_size > 50_000
+    figures = [n for n in names if n not in shots]
+    for name in figures:
         data = (root / name).read_bytes()
         assert data.startswith(b"<?xml") and b"<svg" in data and len(data) > 10_000, name
     sys.path.insert(0, str(root / "docs" / "figures"))
@@ -76,7 +81,7 @@ def test_readme_figures_exist_and_are_regenerated_by_their_script() -> None:
     finally:
         sys.path.pop(0)
     made = make_figures.figures()
-    assert {f"docs/figures/{n}" for n in made} == set(names)
+    assert {f"docs/figures/{n}" for n in made} == set(figures)
     for data in made.values():
         assert data.startswith(b"<?xml") and len(data) > 10_000
 
