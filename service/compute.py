@@ -26,10 +26,11 @@ from typing import Any, Awaitable, Callable
 import anyio.to_thread
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from service.engine import ProgressSink
 from service.errors import describe, not_found
 from service.settings import Settings
 from service.store import STORAGE_ERRORS, SqliteStore, StoredResult
-from service.workers import ProgressSink, WorkerPool
+from service.workers import WorkerPool
 
 log = logging.getLogger("flatcad.compute")
 

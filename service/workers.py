@@ -17,8 +17,6 @@ import asyncio
 import concurrent.futures
 import contextlib
 import importlib
-import inspect
-import json
 import logging
 import math
 import multiprocessing
@@ -28,202 +26,30 @@ import signal
 import sys
 import threading
 import time
-from collections import OrderedDict, deque
-from fractions import Fraction
+from collections import deque
 from typing import Any, Callable, Iterator
 
 import anyio.to_thread
 
-from cad.errors import BudgetExceededError
-from cad.formula import ParseLimits, parse_limits
+from cad.formula import ParseLimits
 from models.values import json_ready
+from service import engine
+from service.engine import TASKS, ProgressSink, Task
 from service.errors import ServiceError, describe, log_fault
 
 log = logging.getLogger("flatcad.workers")
 
-ProgressSink = Callable[[dict[str, Any]], None]
 # Engines may call progress() very often; the parent only needs a few updates per second.
 PROGRESS_INTERVAL = 0.2
 
 
-# ---------------------------------------------------------------------------- JSON of results
-def to_json(obj: Any) -> str:
-    """Strict JSON (no NaN/Infinity, which browsers and most parsers reject)."""
-    return json.dumps(json_ready(obj), separators=(",", ":"), allow_nan=False)
-
-
-# ---------------------------------------------------------------------------- tasks (run in the worker)
-def _fraction(v: Any) -> Fraction:
-    from service.exact import to_fraction
-
-    return to_fraction(v, _LIMITS)
-
-
-def task_qe(payload: dict[str, Any], progress: ProgressSink) -> str:
-    from cad.qe import QeOptions, qe
-
-    opts = payload.get("options", {})
-    options = QeOptions(
-        time_budget=float(opts["time_budget"]),
-        cell_budget=int(opts["cell_budget"]),
-        full_dimensional_only=bool(opts.get("full_dimensional_only", False)),
-        simplify=bool(opts.get("simplify", True)),
-        solution_formula=bool(opts.get("solution_formula", True)),
-    )
-    try:
-        res = qe(payload["formula"], variables=payload.get("variables"), parameters=payload.get("parameters"),
-                 options=options, progress=progress)
-    except BudgetExceededError as exc:
-        # report the budget the client was given, in the unit it asked for
-        given = options.time_budget if exc.limit == "time_budget" else options.cell_budget
-        raise ServiceError(422, "budget_exceeded", str(exc), {"limit": exc.limit, "value": given}) from None
-    return to_json(res.to_dict())
-
-
-def task_approximate(payload: dict[str, Any], progress: ProgressSink) -> str:
-    from cad.boxes import BoxLimits, approximate
-
-    box = {v: (_fraction(lo), _fraction(hi)) for v, (lo, hi) in payload["box"].items()}
-    lim = payload.get("limits", {})
-    kwargs: dict[str, Any] = {}
-    for key in ("max_depth", "max_boxes"):
-        if lim.get(key) is not None:
-            kwargs[key] = int(lim[key])
-    if lim.get("tolerance") is not None:
-        kwargs["tolerance"] = _fraction(lim["tolerance"])
-    extra: dict[str, Any] = {}
-    # The engine stops cleanly at its own time limit, returning what it has certified so far;
-    # killing the worker is only the backstop.
-    if "time_budget" in inspect.signature(approximate).parameters and payload.get("time_budget") is not None:
-        extra["time_budget"] = float(payload["time_budget"])
-    out = approximate(payload["formula"], box, limits=BoxLimits(**kwargs), progress=progress, **extra)
-    return to_json(out)
-
-
-# The parse limits of request text in this worker process (set when it starts; see _worker_main).
-_LIMITS: ParseLimits | None = None
-
-
-def task_build(payload: dict[str, Any], progress: ProgressSink) -> str:
-    from models.builder import build_problem
-
-    # the builder reads the request's own numbers and expressions
-    with parse_limits(_LIMITS):
-        prob = build_problem(payload)
-    d = json_ready(prob.to_dict())
-    for key in ("control_points", "signals", "system", "formula", "variables", "parameters"):
-        if key not in d:
-            d[key] = json_ready(getattr(prob, key, None))
-    return to_json(d)
-
-
-def task_check(payload: dict[str, Any], progress: ProgressSink) -> str:
-    from models.check import check_trajectory
-
-    with parse_limits(_LIMITS):
-        return to_json(check_trajectory(payload))
-
-
-def task_points(payload: dict[str, Any], progress: ProgressSink) -> str:
-    from cad.points import points
-    from models.witness import control_points_at
-
-    res = payload["result"]
-    with parse_limits(_LIMITS):
-        found = points(res["cells"], res["free_variables"], int(payload["count"]), payload["strategy"],
-                       seed=int(payload.get("seed") or 0),
-                       formula=res.get("formula") if str(res.get("formula_status", "")).startswith("exact") else None)
-        problem = payload.get("problem")
-        if problem is not None:
-            for item in found:
-                pt = {v: Fraction(x) for v, x in item["point"].items()}
-                item["control_points"] = control_points_at(problem, pt, payload.get("time_budget"))
-    return to_json({"strategy": payload["strategy"], "points": found})
-
-
-def task_check_point(payload: dict[str, Any], progress: ProgressSink) -> str:
-    from models.check import check_trajectory
-    from models.witness import control_points_at
-
-    with parse_limits(_LIMITS):
-        pt = {v: _fraction(x) for v, x in payload["point"].items()}
-        cps = control_points_at(payload["problem"], pt, payload.get("time_budget"))
-        body = {**payload["request"], "control_points": cps}
-        if payload.get("sample_count") is not None:
-            body["sample_count"] = payload["sample_count"]
-        return to_json({"control_points": cps, **check_trajectory(body)})
-
-
-# Decoded stored results of this worker process (QeResult.from_dict is not free); results are a
-# deterministic function of their id, so the id is the key.  Its size is set when the worker starts.
-_DECODED: OrderedDict[str, Any] = OrderedDict()
-_DECODED_ITEMS = 64
-
-
-def _stored_result(payload: dict[str, Any]) -> Any:
-    from cad.qe import QeResult
-
-    id = str(payload["id"])
-    res = _DECODED.get(id)
-    if res is not None:
-        _DECODED.move_to_end(id)
-        return res
-    res = QeResult.from_dict(json.loads(payload["result"]))
-    if _DECODED_ITEMS > 0:
-        _DECODED[id] = res
-        while len(_DECODED) > _DECODED_ITEMS:
-            _DECODED.popitem(last=False)
-    return res
-
-
-def task_contains(payload: dict[str, Any], progress: ProgressSink) -> str:
-    """Exact membership of points (exact numbers, already validated) in a stored QE result."""
-    res = _stored_result(payload)
-    names = set(res.free_variables)
-    points = payload["points"]
-    for i, p in enumerate(points):
-        missing, extra = sorted(names - set(p)), sorted(set(p) - names)
-        if missing or extra:
-            raise ServiceError(422, "bad_points", f"point {i} must give exactly the free variables {sorted(names)}",
-                               {"index": i, "missing": missing, "unexpected": extra,
-                                "free_variables": list(res.free_variables)})
-    with parse_limits(_LIMITS):
-        flags = res.contains(points)
-    return json.dumps([bool(b) for b in flags])
-
-
-def task_instantiate(payload: dict[str, Any], progress: ProgressSink) -> str:
-    """A stored QE result with exact values substituted for some of its leading free variables."""
-    res = _stored_result(payload)
-    values = payload["values"]
-    unknown = sorted(set(values) - set(res.free_variables))
-    if unknown:
-        raise ServiceError(422, "bad_values", f"not free variables of this result: {', '.join(unknown)}",
-                           {"unexpected": unknown, "free_variables": list(res.free_variables)})
-    with parse_limits(_LIMITS):
-        inst = res.instantiate(values)
-    return to_json(inst.to_dict())
-
-
-TASKS: dict[str, Callable[[dict[str, Any], ProgressSink], str]] = {
-    "qe": task_qe,
-    "approximate": task_approximate,
-    "build": task_build,
-    "check": task_check,
-    "points": task_points,
-    "check_point": task_check_point,
-    "contains": task_contains,
-    "instantiate": task_instantiate,
-}
-
-
-def _resolve(name: str) -> Callable[[dict[str, Any], ProgressSink], str]:
+def _resolve(name: str) -> Task:
     if name in TASKS:
         return TASKS[name]
     # "package.module:function" lets operators (and the tests) run their own task in the pool;
     # task names never come from request data.
     module, _, attr = name.partition(":")
-    fn: Callable[[dict[str, Any], ProgressSink], str] = getattr(importlib.import_module(module), attr)
+    fn: Task = getattr(importlib.import_module(module), attr)
     return fn
 
 
@@ -251,9 +77,7 @@ class _Progress:
 
 def _worker_main(conn: multiprocessing.connection.Connection, limits: ParseLimits | None = None,
                  decoded_items: int = 64) -> None:
-    global _LIMITS, _DECODED_ITEMS
-    _LIMITS = limits
-    _DECODED_ITEMS = decoded_items
+    engine.configure(limits, decoded_items)
     # Ctrl-C reaches the whole process group; the server decides when workers stop.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     # Import the engine before saying ready, so the first task's budget is not spent importing.

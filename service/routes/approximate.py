@@ -10,10 +10,10 @@ from fastapi.responses import Response
 
 from service import examples as ex
 from service.deps import ComputeDep, ExactJson, SettingsDep
+from service.engine import ProgressSink
 from service.problems import approximate_plan
 from service.responses import ERRORS, accepted, result_response
 from service.schemas import ApproximateRequest, ApproximateResponse, JobAccepted
-from service.workers import ProgressSink
 
 router = APIRouter(prefix="/v1/approximate", tags=["approximate"])
 

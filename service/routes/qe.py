@@ -12,6 +12,7 @@ from fastapi.responses import Response
 
 from service import examples as ex
 from service.deps import ComputeDep, ExactJson, SettingsDep
+from service.engine import ProgressSink
 from service.errors import limit_error
 from service.exact import fraction_text
 from service.ids import canonical_json, make_id
@@ -27,7 +28,6 @@ from service.schemas import (
     QeRequest,
     QeResponse,
 )
-from service.workers import ProgressSink
 
 router = APIRouter(prefix="/v1/qe", tags=["qe"])
 

@@ -13,6 +13,7 @@ from fastapi.responses import Response
 from service import examples as ex
 from service.compute import Computations
 from service.deps import ComputeDep, ExactJson, SettingsDep
+from service.engine import ProgressSink, to_json
 from service.errors import ServiceError
 from service.exact import decimal_texts_to_str, fraction_text, to_fraction
 from service.ids import canonical_json, make_id
@@ -29,7 +30,6 @@ from service.schemas import (
     PointsResponse,
 )
 from service.settings import Settings
-from service.workers import ProgressSink, to_json
 
 router = APIRouter(prefix="/v1/trajectories", tags=["trajectories"])
 
