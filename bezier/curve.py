@@ -19,7 +19,7 @@ The module-level functions work on bare control-point sequences on the unit inte
 from __future__ import annotations
 
 from fractions import Fraction
-from math import comb
+from math import comb, factorial
 from typing import Iterable, Mapping, Sequence, Union
 
 from cad.poly import Poly
@@ -40,6 +40,7 @@ __all__ = [
     "bernstein_to_monomial",
     "monomial_to_bernstein",
     "evaluate_on_curves",
+    "end_condition_points",
 ]
 
 
@@ -155,6 +156,34 @@ def derivative_points(points: Sequence[Scalar], horizon: Rational = 1, order: in
         k = Fraction(n - q + 1) / T
         c = [k * (c[j + 1] - c[j]) for j in range(len(c) - 1)]
     return c
+
+
+def end_condition_points(degree: int, horizon: Scalar, initial: Sequence[Scalar], final: Sequence[Scalar]
+                         ) -> list[Poly | None]:
+    """The control points of a degree-N curve on [0, T] fixed by y^(i)(0) = initial[i] and
+    y^(i)(T) = final[i], None where a point stays free.
+
+    y^(i)(0) = N!/(N-i)!/T^i * Delta^i c_0 and y^(i)(T) = N!/(N-i)!/T^i * nabla^i c_N, solved for
+    c_i and c_{N-i} in turn (T may be symbolic: the points are then polynomials in it).
+
+    >>> [str(c) for c in end_condition_points(4, 2, [0, 1], [3])]
+    ['0', '1/2', 'None', 'None', '3']
+    """
+    n, T = degree, horizon
+    p, q = len(initial), len(final)
+    if p + q > n + 1:
+        raise InvalidCurveError(f"{p} initial and {q} final conditions fix {p + q} control points, but a "
+                                f"curve of degree {n} has only {n + 1}", n)
+    cps: list[Poly | None] = [None] * (n + 1)
+    for i, v in enumerate(initial):
+        target = _poly(v) * (_poly(T) ** i * Fraction(factorial(n - i), factorial(n)))
+        rest = sum(((-1) ** (i - k) * comb(i, k) * cps[k] for k in range(i)), Poly())
+        cps[i] = target - rest
+    for i, v in enumerate(final):
+        target = _poly(v) * (_poly(T) ** i * Fraction(factorial(n - i), factorial(n)))
+        rest = sum(((-1) ** k * comb(i, k) * cps[n - k] for k in range(i)), Poly())
+        cps[n - i] = (target - rest) * (-1) ** i
+    return cps
 
 
 def product_points(f: Sequence[Scalar], g: Sequence[Scalar]) -> list[Poly]:

@@ -22,10 +22,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from fractions import Fraction
-from math import comb, factorial
 from typing import Any, Mapping
 
-from bezier.curve import BezierCurve, bernstein_to_monomial, evaluate_on_curves
+from bezier.curve import BezierCurve, bernstein_to_monomial, end_condition_points, evaluate_on_curves
+from bezier.errors import InvalidCurveError
 from cad.formula import Expr
 from cad.poly import Poly
 
@@ -199,21 +199,10 @@ def bound_curve(bound: Poly, horizon: Fraction) -> BezierCurve:
 
 
 def _fix_control_points(spec: OutputSpec, horizon: Fraction | Poly, fld: str) -> None:
-    n, T = spec.degree, horizon
-    p, q = len(spec.initial), len(spec.final)
-    if p + q > n + 1:
-        raise InvalidProblemError(f"{p} initial and {q} final conditions fix {p + q} control points, but a "
-                                  f"curve of degree {n} has only {n + 1}", fld, n)
-    cps: list[Poly | None] = [None] * (n + 1)
-    # y^(i)(0) = N!/(N-i)!/T^i * Delta^i c_0 ; y^(i)(T) = N!/(N-i)!/T^i * nabla^i c_N
-    for i, v in enumerate(spec.initial):
-        target = v * (T ** i * Fraction(factorial(n - i), factorial(n)))
-        rest = sum(((-1) ** (i - k) * comb(i, k) * cps[k] for k in range(i)), Poly())
-        cps[i] = target - rest
-    for i, v in enumerate(spec.final):
-        target = v * (T ** i * Fraction(factorial(n - i), factorial(n)))
-        rest = sum(((-1) ** k * comb(i, k) * cps[n - k] for k in range(i)), Poly())
-        cps[n - i] = (target - rest) * (-1) ** i
+    try:
+        cps = end_condition_points(spec.degree, horizon, spec.initial, spec.final)
+    except InvalidCurveError as e:
+        raise InvalidProblemError(str(e), fld, spec.degree) from None
     spec.control_points = []
     spec.free = []
     for j, c in enumerate(cps):

@@ -20,6 +20,7 @@ from bezier import (
     bernstein,
     de_casteljau,
     elevate_degree,
+    end_condition_points,
     evaluate_on_curves,
     product_points,
 )
@@ -312,3 +313,34 @@ def test_numeric_control_points_of_a_symbolic_curve_raise():
 
 def test_doctests():
     assert doctest.testmod(bezier.curve).failed == 0
+
+
+# ---------------------------------------------------------------------------- end conditions
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 7), st.sampled_from([Fraction(1), Fraction(2), Fraction(3, 7)]), st.data())
+def test_end_condition_points_give_the_derivatives_asked_for(n, T, data):
+    # independent check: the derivative curves of the result, evaluated at both ends
+    p = data.draw(st.integers(0, n + 1))
+    q = data.draw(st.integers(0, n + 1 - p))
+    values = st.fractions(min_value=-5, max_value=5, max_denominator=7)
+    initial = data.draw(st.lists(values, min_size=p, max_size=p))
+    final = data.draw(st.lists(values, min_size=q, max_size=q))
+    cps = end_condition_points(n, T, initial, final)
+    assert sum(c is None for c in cps) == n + 1 - p - q
+    names = iter(Poly.var(f"c{j}") for j in range(n + 1))
+    curve = BezierCurve([c if c is not None else next(names) for c in cps], horizon=T)
+    for end, conditions in ((0, initial), (T, final)):
+        for i, v in enumerate(conditions):
+            y = curve.derivative(i) if i else curve
+            assert y.evaluate(end) == Poly.const(v), (n, T, initial, final, i)
+
+
+def test_end_condition_points_with_a_symbolic_horizon():
+    T = Poly.var("T")
+    cps = end_condition_points(3, T, [0, 1], [1])
+    assert [str(c) for c in cps] == ["0", "1/3*T", "None", "1"]
+
+
+def test_too_many_end_conditions_are_refused():
+    with pytest.raises(InvalidCurveError):
+        end_condition_points(2, 1, [0, 0], [1, 0])
