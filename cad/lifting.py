@@ -40,7 +40,6 @@ from .flintbridge import (
     fraction,
     to_fmpq,
     to_univariate,
-    univariate_factors,
     univariate_factors_with_multiplicity,
     working_precision,
 )
@@ -503,6 +502,7 @@ class Lifter:
         multiplicities: list[dict[tuple, int]] = []
         values: dict[tuple, Coordinate] = {}
         degrees: list[int] = []
+        plus_infinity: list[int | None] = []  # over a field: sign at +infinity of a square-free residue
         for fac in factors:
             if rational:
                 R, nu = _rational_residue(fac.poly, self.names, coords, k)  # type: ignore[arg-type]
@@ -530,13 +530,20 @@ class Lifter:
                 residues.append(KR)
                 degrees.append(len(KR) - 1)
                 mine = []
+                simple = True
                 if len(KR) > 1:
                     N = _norm(K, KR)
-                    cands = [self._canon(r) for h in univariate_factors(N) for r in real_roots(h)]
+                    _, norm_factors = univariate_factors_with_multiplicity(N)
+                    # a square-free norm means a square-free KR: every real root is simple
+                    simple = all(e == 1 for _, e in norm_factors)
+                    cands = [self._canon(r) for h, _ in norm_factors for r in real_roots(h)]
                     for r in _roots_among(K, KR, cands):
                         key = _key(r)
                         values[key] = r
                         mine.append(key)
+                # the sign far right (of the leading coefficient), for residues whose signs then follow
+                # from their simple roots alone
+                plus_infinity.append(K.sign(KR[-1]) if simple and KR else None)
             if any(nu):
                 nullified[fac.id] = nu
             roots_of.append(mine)
@@ -574,6 +581,24 @@ class Lifter:
                     per[i] = s
                 sector_signs.append(per)
             by_sector = list(zip(*sector_signs)) if factors else [() for _ in range(m + 1)]
+        else:
+            # over a field, a square-free residue changes sign at each of its roots: its signs on the
+            # sectors come from the sign at +infinity, without evaluating it at each sample
+            m = len(infos)
+            field_sectors: list[list[int] | None] = []
+            for fid in range(len(factors)):
+                s0 = plus_infinity[fid]
+                if s0 is None or fid in nullified:
+                    field_sectors.append(None)
+                    continue
+                above = 0
+                per = [0] * (m + 1)
+                positions = {pos[key] for key in roots_of[fid]}
+                for i in range(m, -1, -1):
+                    per[i] = s0 if above % 2 == 0 else -s0
+                    if i > 0 and (i - 1) in positions:
+                        above += 1
+                field_sectors.append(per)
         zero_at: list[list[int]] = [[] for _ in infos]
         for fid, mine in enumerate(roots_of):
             for key in mine:
@@ -584,7 +609,9 @@ class Lifter:
             if rational:
                 s = list(by_sector[i])
             else:
-                s = [0 if fid in nullified else _sign_kpoly_at(K, residues[fid], x)  # type: ignore[arg-type]
+                s = [0 if fid in nullified else
+                     field_sectors[fid][i] if field_sectors[fid] is not None else  # type: ignore[index]
+                     _sign_kpoly_at(K, residues[fid], x)  # type: ignore[arg-type]
                      for fid in range(nf)]
             for fid in nullified:
                 s[fid] = 0
@@ -598,6 +625,7 @@ class Lifter:
             else:
                 key = _key(info.value)
                 s = [0 if key in root_sets[fid] else
+                     field_sectors[fid][i + 1] if field_sectors[fid] is not None else  # type: ignore[index]
                      _sign_kpoly_at(K, residues[fid], info.value)  # type: ignore[arg-type]
                      for fid in range(nf)]
             for fid in nullified:

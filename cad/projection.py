@@ -104,6 +104,8 @@ class BoxPruner:
     def __init__(self, box: Mapping[str, tuple[Fraction, Fraction]]):
         self.box = box
         self.dropped = 0
+        # the same coefficients and factors are tested by both projections and by the lifting
+        self._may_vanish: dict[str, bool] = {}
 
     @staticmethod
     def of(matrix: Formula, stats: dict) -> BoxPruner | None:
@@ -128,10 +130,14 @@ class BoxPruner:
         """False when ``poly`` provably has no zero on the closed box."""
         from .preprocess import holds_on_box
 
-        p = from_flint(poly)
-        if any(v not in self.box for v in p.variables()):
-            return True
-        return not (holds_on_box(Rel(p, ">"), self.box) or holds_on_box(Rel(p, "<"), self.box))
+        key = str(poly)
+        hit = self._may_vanish.get(key)
+        if hit is None:
+            p = from_flint(poly)
+            hit = any(v not in self.box for v in p.variables()) or \
+                not (holds_on_box(Rel(p, ">"), self.box) or holds_on_box(Rel(p, "<"), self.box))
+            self._may_vanish[key] = hit
+        return hit
 
     def outside(self, point: Mapping[str, Any]) -> bool:
         """Whether a point (exact coordinates, some of the box's variables) lies outside the box."""
