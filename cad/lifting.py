@@ -15,7 +15,7 @@ from fractions import Fraction
 from functools import cmp_to_key
 from typing import Any, Callable
 
-from flint import fmpq, fmpq_mat, fmpq_mpoly, fmpq_mpoly_ctx, fmpq_poly
+from flint import fmpq, fmpq_mat, fmpq_mpoly, fmpq_mpoly_ctx, fmpq_poly, fmpz_poly
 
 from .algebraic import (
     Coordinate,
@@ -219,6 +219,13 @@ def _multi_indices(n: int, m: int) -> list[tuple[int, ...]]:
     if n == 1:
         return [(m,)]
     return [(i, *rest) for i in range(m, -1, -1) for rest in _multi_indices(n - 1, m - i)]
+
+
+def _norm_factors(N: fmpq_poly) -> tuple[list[fmpz_poly], bool]:
+    """The distinct irreducible factors of a norm, and whether it is square-free (then so is the
+    residue it is the norm of: a repeated factor of R gives one of N(R))."""
+    _, facs = univariate_factors_with_multiplicity(N)
+    return [h for h, _ in facs], all(e == 1 for _, e in facs)
 
 
 def _norm(K: NumberField, R: KPoly) -> fmpq_poly:
@@ -532,11 +539,8 @@ class Lifter:
                 mine = []
                 simple = True
                 if len(KR) > 1:
-                    N = _norm(K, KR)
-                    _, norm_factors = univariate_factors_with_multiplicity(N)
-                    # a square-free norm means a square-free KR: every real root is simple
-                    simple = all(e == 1 for _, e in norm_factors)
-                    cands = [self._canon(r) for h, _ in norm_factors for r in real_roots(h)]
+                    norm_factors, simple = _norm_factors(_norm(K, KR))
+                    cands = [self._canon(r) for h in norm_factors for r in real_roots(h)]
                     for r in _roots_among(K, KR, cands):
                         key = _key(r)
                         values[key] = r

@@ -191,3 +191,18 @@ def test_an_unknown_operator_is_refused():
 
     with pytest.raises(InvalidInputError):
         qe("x > 0", options={"projection": "collins"})
+
+
+@pytest.mark.parametrize("text, variables", [
+    ("x^2 + y^2 < 2 and y^3 - x*y + 1/3 > 0 and x*y*z + z^2 < 1", ["x", "y", "z"]),
+    ("exists z: z^2 = x^2 + y^2 - 1 and y^2 < 2*x", ["x", "y"]),
+])
+def test_field_signs_from_roots_agree_with_evaluation(monkeypatch, text, variables):
+    # over a number field, signs on a stack come from the roots of square-free residues; forcing every
+    # residue through exact evaluation at each sample must describe the same set
+    fast = qe(text, variables=variables)
+    real = lifting._norm_factors
+    monkeypatch.setattr(lifting, "_norm_factors", lambda N: (real(N)[0], False))
+    slow = qe(text, variables=variables)
+    assert [c["conditions"] for c in fast.cells] == [c["conditions"] for c in slow.cells]
+    assert fast.formula == slow.formula
