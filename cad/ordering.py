@@ -44,8 +44,10 @@ def brown_order(formula: Formula, names: Sequence[str]) -> list[str]:
     return projected_first[::-1]
 
 
-def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | None) -> int:
-    """The sum of total degrees of the (box-pruned) Lazard projection set in this order."""
+def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | None,
+                    operator: str = "mccallum") -> int:
+    """The sum of total degrees of the (box-pruned) projection set in this order, under ``operator``
+    (McCallum's by default: the smaller and cheaper one on most inputs, and the default's choice)."""
     ctx = make_context(list(order))
     pset = ProjectionSet(ctx, len(order))
     for r in atoms(matrix):
@@ -56,7 +58,7 @@ def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | Non
         if deadline is not None and time.monotonic() > deadline:
             raise BudgetExceededError("time_budget", 0.0, "order candidate over its share of the time")
 
-    project(pset, check=check, needless=BoxPruner.of(matrix, {}))
+    project(pset, check=check, needless=BoxPruner.of(matrix, {}), operator=operator)
     return sum(from_flint(f.poly).degree() for level in pset.levels for f in level)
 
 
