@@ -43,7 +43,7 @@ from .flintbridge import (
     univariate_factors_with_multiplicity,
     working_precision,
 )
-from .projection import BoxPruner, ProjectionFactor, ProjectionSet, invariance_degrees
+from .projection import BoxPruner, ProjectionFactor, ProjectionSet, invariance_degrees, may_vanish_on
 
 
 @dataclass
@@ -404,17 +404,18 @@ class Lifter:
         _delineating_residue), and over a cell of positive dimension none drops below the degree
         of the last coefficient the projection kept (above it, the kept coefficients fix the
         degree)."""
-        if self.box is not None and self.box.outside(dict(zip(self.names, cell.coords()))):
+        if cell.dimension == 0:
             return
-        positive = cell.dimension > 0
-        if nullified and positive:
-            raise NotWellOriented(f"a factor of level {k} vanishes identically over a cell of level {k - 1} "
+        problem = None
+        if nullified:
+            problem = "vanishes identically"
+        elif any(d < self._floor(k, fac) for fac, d in zip(self.pset.levels[k], degrees)):
+            problem = "drops degree"
+        # the box test compares exact coordinates: only a cell that breaks a hypothesis pays for it
+        if problem is not None and not (self.box is not None and self.box.outside(dict(zip(self.names,
+                                                                                            cell.coords())))):
+            raise NotWellOriented(f"a factor of level {k} {problem} over a cell of level {k - 1} "
                                   f"of dimension {cell.dimension}")
-        if positive:
-            for fac, d in zip(self.pset.levels[k], degrees):
-                if fac.id not in nullified and d < self._floor(k, fac):
-                    raise NotWellOriented(f"a factor of level {k} drops degree over a cell of level {k - 1} "
-                                          f"of dimension {cell.dimension}")
 
     def _delineate(self, cell: Cell, k: int) -> bool:
         """Whether a factor of level k nullified over ``cell`` is replaced by a delineating
@@ -428,8 +429,7 @@ class Lifter:
         key = (k, fac.id)
         d = self._floors.get(key)
         if d is None:
-            may_vanish = self.box.may_vanish if self.box is not None else (lambda c: True)
-            d = self._floors[key] = invariance_degrees(coefficients_in(fac.poly, k - 1), may_vanish)[-1]
+            d = self._floors[key] = invariance_degrees(coefficients_in(fac.poly, k - 1), may_vanish_on(self.box))[-1]
         return d
 
     def _tick(self, level: int) -> None:

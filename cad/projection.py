@@ -212,6 +212,12 @@ def _anywhere(poly: fmpq_mpoly) -> bool:
     return True
 
 
+def may_vanish_on(box: BoxPruner | None) -> Callable[[fmpq_mpoly], bool]:
+    """The zero test of McCallum's coefficient rule: the box's, or "may vanish" everywhere without one
+    (the projection and the lifting's degree check must use the same one)."""
+    return box.may_vanish if box is not None else _anywhere
+
+
 def project(pset: ProjectionSet, deadline: float | None = None,
             progress: Callable[[dict], None] | None = None,
             check: Callable[[], None] | None = None,
@@ -232,7 +238,7 @@ def project(pset: ProjectionSet, deadline: float | None = None,
         polys = [f.poly for f in pset.levels[k]]
         for p, origin in lazard_projection(polys, k, check, pair_filter, discriminant_filter,
                                            trailing=operator == "lazard",
-                                           may_vanish=needless.may_vanish if needless is not None else _anywhere):
+                                           may_vanish=may_vanish_on(needless)):
             for q in irreducible_factors(p):
                 pset.add(q, origin)
     if needless is not None:
@@ -241,4 +247,4 @@ def project(pset: ProjectionSet, deadline: float | None = None,
 
 
 __all__ = ["OPERATORS", "BoxPruner", "ProjectionFactor", "ProjectionSet", "invariance_degrees", "lazard_projection",
-           "project"]
+           "may_vanish_on", "project"]
