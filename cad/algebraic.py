@@ -21,7 +21,7 @@ from flint import arb, arb_poly, fmpq, fmpq_mat, fmpq_poly, fmpz_poly
 
 from .approx import float_label
 from .errors import CannotDecideError
-from .flintbridge import arb_of_interval, arb_sign, fraction, to_fmpq, working_precision
+from .flintbridge import arb_of_interval, arb_sign, ball_interval, fraction, to_fmpq, working_precision
 
 Coordinate = Union[Fraction, "RealAlgebraic"]
 
@@ -30,16 +30,6 @@ Coordinate = Union[Fraction, "RealAlgebraic"]
 def _sign_at(h: fmpz_poly, x: Fraction) -> int:
     v = h(to_fmpq(x))
     return (v > 0) - (v < 0)
-
-
-def _ball_interval(b: arb) -> tuple[Fraction, Fraction]:
-    mid = b.mid()
-    rad = b.rad()
-    m, e = mid.man_exp() if not mid.is_zero() else (0, 0)
-    r, f = rad.man_exp() if not rad.is_zero() else (0, 0)
-    midq = Fraction(int(m)) * (Fraction(2) ** int(e))
-    radq = Fraction(int(r)) * (Fraction(2) ** int(f))
-    return midq - radq, midq + radq
 
 
 @lru_cache(maxsize=20000)
@@ -55,7 +45,7 @@ def _isolate_irreducible(coeffs: tuple[int, ...]) -> tuple[tuple[Fraction, Fract
     for z, _mult in roots:
         if not z.imag.is_zero():
             continue
-        lo, hi = _ball_interval(z.real)
+        lo, hi = ball_interval(z.real)
         # arb certifies one root per ball; the sign change makes the interval check exact
         if _sign_at(h, lo) * _sign_at(h, hi) >= 0:
             lo, hi = _fallback_widen(h, lo, hi)
@@ -584,7 +574,7 @@ def _identify_root(r: fmpq_poly, enclosure, *parts: RealAlgebraic) -> RealAlgebr
     for it in range(400):
         with working_precision(64 + 16 * it):
             ball = enclosure()
-        lo, hi = _ball_interval(ball)
+        lo, hi = ball_interval(ball)
         alive = []
         for c in cands:
             clo, chi = (c, c) if isinstance(c, Fraction) else (c.lo, c.hi)

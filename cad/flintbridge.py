@@ -20,7 +20,7 @@ __all__ = [
     "arb", "fmpq", "fmpq_poly", "fmpz", "fmpz_poly", "fmpq_mpoly",
     "make_context", "to_flint", "from_flint", "coefficients_in", "main_level", "degree_in",
     "resultant", "discriminant", "irreducible_factors", "to_univariate", "univariate_factors",
-    "fraction", "to_fmpq", "substitute_rationals", "is_zero", "arb_of_interval",
+    "fraction", "to_fmpq", "substitute_rationals", "is_zero", "arb_of_interval", "ball_interval",
 ]
 
 
@@ -220,6 +220,19 @@ def univariate_factors_with_multiplicity(p: fmpq_poly) -> tuple[int, list[tuple[
     z = primitive_integer(p)
     _, facs = z.factor()
     return sgn, [((g if g.leading_coefficient() > 0 else -g), int(e)) for g, e in facs if g.degree() >= 1]
+
+
+def ball_interval(b: arb) -> tuple[Fraction, Fraction]:
+    """The closed rational interval [mid - rad, mid + rad] of the ball b."""
+    mid, rad = b.mid(), b.rad()
+    m, e = mid.man_exp() if not mid.is_zero() else (0, 0)
+    r, f = rad.man_exp() if not rad.is_zero() else (0, 0)
+    m, e, r, f = int(m), int(e), int(r), int(f)
+    low = min(e, f)  # both ends over the common power of two: one normalisation each
+    m, r = m << (e - low), r << (f - low)
+    if low >= 0:
+        return Fraction((m - r) << low), Fraction((m + r) << low)
+    return Fraction(m - r, 1 << -low), Fraction(m + r, 1 << -low)
 
 
 def arb_of_interval(lo: Fraction, hi: Fraction) -> arb:

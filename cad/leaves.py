@@ -13,7 +13,7 @@ from __future__ import annotations
 from fractions import Fraction
 from typing import Callable
 
-from flint import arb, arb_poly, fmpq, fmpq_poly
+from flint import acb_poly, arb, arb_poly, fmpq, fmpq_poly
 
 from .algebraic import (
     Coordinate,
@@ -26,7 +26,7 @@ from .algebraic import (
     real_roots,
 )
 from .approx import float_label
-from .flintbridge import arb_sign, to_fmpq, univariate_factors, working_precision
+from .flintbridge import arb_sign, ball_interval, to_fmpq, univariate_factors, working_precision
 
 
 def sturm_sequence_ff(K: NumberField, a: KPoly) -> list[KPoly]:
@@ -103,7 +103,7 @@ def gcd_up_to_unit(K: NumberField, a: KPoly, b: KPoly) -> KPoly:
 class KRoot:
     """The unique root of R over K in (lo, hi] (lo == hi: a rational root)."""
 
-    __slots__ = ("R", "lo", "hi", "owners", "K", "seq")
+    __slots__ = ("R", "lo", "hi", "owners", "K", "seq", "approx")
 
     def __init__(self, R: KPoly, lo: Fraction, hi: Fraction, owner: int, seq: list[KPoly] | None = None):
         self.R = R
@@ -112,6 +112,7 @@ class KRoot:
         self.hi = hi
         self.owners: list[tuple[int, int]] = [(owner, 0)]
         self.K: NumberField | None = None
+        self.approx: float | None = None  # a float label known from the isolation, if narrow enough
 
     def __float__(self) -> float:
         """A float approximation (labelled as such wherever it is shown)."""
@@ -119,9 +120,13 @@ class KRoot:
         assert K is not None
         if self.lo == self.hi:
             return float_label(self.lo)
+        if self.approx is not None:
+            return self.approx
         balls = self._coefficient_balls(K)
         if balls is not None:
-            approx = self._float_by_balls(balls)
+            approx = self._float_by_roots(balls)
+            if approx is None:
+                approx = self._float_by_balls(balls)
             if approx is None:
                 approx = self._float_by_numpy(balls)
             if approx is not None:
@@ -143,6 +148,17 @@ class KRoot:
                     return balls
             prec, width = 2 * prec, width * width
         return None
+
+    def _float_by_roots(self, balls: list[arb]) -> float | None:
+        # certified complex root balls of a square-free R: the one real root in the interval
+        with working_precision(160):
+            try:
+                zs = acb_poly(balls).roots(tol=2.0**-60 * (1 + abs(float_label(self.lo))), maxprec=640)
+            except ValueError:  # R is not square-free: the bisection below
+                return None
+            lo, hi = arb(to_fmpq(self.lo)), arb(to_fmpq(self.hi))
+            inside = [z.real.mid() for z in zs if 0 in z.imag and z.real.mid() >= lo and z.real.mid() <= hi]
+        return float(inside[0]) if len(inside) == 1 else None
 
     def _float_by_numpy(self, balls: list[arb]) -> float | None:
         # a multiple root has no sign change: take the floating-point root inside the interval
@@ -183,7 +199,8 @@ class KRoot:
         if kpoly_eval_rational(K, self.R, mid).is_zero():
             self.lo = self.hi = mid
             return
-        assert self.seq is not None
+        if self.seq is None:  # isolated from balls: the Sturm sequence is only needed from here on
+            self.seq = sturm_sequence_ff(K, self.R)
         if _variations(K, self.seq, self.lo) - _variations(K, self.seq, mid) == 1:
             self.hi = mid
         else:
@@ -249,6 +266,133 @@ def isolate_kroots(K: NumberField, R: KPoly, owner: int, check: Callable[[], Non
         r.owners = [(owner, i + 1)]
         r.K = K
     return out
+
+
+BALL_ATTEMPTS = ((64, None), (160, 2.0**-48))  # (bits of theta, root radius wanted)
+
+
+def ball_roots(K: NumberField, residues: list[tuple[int, KPoly]], check: Callable[[], None] | None = None
+               ) -> list[KRoot] | None:
+    """The distinct real roots of all residues over K, ascending, isolated from certified complex
+    root balls (Strzebonski's validated numerics), exact arithmetic only for shared roots; None
+    when a residue has a multiple root or the precision tried does not separate the roots.
+
+    Each residue's coefficients are balls at theta's ball; arb's root finder certifies that each
+    output ball holds exactly one root of every polynomial inside the coefficient balls, so a
+    success means the residue is square-free over K with that many roots. A ball meeting the real
+    line whose mirror image meets no other ball holds a real root (the conjugate of its root is a
+    root in the mirror image, so it is the root itself); a ball missing the real line holds none.
+    Two residues whose real roots overlap get their gcd over K: each real root of the gcd is
+    matched to the one root of each residue whose interval meets it. Every other pair of roots
+    must fall in disjoint intervals.
+    """
+    todo = {fid: R for fid, R in residues if len(R) > 1}
+    if not todo:
+        return []
+    gcds: dict[tuple[int, int], KPoly] = {}
+    for bits, tol in BALL_ATTEMPTS:
+        if check:
+            check()
+        K.theta.refine_to(Fraction(1, 2**bits) * (1 + abs(K.theta.lo)))
+        clusters = None
+        with working_precision(bits + 32):
+            th = K.theta.ball()
+            points: list[_Point] = []
+            for fid, R in todo.items():
+                found = _real_root_intervals(R, th, bits, tol)
+                if found is None:
+                    break
+                points.extend(_Point(lo, hi, fid, label) for lo, hi, label in found)
+            else:
+                clusters = _clusters(K, todo, points, gcds, th, bits, tol)
+        if clusters is None:
+            continue
+        out: list[KRoot] = []
+        counts: dict[int, int] = {}
+        for i, c in enumerate(clusters):
+            # widen into the gaps, so that the ends are no roots and (lo, hi] holds the root
+            left = clusters[i - 1].hi if i else c.lo - 1
+            right = clusters[i + 1].lo if i + 1 < len(clusters) else c.hi + 1
+            R = min((todo[f] for f in c.owners), key=len)
+            r = KRoot(R, c.lo - (c.lo - left) / 3, c.hi + (right - c.hi) / 3, c.owners[0])
+            r.owners = []
+            for f in c.owners:
+                counts[f] = counts.get(f, 0) + 1
+                r.owners.append((f, counts[f]))
+            r.K = K
+            r.approx = c.label
+            out.append(r)
+        return out
+    return None
+
+
+class _Point:
+    """A real root known to lie in [lo, hi], of the residues of ``owners``."""
+
+    __slots__ = ("lo", "hi", "owners", "label")
+
+    def __init__(self, lo: Fraction, hi: Fraction, owner: int, label: float | None):
+        self.lo, self.hi, self.owners, self.label = lo, hi, [owner], label
+
+
+def _clusters(K: NumberField, todo: dict[int, KPoly], points: list[_Point], gcds: dict[tuple[int, int], KPoly],
+              th: arb, bits: int, tol: float | None) -> list[_Point] | None:
+    """The points with shared roots merged, ascending and disjoint; None if more precision is needed."""
+    points.sort(key=lambda p: p.lo)
+    pairs = {(min(a.owners[0], b.owners[0]), max(a.owners[0], b.owners[0]))
+             for i, a in enumerate(points) for b in points[i + 1:] if b.lo <= a.hi}
+    for f, h in sorted(pairs):
+        if f == h:
+            return None
+        g = gcds.get((f, h))
+        if g is None:
+            g = gcds[(f, h)] = kpoly_trim(gcd_up_to_unit(K, todo[f], todo[h]))
+        if len(g) <= 1:
+            continue  # coprime: overlapping roots of f and h are distinct, precision must separate them
+        common = _real_root_intervals(g, th, bits, tol)
+        if common is None:
+            return None
+        for lo, hi, _label in common:
+            of_f = [p for p in points if f in p.owners and p.lo <= hi and lo <= p.hi]
+            of_h = [p for p in points if h in p.owners and p.lo <= hi and lo <= p.hi]
+            if len(of_f) != 1 or len(of_h) != 1:
+                return None
+            a, b = of_f[0], of_h[0]
+            if a is b:
+                continue
+            a.lo, a.hi = max(a.lo, b.lo, lo), min(a.hi, b.hi, hi)
+            if a.lo > a.hi or set(a.owners) & set(b.owners):
+                return None
+            a.owners.extend(b.owners)
+            a.label = a.label if a.label is not None else b.label
+            points.remove(b)
+    points.sort(key=lambda p: p.lo)
+    if any(a.hi >= b.lo for a, b in zip(points, points[1:])):
+        return None
+    return points
+
+
+def _real_root_intervals(R: KPoly, th: arb, bits: int, tol: float | None
+                         ) -> list[tuple[Fraction, Fraction, float | None]] | None:
+    """(lo, hi, float label) of every real root of R at theta's ball, or None if isolation fails."""
+    balls = [eval_fmpq_poly_arb(c, th) for c in R]
+    if 0 in balls[-1]:
+        return None
+    try:
+        zs = acb_poly(balls).roots(tol=tol, maxprec=4 * (bits + 32))
+    except ValueError:  # a multiple root, or balls too wide
+        return None
+    found = []
+    for z in zs:
+        if 0 not in z.imag:
+            continue
+        mirror = z.conjugate()
+        if any(w is not z and w.overlaps(mirror) for w in zs):
+            return None
+        lo, hi = ball_interval(z.real)
+        label = float(z.real.mid()) if hi - lo <= Fraction(1, 2**50) * (1 + abs(lo)) else None
+        found.append((lo, hi, label))
+    return found
 
 
 def _same_root(K: NumberField, a: KRoot, b: KRoot, common: tuple[KPoly, list[KPoly]] | None) -> bool:
@@ -344,4 +488,4 @@ def coordinate_of(K: NumberField, root: KRoot) -> Coordinate:
         cands = inside
 
 
-__all__ = ["KRoot", "isolate_kroots", "merge_roots", "coordinate_of", "between", "fmpq_poly"]
+__all__ = ["KRoot", "ball_roots", "isolate_kroots", "merge_roots", "coordinate_of", "between", "fmpq_poly"]

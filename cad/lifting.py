@@ -500,9 +500,11 @@ class Lifter:
         reps: list[Rep] = []
         if not rational:
             K, reps = cell.field()
-            if keep is not None and K is not None and K.degree >= LARGE_FIELD:
-                return self._leaves_over_field(cell, K, reps, keep, stop_at_true, stop_at_false,
-                                               need_coordinates)
+            if keep is not None and K is not None:
+                leaves = self._leaves_over_field(cell, K, reps, keep, stop_at_true, stop_at_false,
+                                                 need_coordinates)
+                if leaves is not False:
+                    return leaves  # type: ignore[return-value]
         residues: list = []
         nullified: dict[int, tuple[int, ...]] = {}
         roots_of: list[list[tuple]] = []
@@ -680,26 +682,48 @@ class Lifter:
 
     def _leaves_over_field(self, cell: Cell, K: NumberField, reps: list[Rep],
                            keep: Callable[[list[int], str], bool], stop_at_true: bool,
-                           stop_at_false: bool, need_coordinates: bool = True) -> list[Cell] | None:
-        """Leaf stack over a point of a large field: roots isolated over K, no norms (see leaves)."""
-        from .leaves import KRoot, isolate_kroots, merge_roots
+                           stop_at_false: bool, need_coordinates: bool = True) -> list[Cell] | None | bool:
+        """Leaf stack over a point of a number field, without norms (see leaves).
+
+        The roots come from certified balls when those isolate them (then every residue is
+        square-free and no two share a root, so each residue's signs follow from its leading
+        coefficient and the parity of its roots above); otherwise, over a large field, from
+        Sturm sequences over K with exact signs. Over a small field a failed validation returns
+        False: the caller's norm-based stack is cheaper there.
+        """
+        from .leaves import KRoot, ball_roots, isolate_kroots, merge_roots
 
         k = cell.level + 1
         factors = self.pset.levels[k]
         residues: list[KPoly] = []
         nullified: dict[int, tuple[int, ...]] = {}
-        groups = []
         for fac in factors:
             R, nu = _field_residue(fac.poly, K, reps, k)
             residues.append(R)
             if any(nu):
                 nullified[fac.id] = nu
-            groups.append(isolate_kroots(K, R, fac.id, self.check_deadline) if len(R) > 1 else [])
         self._guard(k, nullified, cell, [len(R) - 1 for R in residues])
-        roots = merge_roots(K, groups, self.check_deadline)
         nf = len(factors)
+        roots = ball_roots(K, list(enumerate(residues)), self.check_deadline)
+        by_balls = roots is not None
+        if roots is None:
+            if K.degree < LARGE_FIELD:
+                return False
+            groups = [isolate_kroots(K, R, fid, self.check_deadline) if len(R) > 1 else []
+                      for fid, R in enumerate(residues)]
+            roots = merge_roots(K, groups, self.check_deadline)
+        # with validated roots, the sign far right and a flip at each (simple) root
+        far_right = [0 if fid in nullified else K.sign(residues[fid][-1]) if residues[fid] else 0
+                     for fid in range(nf)] if by_balls else []
+        above = [0] * nf
+        if by_balls:
+            for r in roots:
+                for fid, _index in r.owners:
+                    above[fid] += 1
 
         def signs_at(x: Fraction) -> list[int]:
+            if by_balls:
+                return [far_right[fid] if above[fid] % 2 == 0 else -far_right[fid] for fid in range(nf)]
             return [0 if fid in nullified else K.sign(kpoly_eval_rational(K, residues[fid], x))
                     for fid in range(nf)]
 
@@ -724,10 +748,16 @@ class Lifter:
             if outcome is not None:
                 return stack if outcome == "true" else None
             position += 1
+            if nxt is not None and by_balls:
+                for fid, _index in nxt.owners:
+                    above[fid] -= 1
             if nxt is not None and self.sections:
                 owners = {o[0] for o in nxt.owners}
-                signs = [0 if (fid in nullified or fid in owners) else
-                         K.sign(kpoly_eval_rational(K, residues[fid], nxt.lo)) for fid in range(nf)]
+                if by_balls:  # a residue without a root here has the sign of the sectors beside it
+                    signs = [0 if (fid in nullified or fid in owners) else s for fid, s in enumerate(signs)]
+                else:
+                    signs = [0 if (fid in nullified or fid in owners) else
+                             K.sign(kpoly_eval_rational(K, residues[fid], nxt.lo)) for fid in range(nf)]
                 self._tick(k)
                 verdict = keep(signs, "section")
 
