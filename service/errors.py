@@ -4,9 +4,11 @@
 the web framework, so worker processes use it too and send plain dicts back (engine
 exceptions with extra constructor arguments do not survive pickling).
 
-Client errors are 4xx. Storage faults and overload are 503. Anything else is a fault of
-ours: 500 ``internal_error`` with an ``error_id`` in the detail, and the traceback in the
-server log under that id (never in the response).
+Client errors are 4xx: the request's problems are raised as dedicated types (ServiceError, the
+errors of cad, bezier and models, pydantic's validation errors). Storage faults and overload are
+503. Anything else, a plain ValueError included, is a fault of ours: 500 ``internal_error`` with
+an ``error_id`` in the detail, and the traceback in the server log under that id (never in the
+response).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from bezier.errors import BezierError
 from cad.errors import (
     BudgetExceededError,
     CadError,
@@ -155,8 +158,11 @@ def _classify(exc: BaseException, field: str | None) -> ServiceError:
         return model_error
     if isinstance(exc, ValidationError):
         return validation_error(_pydantic_errors(exc.errors()))
-    if isinstance(exc, ValueError):
-        return ServiceError(UNPROCESSABLE, "invalid_input", str(exc) or type(exc).__name__, detail)
+    if isinstance(exc, BezierError):
+        detail["value"] = _short(exc.value)
+        return ServiceError(UNPROCESSABLE, "invalid_input", str(exc), detail)
+    # A plain ValueError (or TypeError, KeyError...) is not classified: the request's problems raise the
+    # dedicated types above, so one that reaches here is a bug, a 500 below.
     if isinstance(exc, (RecursionError, MemoryError)):
         return ServiceError(UNPROCESSABLE, "too_complex",
                             f"the problem is too large to process ({type(exc).__name__})", detail)
@@ -202,6 +208,8 @@ def _pydantic_errors(errors: Any) -> list[dict[str, Any]]:
         item: dict[str, Any] = {"loc": [str(p) if not isinstance(p, int) else p for p in e.get("loc", ())],
                                 "msg": str(e.get("msg", "")), "type": str(e.get("type", ""))}
         ctx = e.get("ctx") or {}
+        if item["type"] == "json_invalid" and ctx.get("error"):
+            item["msg"] = f"{item['msg']}: {ctx['error']}"  # what is wrong with the JSON, not only that it is
         if item["type"] in LIMIT_CODES:
             item.update({k: ctx.get(k) for k in ("limit", "max", "value")})
         out.append(item)
@@ -249,10 +257,6 @@ def install_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(CadError)
     async def _cad_error(request: Request, exc: CadError) -> JSONResponse:
-        return error_response(describe(exc))
-
-    @app.exception_handler(ValueError)
-    async def _value_error(request: Request, exc: ValueError) -> JSONResponse:
         return error_response(describe(exc))
 
 

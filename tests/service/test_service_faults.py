@@ -12,6 +12,9 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
+from bezier.errors import InvalidCurveError
+from cad.errors import InvalidInputError
+from models.errors import InvalidProblemError
 from service import examples as ex
 from service.errors import ServiceError, describe
 from service.settings import Settings
@@ -44,6 +47,21 @@ def test_a_bug_in_a_route_is_a_500_with_an_error_id(client: TestClient, monkeypa
         error_id = _internal(client.post("/v1/qe", json={"formula": QUADRATIC}))
     logged = [rec.getMessage() for rec in caplog.records if error_id in rec.getMessage()]
     assert len(logged) == 1 and "RuntimeError: simulated bug" in logged[0] and "Traceback" in logged[0]
+
+
+def test_a_stray_value_error_is_a_500_with_an_error_id(client: TestClient, monkeypatch: pytest.MonkeyPatch,
+                                                       caplog: pytest.LogCaptureFixture) -> None:
+    """A ValueError not raised as one of the request's errors (a bug of ours) is no client error."""
+    import service.routes.qe as qe_routes
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise ValueError("simulated bug")
+
+    monkeypatch.setattr(qe_routes, "qe_plan", broken)
+    with caplog.at_level(logging.ERROR, logger="flatcad"):
+        error_id = _internal(client.post("/v1/qe", json={"formula": QUADRATIC}))
+    logged = [rec.getMessage() for rec in caplog.records if error_id in rec.getMessage()]
+    assert len(logged) == 1 and "ValueError: simulated bug" in logged[0] and "Traceback" in logged[0]
 
 
 def test_a_bug_in_a_worker_is_a_500_logged_by_the_server(caplog: pytest.LogCaptureFixture) -> None:
@@ -87,7 +105,12 @@ def test_classification() -> None:
     assert overflow.status == 500 and overflow.code == "internal_error"
     assert describe(KeyError("x"), log_faults=False).status == 500
     assert describe(sqlite3.DatabaseError("file is not a database"), log_faults=False).status == 503
-    assert describe(ValueError("bad value"), log_faults=False).status == 422
+    assert describe(ValueError("bad value"), log_faults=False).status == 500
+    assert describe(TypeError("bad type"), log_faults=False).status == 500
+    # the request's problems have types of their own
+    assert describe(InvalidInputError("bad value"), log_faults=False).status == 422
+    assert describe(InvalidCurveError("no control points"), log_faults=False).status == 422
+    assert describe(InvalidProblemError("bad signal", "constraints.0.signal"), log_faults=False).status == 422
     # the traceback travels from a worker with the error, and is logged once
     err = describe(RuntimeError("x"), log_faults=False)
     again = ServiceError.from_dict(err.to_dict())
