@@ -46,41 +46,13 @@ from .formula import (
     to_text,
 )
 from .lifting import Cell, InvalidProjection, Lifter, RootInfo
+from .options import Projection, QeOptions
 from .ordering import brown_order, sotd_order
 from .poly import Poly
 from .polyhedra import Polyhedron, linear_conjunction
 from .preprocess import prenex, simplify, to_nnf
 from .projection import OPERATORS, BoxPruner, ProjectionSet, project
 from .solution import solution_formula
-
-
-@dataclass
-class QeOptions:
-    """Limits and switches of one computation."""
-
-    time_budget: float | None = None        # seconds
-    cell_budget: int | None = None          # cells built during lifting
-    full_dimensional_only: bool = False     # strict formulas only: sectors only, no lower-dimensional cells
-    simplify: bool = True                   # preprocessing (redundant relations, merging)
-    solution_formula: bool = True
-    merge: bool = True                      # merge adjacent true cells
-    equational_constraints: bool = True     # reduced projection for an equation of the innermost exists
-    # "mccallum": McCallum's projection reduced to the coefficients that fix the degree, checked
-    # during lifting and replaced by Lazard's where the input is not well oriented; "lazard": Lazard's;
-    # "auto": both projections are computed and the smaller one (sum of total degrees) is lifted
-    projection: str = "auto"
-
-    @staticmethod
-    def coerce(o: QeOptions | Mapping[str, Any] | None) -> QeOptions:
-        if o is None:
-            return QeOptions()
-        if isinstance(o, QeOptions):
-            return o
-        known = set(QeOptions.__dataclass_fields__)
-        bad = set(o) - known
-        if bad:
-            raise InvalidInputError(f"unknown options {sorted(bad)}", sorted(bad))
-        return QeOptions(**dict(o))
 
 
 @dataclass
@@ -956,5 +928,5 @@ def _instantiated_sample(conds: list[dict], point: Mapping[str, Fraction], names
     return sample
 
 
-__all__ = ["qe", "QeOptions", "QeResult", "brown_order", "instantiate", "conj", "TRUE", "FALSE", "Or",
+__all__ = ["qe", "QeOptions", "QeResult", "Projection", "brown_order", "instantiate", "conj", "TRUE", "FALSE", "Or",
            "Quantified", "coerce_point"]

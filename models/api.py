@@ -39,12 +39,13 @@ Progress = Callable[[dict[str, Any]], None]
 # Keys of trajectory request bodies that belong to the service (budgets, jobs, certified boxes),
 # not to the trajectory builder.
 _SERVICE_KEYS = frozenset({"async", "options", "method", "box", "limits"})
-_QE_OPTIONS = frozenset(QeOptions.__dataclass_fields__)
 
 
 def _options(given: Mapping[str, Any] | None, time_budget: float | None, cell_budget: int | None,
              extra: Mapping[str, Any]) -> QeOptions:
-    opts = {k: v for k, v in dict(given or {}).items() if k in _QE_OPTIONS and v is not None}
+    # a null option is its default, as in the service's bodies; an unknown one is an error (QeOptions.coerce),
+    # not dropped: a misspelt option must not pass silently
+    opts = {k: v for k, v in dict(given or {}).items() if v is not None}
     opts.update({k: v for k, v in extra.items() if v is not None})
     if time_budget is not None:
         opts["time_budget"] = time_budget

@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from typing import Annotated, Any
 
 from fastapi import Depends, Request
-from fastapi.exceptions import RequestValidationError
 
-from cad.errors import ParseLimitError
 from service.compute import Computations
-from service.errors import describe
-from service.exact import loads_exact
+from service.exact import ExactRequest
 from service.settings import Settings
 from service.store import SqliteStore
 
@@ -32,15 +28,11 @@ def _store(request: Request) -> SqliteStore:
 
 
 async def _exact_json(request: Request) -> Any:
-    """The request body re-read with exact decimals (FastAPI's own parse turned them into floats)."""
-    raw = await request.body()
-    try:
-        return loads_exact(raw)
-    except ParseLimitError as exc:
-        raise describe(exc) from None  # its own code (number_too_large), not a generic body error
-    except (ValueError, RecursionError, json.JSONDecodeError) as exc:
-        # RecursionError: json nested deeper than the interpreter allows
-        raise RequestValidationError([{"type": "value_error", "loc": ("body",), "msg": str(exc)}]) from None
+    """The request body with its JSON numbers as written (see service.exact), as FastAPI validated it."""
+    if not isinstance(request, ExactRequest):
+        # a router without route_class=ExactRoute: its body was read with floats, a fault of ours
+        raise RuntimeError(f"{request.url.path} is not served by an ExactRoute")
+    return await request.json()
 
 
 SettingsDep = Annotated[Settings, Depends(_settings)]

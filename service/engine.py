@@ -56,8 +56,8 @@ def _fraction(v: Any) -> Fraction:
 def task_qe(payload: dict[str, Any], progress: ProgressSink) -> str:
     from cad.qe import QeOptions, qe
 
-    # the service validated the options (schemas.QeOptionsIn) and set both budgets; the engine's own
-    # type takes them as they are, so an option exists once in each layer
+    # validated by schemas.QeOptionsIn, which is built from QeOptions itself, and the budgets capped
+    # (service.problems.qe_plan): the engine's type takes them as they are
     options = QeOptions.coerce(payload.get("options", {}))
     try:
         res = qe(payload["formula"], variables=payload.get("variables"), parameters=payload.get("parameters"),

@@ -1,25 +1,31 @@
 """Exact reading of numbers in request bodies.
 
-JSON numbers would become Python floats (``0.1`` is then 0.1000000000000000055...), so the
-routes that need exact values re-read the raw body with :func:`loads_exact`, which keeps
-each decimal literal as its text; :func:`to_fraction` then turns it, or a string such as
-``"1/3"``, into a Fraction with the project's own number reader (:mod:`cad.formula`), within
-the request's parse limits: those of the settings, set for each request by
-:class:`ParseLimitsMiddleware` (validators cannot be handed the settings).
+Python's JSON reader turns ``0.1`` into 0.1000000000000000055... and ``1e400`` into inf before any
+schema sees it. Every router of the service is an :class:`ExactRoute`, whose requests read their
+body with :func:`loads_exact`: each JSON number literal that is not a small integer becomes a
+:class:`JsonNumber`, a float (what the schemas' float and int fields validate, as before) that
+keeps the literal as written. The exact fields (:data:`ExactNumber`, :data:`NumberText`) read
+that text with the project's own number reader (:mod:`cad.formula`), so ``1e400`` is 10^400,
+within the request's parse limits: those of the settings, set for each request by
+:class:`ParseLimitsMiddleware` (validators cannot be handed the settings). A literal beyond them
+is refused by the field that holds it, which the error names.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Coroutine
 from contextvars import ContextVar
 from fractions import Fraction
 from typing import Annotated, Any
 
+from fastapi import Request, Response
+from fastapi.routing import APIRoute
 from pydantic import BeforeValidator, PlainSerializer, WithJsonSchema
 from pydantic_core import PydanticCustomError
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-from cad.errors import ParseLimitError
+from cad.errors import InvalidInputError, ParseLimitError
 from cad.formula import ParseLimits, parse_number, parse_number_text
 
 # A number string is a constant expression such as "-3/7": two literals of the longest kind
@@ -50,18 +56,25 @@ class ParseLimitsMiddleware:
             _LIMITS.reset(token)
 
 
-class DecimalText(str):
-    """A JSON number literal kept as written (a str, so it also passes as formula-language text)."""
+class JsonNumber(float):
+    """A JSON number literal: its float value (inf beyond the float range), and ``text``, the literal as written."""
+
+    __slots__ = ("text",)
+    text: str
+
+    def __new__(cls, text: str) -> JsonNumber:
+        number = super().__new__(cls, float(text))
+        number.text = text
+        return number
+
+    def __reduce__(self) -> tuple[type[JsonNumber], tuple[str]]:
+        return JsonNumber, (self.text,)
 
 
-def _parse_float(text: str) -> DecimalText:
-    # read now, so that a literal over the limits is refused before anything else sees it
-    parse_number(text, request_limits())
-    return DecimalText(text)
-
-
-def _parse_int(text: str) -> int:
-    return int(parse_number(text, request_limits()))
+def _parse_int(text: str) -> int | JsonNumber:
+    # Python converts at most 4300 digits: a longer literal is kept as text, for the field that holds it
+    # to refuse by name (an exact field by its parse limit, an int field as not finite)
+    return int(text) if len(text) <= request_limits().max_number_digits else JsonNumber(text)
 
 
 def _reject_constant(name: str) -> Any:
@@ -69,35 +82,71 @@ def _reject_constant(name: str) -> Any:
 
 
 def loads_exact(raw: bytes | str) -> Any:
-    """json.loads that keeps decimal literals as :class:`DecimalText` and rejects NaN/Infinity."""
-    return json.loads(raw, parse_float=_parse_float, parse_int=_parse_int, parse_constant=_reject_constant)
+    """json.loads that keeps number literals (:class:`JsonNumber`) and rejects NaN and Infinity.
+
+    Every failure is a json.JSONDecodeError, which FastAPI answers as invalid JSON (422).
+    """
+    text = raw.decode(json.detect_encoding(raw), "surrogatepass") if isinstance(raw, bytes) else raw
+    try:
+        return json.loads(text, parse_float=JsonNumber, parse_int=_parse_int, parse_constant=_reject_constant)
+    except json.JSONDecodeError:
+        raise
+    except ValueError as exc:  # NaN, Infinity, -Infinity: the JSON standard has no such numbers
+        raise json.JSONDecodeError(str(exc), text, max(text.find(str(exc).split()[0]), 0)) from None
+    except RecursionError:
+        raise json.JSONDecodeError("nested deeper than the JSON reader allows", text, 0) from None
+
+
+class ExactRequest(Request):
+    """A request whose JSON body is read by :func:`loads_exact` (FastAPI validates bodies from ``json()``)."""
+
+    async def json(self) -> Any:
+        if not hasattr(self, "_json"):
+            self._json = loads_exact(await self.body())
+        return self._json
+
+
+class ExactRoute(APIRoute):
+    """The route class of every router: its body, and the ExactJson dependency, are read exactly."""
+
+    def get_route_handler(self) -> Callable[[Request], Coroutine[Any, Any, Response]]:
+        handler = super().get_route_handler()
+
+        async def exact_handler(request: Request) -> Response:
+            return await handler(ExactRequest(request.scope, request.receive))
+
+        return exact_handler
 
 
 def to_fraction(value: Any, limits: ParseLimits | None = None) -> Fraction:
-    """Exact value of an int, a kept decimal literal, or a string like ``"-3/7"`` or ``"2.5e-3"``."""
+    """Exact value of an int, a JSON number literal, or a string like ``"-3/7"`` or ``"2.5e-3"``.
+
+    Raises ParseLimitError beyond the limits, InvalidInputError for anything else that is no exact number.
+    """
     lim = limits if limits is not None else request_limits()
     if isinstance(value, bool):
-        raise ValueError("a boolean is not a number")
+        raise InvalidInputError("a boolean is not a number", value)
     if isinstance(value, Fraction):
         return value
     if isinstance(value, int):
-        return Fraction(value)
-    if isinstance(value, DecimalText):
-        return parse_number(str(value), lim)
+        return parse_number(str(value), lim)  # within the digit and bit limits, like any literal
+    if isinstance(value, JsonNumber):
+        return parse_number(value.text, lim)
     if isinstance(value, float):
         # Only reached when a caller bypassed loads_exact: the shortest repr is the literal
         # the client most likely wrote.
         if value != value or value in (float("inf"), float("-inf")):
-            raise ValueError("not a finite number")
+            raise InvalidInputError("not a finite number", value)
         return parse_number(repr(value), lim)
     if isinstance(value, str):
         text = value.strip()
         if len(text) > MAX_NUMBER_TEXT:
-            raise ValueError(f"number text longer than {MAX_NUMBER_TEXT} characters")
+            raise InvalidInputError(f"number text longer than {MAX_NUMBER_TEXT} characters", value[:100])
         if not text:
-            raise ValueError("empty number")
+            raise InvalidInputError("empty number", value)
         return parse_number_text(text, lim)
-    raise ValueError(f"expected a number or a string holding an exact number, got {type(value).__name__}")
+    raise InvalidInputError(f"expected a number or a string holding an exact number, got {type(value).__name__}",
+                            type(value).__name__)
 
 
 def fraction_text(q: Fraction) -> str:
@@ -105,16 +154,31 @@ def fraction_text(q: Fraction) -> str:
     return str(q.numerator) if q.denominator == 1 else f"{q.numerator}/{q.denominator}"
 
 
+def _limit_error(exc: ParseLimitError) -> PydanticCustomError:
+    # keeps the limit's own error code (see service.errors.validation_error)
+    return PydanticCustomError(exc.limit, "{reason}", {"reason": exc.reason, "limit": exc.limit,
+                                                       "max": exc.maximum, "value": exc.value})
+
+
 def _validate(value: Any) -> Fraction:
     try:
         return to_fraction(value)
     except ParseLimitError as exc:
-        # keeps the limit's own error code (see service.errors.validation_error)
-        raise PydanticCustomError(exc.limit, "{reason}", {"reason": exc.reason, "limit": exc.limit,
-                                                          "max": exc.maximum, "value": exc.value}) from None
+        raise _limit_error(exc) from None
     except ValueError as exc:
         # pydantic reports ValueError as a validation error at the field's location
         raise ValueError(f"not an exact number: {exc}") from None
+
+
+def _number_text(value: Any) -> Any:
+    """A JSON number as the literal written (read later in the formula language), checked against the limits."""
+    if isinstance(value, bool) or not isinstance(value, (int, JsonNumber)):
+        return value
+    try:
+        to_fraction(value)
+    except ParseLimitError as exc:
+        raise _limit_error(exc) from None
+    return value.text if isinstance(value, JsonNumber) else value
 
 
 ExactNumber = Annotated[
@@ -135,12 +199,17 @@ ExactNumber = Annotated[
 ]
 
 
-def decimal_texts_to_str(obj: Any) -> Any:
-    """Plain JSON-like copy where kept decimal literals become ordinary strings of their text."""
-    if isinstance(obj, DecimalText):
-        return str(obj)
+# A value read later in the formula language by the trajectory builder: a number, or an expression such as
+# "Umax" or "1/3". A JSON number arrives as the text of its literal (0.1 stays 1/10, 1e400 is 10^400).
+NumberText = Annotated[str | int | float, BeforeValidator(_number_text)]
+
+
+def literal_texts(obj: Any) -> Any:
+    """Plain JSON-like copy where JSON number literals (:class:`JsonNumber`) become strings of their text."""
+    if isinstance(obj, JsonNumber):
+        return obj.text
     if isinstance(obj, dict):
-        return {k: decimal_texts_to_str(v) for k, v in obj.items()}
+        return {k: literal_texts(v) for k, v in obj.items()}
     if isinstance(obj, list):
-        return [decimal_texts_to_str(v) for v in obj]
+        return [literal_texts(v) for v in obj]
     return obj

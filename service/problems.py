@@ -6,20 +6,28 @@ through a thread.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from fractions import Fraction
 from typing import Any
 
 from cad.approx import approx_float
 from cad.formula import Formula, Quantified, atoms, free_variables, parse_formula, parse_number, tokenize
+from cad.options import QeOptions
 from service.compute import Plan
 from service.errors import limit_error
 from service.exact import fraction_text, to_fraction
 from service.ids import canonical_formula_text, canonical_json, make_id
 from service.settings import Settings
 
-# Options that change the answer (and so belong in the id); budgets only decide whether
-# an answer arrives and are left out.
-ANSWER_OPTIONS = {"full_dimensional_only": False, "simplify": True, "solution_formula": True}
+# The engine's options that change the answer, with their defaults: they make up the id (an absent
+# one counts as its default); budgets only decide whether an answer arrives and are left out.
+ANSWER_OPTIONS = {f.name: f.default for f in dataclasses.fields(QeOptions) if f.metadata["answer"]}
+
+
+def answer_options(options: Mapping[str, Any]) -> dict[str, Any]:
+    """The options of a request that belong in its id, every one of them given (defaults filled in)."""
+    return {k: options.get(k, default) for k, default in ANSWER_OPTIONS.items()}
 
 
 def _bound_variables(f: Formula) -> set[str]:
@@ -75,20 +83,28 @@ def parse_checked(text: str, settings: Settings, extra_names: list[str] | None =
 
 
 def time_budget(requested: float | None, settings: Settings) -> float:
+    """The seconds a computation gets: the request's budget within the settings' cap (the cap when absent)."""
     return min(requested, settings.time_budget) if requested else settings.time_budget
+
+
+def cell_budget(requested: int | None, settings: Settings) -> int:
+    """The cells a computation may build: the request's budget within the settings' cap (the cap when absent)."""
+    return min(requested, settings.cell_budget) if requested else settings.cell_budget
 
 
 def qe_plan(formula: str, variables: list[str] | None, parameters: list[str] | None,
             options: dict[str, Any], settings: Settings, trusted: bool = False) -> Plan:
+    """``options`` are validated engine options (schemas.QeOptionsIn); they reach the engine as given, with
+    the budgets capped by the settings."""
     f = parse_checked(formula, settings, list(variables or []) + list(parameters or []), trusted)
     text = canonical_formula_text(f)
-    answer_opts = {k: bool(options.get(k, d)) for k, d in ANSWER_OPTIONS.items()}
     canonical = {"formula": text, "variables": variables, "parameters": parameters or None,
-                 "options": answer_opts}
+                 "options": answer_options(options)}
     budget = time_budget(options.get("time_budget"), settings)
-    cells = min(int(options.get("cell_budget") or settings.cell_budget), settings.cell_budget)
+    engine_options = {**{k: v for k, v in options.items() if v is not None}, "time_budget": budget,
+                      "cell_budget": cell_budget(options.get("cell_budget"), settings)}
     payload = {"formula": text, "variables": variables, "parameters": parameters or None,
-               "options": {**answer_opts, "time_budget": budget, "cell_budget": cells}}
+               "options": engine_options}
     return Plan("qe", make_id("qe", canonical), canonical_json(canonical), "qe", payload, budget)
 
 

@@ -2,19 +2,19 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+import dataclasses
+from typing import Annotated, Any, Literal, get_type_hints
 
-from pydantic import BaseModel, ConfigDict, Field, StringConstraints, WrapValidator, field_validator
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints, WrapValidator, create_model, field_validator
 
+from cad.options import QeOptions
 from models.builder import MAX_DEGREE, MAX_ELEVATION
 from models.check import MAX_SAMPLES
 from service import examples as ex
-from service.exact import ExactNumber
+from service.exact import ExactNumber, NumberText
 
 Name = Annotated[str, StringConstraints(pattern=r"^[A-Za-z_][A-Za-z0-9_]*$", max_length=64)]
-# Values handed on to the trajectory builder, which reads them in the formula language
-# (a number, or an expression such as "Umax" or "1/3").
-NumberOrText = Annotated[str | int | float, Field(examples=["1/3", 0.5, "Umax"])]
+NumberOrText = Annotated[NumberText, Field(examples=["1/3", 0.5, "Umax"])]
 
 
 def _examples(*items: dict[str, Any]) -> ConfigDict:
@@ -48,19 +48,37 @@ class ErrorResponse(BaseModel):
 
 
 # ---------------------------------------------------------------------------- QE
-class QeOptionsIn(BaseModel):
+# What the service changes in the engine's options (cad.qe.QeOptions): a budget is never unlimited here
+# (absent, it is the settings' cap), so its description says so, and it gets a sanity bound. The caps
+# themselves are applied in one place, service.problems.capped_budgets.
+SERVICE_OPTION_LIMITS: dict[str, dict[str, Any]] = {
+    "time_budget": {"le": 86_400, "note": "At most FLATCAD_TIME_BUDGET, which is also the default."},
+    "cell_budget": {"le": 10**9, "note": "At most FLATCAD_CELL_BUDGET, which is also the default."},
+}
+_ENGINE_OPTIONS = {f.name: f for f in dataclasses.fields(QeOptions)}
+_ENGINE_TYPES = get_type_hints(QeOptions)
+
+
+def engine_option(name: str) -> tuple[Any, Any]:
+    """(type, Field) of a request field for the engine option ``name``, from its declaration in QeOptions."""
+    spec = _ENGINE_OPTIONS[name]
+    service = SERVICE_OPTION_LIMITS.get(name, {})
+    bounds = {k: v for k, v in {**spec.metadata, **service}.items() if k in ("gt", "ge", "le")}
+    doc = " ".join([spec.metadata["doc"], *([service["note"]] if "note" in service else [])])
+    return _ENGINE_TYPES[name], Field(spec.default, description=doc, **bounds)
+
+
+def options_model(name: str, options: list[str]) -> Any:
+    """A request model whose fields are the engine options named (typed Any: mypy cannot see dynamic fields)."""
+    fields: dict[str, Any] = {option: engine_option(option) for option in options}
+    return create_model(name, __config__=ConfigDict(extra="forbid"), **fields)
+
+
+class QeOptionsIn(options_model("QeOptionsFields", list(_ENGINE_OPTIONS))):  # type: ignore[misc]
     """Budgets and answer options of an exact computation (the budgets do not change the result's id)."""
 
     model_config = ConfigDict(extra="forbid",
                               json_schema_extra={"examples": [{"time_budget": 60, "cell_budget": 200000}]})
-    time_budget: float | None = Field(None, gt=0, le=86_400,
-                                      description="Seconds for this computation; capped by FLATCAD_TIME_BUDGET.")
-    cell_budget: int | None = Field(None, ge=1, le=10**9,
-                                    description="Most CAD cells; capped by FLATCAD_CELL_BUDGET.")
-    full_dimensional_only: bool = Field(False, description="Return only full-dimensional cells.")
-    simplify: bool = Field(True, description="Preprocess the input: merge relations on the same polynomial and drop "
-                                                 "relations implied by the others (exact LP, Bernstein).")
-    solution_formula: bool = Field(True, description="Construct an equivalent quantifier-free formula.")
 
 
 class QeRequest(BaseModel):
@@ -204,8 +222,9 @@ class InstantiateRequest(BaseModel):
     values: dict[Name, ExactNumber] = Field(description="Exact values of some parameters.")
 
 
-class PointsRequest(BaseModel):
-    """Which points worth flying to return from a stored set."""
+class PointsRequest(options_model("PointsRequestFields", ["time_budget"])):  # type: ignore[misc]
+    """Which points worth flying to return from a stored set (the time budget bounds the exact witnesses of
+    eliminated control points)."""
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{"count": 3, "strategy": "center"}]})
     count: int = Field(1, ge=1, le=100, description="How many points (at most one per cell for center and "
@@ -214,8 +233,6 @@ class PointsRequest(BaseModel):
         "center", description="center: middle of each cell level by level; chebyshev: centre of the largest "
         "inscribed ball of a polyhedral set (center otherwise); random: uniform in the cells (seeded).")
     seed: int = Field(0, ge=0, le=2**31, description="Seed of the random strategy.")
-    time_budget: float | None = Field(None, gt=0, description="Seconds (witnesses of eliminated control points "
-                                      "are computed exactly); capped by FLATCAD_TIME_BUDGET.")
 
 
 class FlyingPoint(BaseModel):
@@ -314,7 +331,7 @@ class CustomModelParameter(BaseModel):
     name: Name = Field(description="Identifier, distinct from the model's other names, not of the form "
                        "<output>_<j>, not d or t or a keyword.")
     unit: str = Field("", description="Unit, for people (e.g. kg).")
-    default: str | int | float | None = Field(None, description="Default value, an exact number (\"0.53\" is "
+    default: NumberOrText | None = Field(None, description="Default value, an exact number (\"0.53\" is "
                                               "53/100); null: the request must give it.")
 
 
@@ -397,11 +414,10 @@ class BoxLimitsIn(BaseModel):
     tolerance: ExactNumber | None = Field(None, description="Stop when the undecided volume is below this.")
 
 
-class TimeOptions(BaseModel):
+class TimeOptions(options_model("TimeOptionsFields", ["time_budget"])):  # type: ignore[misc]
     """The time budget of a computation."""
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{"time_budget": 30}]})
-    time_budget: float | None = Field(None, gt=0, le=86_400, description="Seconds; capped by FLATCAD_TIME_BUDGET.")
 
 
 class TrajectoryBase(BaseModel):

@@ -9,13 +9,14 @@ from fastapi import APIRouter, Body, Path
 from fastapi.responses import Response
 
 from service import examples as ex
-from service.deps import ComputeDep, ExactJson, SettingsDep
+from service.deps import ComputeDep, SettingsDep
 from service.engine import ProgressSink
+from service.exact import ExactRoute
 from service.problems import approximate_plan
 from service.responses import ERRORS, accepted, result_response
 from service.schemas import ApproximateRequest, ApproximateResponse, JobAccepted
 
-router = APIRouter(prefix="/v1/approximate", tags=["approximate"])
+router = APIRouter(prefix="/v1/approximate", tags=["approximate"], route_class=ExactRoute)
 
 
 @router.post(
@@ -30,14 +31,12 @@ router = APIRouter(prefix="/v1/approximate", tags=["approximate"])
 async def create_approximation(
     body: Annotated[ApproximateRequest, Body(openapi_examples={
         "vehicle": {"summary": "Reference chapter vehicle, degree 3", "value": ex.APPROXIMATE_REQUEST}})],
-    exact: ExactJson,
     compute: ComputeDep,
     settings: SettingsDep,
 ) -> Response:
-    req = ApproximateRequest.model_validate(exact)
     plan = await anyio.to_thread.run_sync(
-        approximate_plan, req.formula, req.box, req.limits.model_dump(), req.options.time_budget, settings)
-    if req.async_:
+        approximate_plan, body.formula, body.box, body.limits.model_dump(), body.options.time_budget, settings)
+    if body.async_:
         async def work(progress: ProgressSink) -> tuple[str, str]:
             await compute.result(plan, progress)
             return plan.id, f"/v1/approximate/{plan.id}"

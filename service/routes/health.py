@@ -8,11 +8,12 @@ import anyio.to_thread
 from fastapi import APIRouter
 
 from service.deps import ComputeDep, SettingsDep, StoreDep
+from service.exact import ExactRoute
 from service.schemas import Health
 from service.store import STORAGE_ERRORS
 from service.version import VERSION
 
-router = APIRouter(tags=["health"])
+router = APIRouter(tags=["health"], route_class=ExactRoute)
 
 
 @router.get("/healthz", response_model=Health, summary="Service health, worker pool and store")

@@ -8,10 +8,11 @@ from fastapi import APIRouter, Path
 
 from service import examples as ex
 from service.deps import ComputeDep
+from service.exact import ExactRoute
 from service.responses import ERRORS
 from service.schemas import JobStatus
 
-router = APIRouter(prefix="/v1/jobs", tags=["jobs"])
+router = APIRouter(prefix="/v1/jobs", tags=["jobs"], route_class=ExactRoute)
 
 
 @router.get(

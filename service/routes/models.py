@@ -8,10 +8,11 @@ from fastapi import APIRouter, Path
 
 from models.values import json_ready
 from service import examples as ex
+from service.exact import ExactRoute
 from service.responses import ERRORS, SERVICE_ERRORS
 from service.schemas import ModelInfo, ModelList
 
-router = APIRouter(prefix="/v1/models", tags=["models"])
+router = APIRouter(prefix="/v1/models", tags=["models"], route_class=ExactRoute)
 
 
 @router.get("", response_model=ModelList, operation_id="models_list",

@@ -7,6 +7,8 @@ from pathlib import Path
 from fastapi import APIRouter
 from fastapi.responses import FileResponse
 
+from service.exact import ExactRoute
+
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 # /static/docs is fastapi-offline's (Swagger UI and ReDoc)
 ASSETS_URL = "/static/app"
@@ -15,7 +17,7 @@ ASSETS_URL = "/static/app"
 CSP = ("default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' blob:; connect-src 'self'; "
        "base-uri 'none'; form-action 'none'; frame-ancestors 'none'")
 
-router = APIRouter()
+router = APIRouter(route_class=ExactRoute)
 
 
 @router.get("/", include_in_schema=False)

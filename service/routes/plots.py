@@ -12,14 +12,14 @@ from service import examples as ex
 from service.compute import Computations
 from service.deps import ComputeDep, ExactJson, SettingsDep
 from service.errors import ServiceError
-from service.exact import decimal_texts_to_str
+from service.exact import ExactRoute, literal_texts
 from service.plots import TASK, decode
 from service.problems import SERVICE_KEYS, time_budget
 from service.responses import ERRORS
 from service.schemas import CheckRequest
 from service.settings import Settings
 
-router = APIRouter(prefix="/v1", tags=["plots"])
+router = APIRouter(prefix="/v1", tags=["plots"], route_class=ExactRoute)
 
 Format = Annotated[Literal["svg", "png"], Query(description="File format: svg (vector) or png (raster).")]
 Width = Annotated[int, Query(ge=200, le=4000, description="Width in pixels (at 100 pixels per inch).")]
@@ -151,6 +151,6 @@ async def trajectory_plot(
     width: Width = 960,
     height: Height = None,
 ) -> Response:
-    data = {k: v for k, v in decimal_texts_to_str(exact).items() if k not in SERVICE_KEYS}
+    data = {k: v for k, v in literal_texts(exact).items() if k not in SERVICE_KEYS}
     return await _draw(compute, settings, "trajectory", data, format, {"size": _size(width, height)},
                        body.options.time_budget)

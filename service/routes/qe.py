@@ -11,10 +11,10 @@ from fastapi import APIRouter, Body, Path, Request
 from fastapi.responses import Response
 
 from service import examples as ex
-from service.deps import ComputeDep, ExactJson, SettingsDep
+from service.deps import ComputeDep, SettingsDep
 from service.engine import ProgressSink
 from service.errors import limit_error
-from service.exact import fraction_text
+from service.exact import ExactRoute, fraction_text
 from service.ids import canonical_json, make_id
 from service.problems import qe_plan, time_budget
 from service.responses import ERRORS, accepted, result_response
@@ -29,7 +29,7 @@ from service.schemas import (
     QeResponse,
 )
 
-router = APIRouter(prefix="/v1/qe", tags=["qe"])
+router = APIRouter(prefix="/v1/qe", tags=["qe"], route_class=ExactRoute)
 
 ResultId = Annotated[str, Path(min_length=1, max_length=128, description="Result id from POST /v1/qe.",
                                examples=[ex.QE_RESPONSE["id"]])]
@@ -98,11 +98,10 @@ async def contains(
     id: ResultId,
     body: Annotated[ContainsRequest, Body(openapi_examples={"vehicle": {"summary": "Two points of the vehicle "
                                           "problem", "value": ex.CONTAINS_REQUEST}})],
-    exact: ExactJson,
     compute: ComputeDep,
     settings: SettingsDep,
 ) -> ContainsResponse:
-    points = ContainsRequest.model_validate(exact).points
+    points = body.points
     if len(points) > settings.max_points:
         raise limit_error("too_many_points", "max_points", settings.max_points, len(points),
                           f"{len(points)} points exceed the limit of {settings.max_points}")
@@ -126,11 +125,10 @@ async def instantiate(
     id: ResultId,
     body: Annotated[InstantiateRequest, Body(openapi_examples={"quadratic": {"summary": "Fix b in the quadratic "
                                              "result", "value": ex.INSTANTIATE_REQUEST}})],
-    exact: ExactJson,
     compute: ComputeDep,
     settings: SettingsDep,
 ) -> Response:
-    values: dict[str, Fraction] = InstantiateRequest.model_validate(exact).values
+    values: dict[str, Fraction] = body.values
     canonical = {"of": id, "values": {k: fraction_text(v) for k, v in sorted(values.items())}}
     inst_id = make_id("qe_instance", canonical)
     stored = await compute.get(inst_id)

@@ -15,9 +15,9 @@ from service.compute import Computations
 from service.deps import ComputeDep, ExactJson, SettingsDep
 from service.engine import ProgressSink, to_json
 from service.errors import ServiceError
-from service.exact import decimal_texts_to_str, fraction_text, to_fraction
+from service.exact import ExactRoute, fraction_text, literal_texts, to_fraction
 from service.ids import canonical_json, make_id
-from service.problems import ANSWER_OPTIONS, SERVICE_KEYS, approximate_plan, linear_box, qe_plan, time_budget
+from service.problems import SERVICE_KEYS, answer_options, approximate_plan, linear_box, qe_plan, time_budget
 from service.responses import ERRORS, accepted, json_text, result_response
 from service.schemas import (
     CheckByReference,
@@ -31,35 +31,34 @@ from service.schemas import (
 )
 from service.settings import Settings
 
-router = APIRouter(prefix="/v1/trajectories", tags=["trajectories"])
+router = APIRouter(prefix="/v1/trajectories", tags=["trajectories"], route_class=ExactRoute)
 
 
 def _builder_input(exact: Any) -> dict[str, Any]:
-    raw = decimal_texts_to_str(exact)
+    raw = literal_texts(exact)
     if not isinstance(raw, dict):
         raise ServiceError(422, "validation_error", "the body must be a JSON object", {})
     return {k: v for k, v in raw.items() if k not in SERVICE_KEYS}
 
 
-def _box_from(body: FeasibleSetRequest, exact: dict[str, Any]) -> dict[str, list[Fraction]]:
+def _box_from(body: FeasibleSetRequest) -> dict[str, list[Fraction]]:
     """Boxes of the control points: the flat outputs' ``bounds``, overridden by ``box``."""
     box: dict[str, list[Fraction]] = {}
-    for out, spec in (exact.get("flat_outputs") or {}).items():
-        for j, pair in ((spec or {}).get("bounds") or {}).items():
+    for out, spec in body.flat_outputs.items():
+        for j, pair in (spec.bounds or {}).items():
             try:
                 lo, hi = (to_fraction(v) for v in pair)
             except (TypeError, ValueError) as exc:
                 raise ServiceError(422, "invalid_input", f"bounds of {out}_{j} must be two numbers: {exc}",
                                    {"field": f"flat_outputs.{out}.bounds.{j}"}) from None
             box[f"{out}_{j}"] = [lo, hi]
-    for var, pair in (exact.get("box") or {}).items():
-        lo, hi = (to_fraction(v) for v in pair)
-        box[var] = [lo, hi]
+    for var, given in (body.box or {}).items():
+        box[var] = list(given)
     return box
 
 
 async def _feasible(compute: Computations, settings: Settings, fs_id: str, canonical: dict[str, Any],
-                    body: FeasibleSetRequest, exact: dict[str, Any], builder_input: dict[str, Any],
+                    body: FeasibleSetRequest, builder_input: dict[str, Any],
                     progress: ProgressSink | None) -> tuple[str, bool]:
     stored = await compute.get(fs_id)
     if stored is not None:
@@ -94,7 +93,7 @@ async def _feasible(compute: Computations, settings: Settings, fs_id: str, canon
             remaining = max(1.0, budget - (anyio.current_time() - started))
             out["exact"] = False
             out["exact_stopped"] = err.message
-            out["boxes"] = await _boxes(compute, settings, body, exact, built, remaining, progress, err.message)
+            out["boxes"] = await _boxes(compute, settings, body, built, remaining, progress, err.message)
             store = False  # a fallback depends on the budget: a later request may get the exact set
         else:
             out["exact"] = True
@@ -104,7 +103,7 @@ async def _feasible(compute: Computations, settings: Settings, fs_id: str, canon
                     lambda: horizon_summary(built["horizon_symbol"], out["qe"]))
     else:
         out["exact"] = False
-        out["boxes"] = await _boxes(compute, settings, body, exact, built, budget, progress, None)
+        out["boxes"] = await _boxes(compute, settings, body, built, budget, progress, None)
     result = to_json(out)
     if store:
         await compute.put("feasible_set", fs_id, canonical_json(canonical), result)
@@ -115,11 +114,10 @@ async def _feasible(compute: Computations, settings: Settings, fs_id: str, canon
 AUTO_EXACT_SHARE = 0.5
 
 
-async def _boxes(compute: Computations, settings: Settings, body: FeasibleSetRequest, exact: dict[str, Any],
-                 built: dict[str, Any], budget: float, progress: ProgressSink | None,
-                 stopped: str | None) -> dict[str, Any]:
+async def _boxes(compute: Computations, settings: Settings, body: FeasibleSetRequest, built: dict[str, Any],
+                 budget: float, progress: ProgressSink | None, stopped: str | None) -> dict[str, Any]:
     """Certified boxes of the built system, in the request's box or the box its linear relations imply."""
-    box = _box_from(body, exact)
+    box = _box_from(body)
     if stopped is not None:
         implied = await anyio.to_thread.run_sync(lambda: linear_box(built["formula"]))
         box = {**implied, **box}
@@ -168,22 +166,21 @@ async def feasible_set(
     compute: ComputeDep,
     settings: SettingsDep,
 ) -> Response:
-    body = FeasibleSetRequest.model_validate(exact)  # exact box and tolerance
     builder_input = _builder_input(exact)
     canonical: dict[str, Any] = {"request": builder_input, "method": body.method}
     if body.method != "boxes":
-        canonical["options"] = {k: getattr(body.options, k) for k in ANSWER_OPTIONS}
+        canonical["options"] = answer_options(body.options.model_dump())
     if body.method != "cad":
-        canonical["box"] = {k: [str(v) for v in pair] for k, pair in sorted(_box_from(body, exact).items())}
+        canonical["box"] = {k: [str(v) for v in pair] for k, pair in sorted(_box_from(body).items())}
         canonical["limits"] = body.limits.model_dump(mode="json") if body.limits else {}
     fs_id = make_id("feasible_set", canonical)
     if body.async_:
         async def work(progress: ProgressSink) -> tuple[str, str]:
-            await _feasible(compute, settings, fs_id, canonical, body, exact, builder_input, progress)
+            await _feasible(compute, settings, fs_id, canonical, body, builder_input, progress)
             return fs_id, f"/v1/trajectories/feasible-set/{fs_id}"
 
         return accepted(compute.start_job("feasible_set", work))
-    text, cached = await _feasible(compute, settings, fs_id, canonical, body, exact, builder_input, None)
+    text, cached = await _feasible(compute, settings, fs_id, canonical, body, builder_input, None)
     return result_response(fs_id, _mark_cached(text, cached), cached)
 
 
@@ -251,8 +248,7 @@ async def feasible_set_points(
     return Response(content=json.dumps({"id": id, **json.loads(text)}), media_type="application/json")
 
 
-async def _check_by_reference(compute: Computations, settings: Settings, exact: dict[str, Any]) -> str:
-    ref = CheckByReference.model_validate(exact)
+async def _check_by_reference(compute: Computations, settings: Settings, ref: CheckByReference) -> str:
     stored = await compute.require(ref.feasible_set, "feasible_set", "feasible-set result")
     result = json.loads(stored.result_json)
     request = json.loads(stored.request_canonical)["request"]
@@ -288,7 +284,7 @@ async def check(
     settings: SettingsDep,
 ) -> Response:
     if isinstance(body, CheckByReference):
-        return json_text(await _check_by_reference(compute, settings, exact))
+        return json_text(await _check_by_reference(compute, settings, body))
     payload = _builder_input(exact)
     text = await compute.run_task("check", payload, time_budget(body.options.time_budget, settings))
     return json_text(text)

@@ -1,0 +1,65 @@
+"""The options of a quantifier elimination, declared once: the engine, the Python API and the service read them here.
+
+Kept apart from :mod:`cad.qe` so that reading the declaration imports nothing of the engine.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal, Mapping
+
+from .errors import InvalidInputError
+
+# The projection operators a computation may ask for; "auto" computes both and lifts the smaller.
+Projection = Literal["auto", "mccallum", "lazard"]
+
+
+def _option(default: Any, doc: str, *, answer: bool, **bounds: float) -> Any:
+    """A field of QeOptions: ``doc`` is its meaning for people, ``answer`` whether its value changes the
+    result (budgets only decide whether a result arrives), ``bounds`` (gt, ge, le) the values it admits."""
+    return field(default=default, metadata={"doc": doc, "answer": answer, **bounds})
+
+
+@dataclass
+class QeOptions:
+    """Limits and switches of one computation.
+
+    This is the one declaration of the options: the service builds its request schema (types,
+    defaults, descriptions, bounds) and its cache key (the ``answer`` options) from these fields,
+    and the Python API passes them through, so an option added here is exposed everywhere. A budget
+    of None is no limit.
+    """
+
+    time_budget: float | None = _option(None, "Seconds of wall-clock time for this computation.",
+                                        answer=False, gt=0)
+    cell_budget: int | None = _option(None, "Most CAD cells built during lifting.",
+                                      answer=False, ge=1)
+    full_dimensional_only: bool = _option(
+        False, "Return only full-dimensional cells (sectors, no lower-dimensional cells); formulas of strict "
+        "inequalities (<, >, !=) only.", answer=True)
+    simplify: bool = _option(
+        True, "Preprocess the input: merge relations on the same polynomial and drop relations implied by the "
+        "others (exact LP, Bernstein).", answer=True)
+    solution_formula: bool = _option(True, "Construct an equivalent quantifier-free formula.", answer=True)
+    merge: bool = _option(True, "Merge adjacent true cells into larger cylindrical cells.", answer=True)
+    equational_constraints: bool = _option(
+        True, "Use the reduced projection for an equation of the innermost exists block.", answer=True)
+    projection: Projection = _option(
+        "auto", "Projection operator. mccallum: McCallum's, reduced to the coefficients that fix the degree, "
+        "checked during lifting and replaced by Lazard's where the input is not well oriented; lazard: "
+        "Lazard's; auto: both are computed and the smaller (sum of total degrees) is lifted.", answer=True)
+
+    @staticmethod
+    def coerce(o: QeOptions | Mapping[str, Any] | None) -> QeOptions:
+        if o is None:
+            return QeOptions()
+        if isinstance(o, QeOptions):
+            return o
+        known = set(QeOptions.__dataclass_fields__)
+        bad = set(o) - known
+        if bad:
+            raise InvalidInputError(f"unknown options {sorted(bad)}", sorted(bad))
+        return QeOptions(**dict(o))
+
+
+__all__ = ["QeOptions", "Projection"]
