@@ -210,14 +210,26 @@ def simplest_between(lo: Fraction | None, hi: Fraction | None) -> Fraction:
 
 
 def _stern_brocot(lo: Fraction, hi: Fraction | None) -> Fraction:
-    # simplest fraction in the open interval (lo, hi), 0 <= lo < hi, hi None meaning +infinity
-    fl = lo.numerator // lo.denominator
-    if hi is None or fl + 1 < hi:
-        return Fraction(fl + 1)
-    a = lo - fl
-    b = hi - fl
-    # (a, b) inside (0, 1]: the simplest fraction there is 1 / simplest in (1/b, 1/a)
-    return fl + 1 / _stern_brocot(1 / b, (1 / a) if a > 0 else None)
+    """The simplest fraction in the open interval (lo, hi), 0 <= lo < hi (hi None: +infinity).
+
+    The common prefix of the continued fractions of lo and hi, then the least next term that
+    stays inside (the Stern-Brocot descent), on integers: (p/q, r/s), s = 0 meaning infinity.
+    """
+    p, q = lo.numerator, lo.denominator
+    r, s = (1, 0) if hi is None else (hi.numerator, hi.denominator)
+    terms = []
+    while True:
+        fl = p // q
+        if s == 0 or (fl + 1) * s < r:
+            terms.append(fl + 1)
+            break
+        terms.append(fl)
+        # x in (p/q, r/s) with floor fl: x = fl + 1/y, y in (s/(r - fl s), q/(p - fl q))
+        p, q, r, s = s, r - fl * s, q, p - fl * q
+    num, den = terms[-1], 1
+    for t in reversed(terms[:-1]):
+        num, den = t * num + den, num
+    return Fraction(num, den)
 
 
 def between(a: Coordinate | None, b: Coordinate | None) -> Fraction:

@@ -21,6 +21,7 @@ from .algebraic import (
     NumberField,
     between,
     eval_fmpq_poly_arb,
+    kpoly_derivative,
     kpoly_eval_rational,
     kpoly_trim,
     real_roots,
@@ -290,6 +291,7 @@ def ball_roots(K: NumberField, residues: list[tuple[int, KPoly]], check: Callabl
     if not todo:
         return []
     gcds: dict[tuple[int, int], KPoly] = {}
+    square_free: dict[int, bool] = {}
     for bits, tol in BALL_ATTEMPTS:
         if check:
             check()
@@ -301,6 +303,10 @@ def ball_roots(K: NumberField, residues: list[tuple[int, KPoly]], check: Callabl
             for fid, R in todo.items():
                 found = _real_root_intervals(R, th, bits, tol)
                 if found is None:
+                    if fid not in square_free:  # more precision cannot isolate a multiple root
+                        square_free[fid] = len(gcd_up_to_unit(K, R, kpoly_derivative(K, R))) <= 1
+                    if not square_free[fid]:
+                        return None
                     break
                 points.extend(_Point(lo, hi, fid, label) for lo, hi, label in found)
             else:
@@ -379,7 +385,8 @@ def _real_root_intervals(R: KPoly, th: arb, bits: int, tol: float | None
     if 0 in balls[-1]:
         return None
     try:
-        zs = acb_poly(balls).roots(tol=tol, maxprec=4 * (bits + 32))
+        # one precision per attempt: a multiple root makes every doubling fail
+        zs = acb_poly(balls).roots(tol=tol, maxprec=2 * (bits + 32) if tol else bits + 32)
     except ValueError:  # a multiple root, or balls too wide
         return None
     found = []

@@ -721,9 +721,10 @@ class Lifter:
                 for fid, _index in r.owners:
                     above[fid] += 1
 
-        def signs_at(x: Fraction) -> list[int]:
+        def signs_at(x: Fraction | None) -> list[int]:
             if by_balls:
                 return [far_right[fid] if above[fid] % 2 == 0 else -far_right[fid] for fid in range(nf)]
+            assert x is not None
             return [0 if fid in nullified else K.sign(kpoly_eval_rational(K, residues[fid], x))
                     for fid in range(nf)]
 
@@ -735,15 +736,17 @@ class Lifter:
         prev = None
         for i in range(len(roots) + 1):
             nxt = roots[i] if i < len(roots) else None
-            x = between(prev.hi if prev else None, nxt.lo if nxt else None)
+            lo, hi = prev.hi if prev else None, nxt.lo if nxt else None
+            # with validated roots the sample is needed only if the sector is built
+            x = None if by_balls else between(lo, hi)
             signs = signs_at(x)
             self._tick(k)
             lower = infos[i - 1] if i > 0 else None
             upper = infos[i] if i < len(roots) else None
             verdict = keep(signs, "sector")
             outcome = self._settle(stack, cell, verdict, signs,
-                                   lambda: _stack_cell(k, cell, x, "sector", nullified, signs, position, True,
-                                                       lower=lower, upper=upper),
+                                   lambda: _stack_cell(k, cell, x if x is not None else between(lo, hi), "sector",
+                                                       nullified, signs, position, True, lower=lower, upper=upper),
                                    stop_at_true, stop_at_false)
             if outcome is not None:
                 return stack if outcome == "true" else None

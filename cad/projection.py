@@ -32,6 +32,7 @@ from .flintbridge import (
     irreducible_factors,
     main_level,
     resultant,
+    to_fmpq,
 )
 from .formula import And, Formula, Rel
 
@@ -134,10 +135,29 @@ class BoxPruner:
         hit = self._may_vanish.get(key)
         if hit is None:
             p = from_flint(poly)
-            hit = any(v not in self.box for v in p.variables()) or \
+            hit = any(v not in self.box for v in p.variables()) or self._changes_sign(poly) or \
                 not (holds_on_box(Rel(p, ">"), self.box) or holds_on_box(Rel(p, "<"), self.box))
             self._may_vanish[key] = hit
         return hit
+
+    def _changes_sign(self, poly: fmpq_mpoly) -> bool:
+        """Whether poly is zero or takes both signs at the box's corners and centre: then it vanishes
+        on the (connected) box, and no Bernstein enclosure is needed to say so."""
+        names = poly.context().names()
+        used = [i for i, d in enumerate(poly.degrees()) if d > 0]
+        ranges = [self.box.get(v, (Fraction(0), Fraction(0))) for v in names]
+        centre = [to_fmpq((lo + hi) / 2) for lo, hi in ranges]
+        seen: set[int] = set()
+        for pick in range(2 ** len(used) + 1):
+            point = list(centre)
+            if pick < 2 ** len(used):
+                for bit, i in enumerate(used):
+                    point[i] = to_fmpq(ranges[i][(pick >> bit) & 1])
+            v = poly(*point)
+            seen.add((v > 0) - (v < 0))
+            if 0 in seen or len(seen) > 1:
+                return True
+        return False
 
     def outside(self, point: Mapping[str, Any]) -> bool:
         """Whether a point (exact coordinates, some of the box's variables) lies outside the box."""
