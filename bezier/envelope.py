@@ -18,6 +18,7 @@ from fractions import Fraction
 from typing import Sequence, Union
 
 from cad.poly import Poly
+from cad.rationals import fraction_text
 
 from .curve import BezierCurve
 from .errors import InvalidCurveError, NotNumericError
@@ -164,16 +165,14 @@ class Envelope:
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready form with exact rational strings."""
-        def s(q: Fraction) -> str:
-            return str(q.numerator) if q.denominator == 1 else f"{q.numerator}/{q.denominator}"
         return {
-            "horizon": s(self.horizon),
-            "abscissae": [s(x) for x in self.abscissae],
-            "control_points": [s(x) for x in self.control_points],
-            "lower": [s(x) for x in self.lower_points],
-            "upper": [s(x) for x in self.upper_points],
-            "box": [s(self.box[0]), s(self.box[1])],
-            "distance": s(self.distance),
+            "horizon": fraction_text(self.horizon),
+            "abscissae": [fraction_text(x) for x in self.abscissae],
+            "control_points": [fraction_text(x) for x in self.control_points],
+            "lower": [fraction_text(x) for x in self.lower_points],
+            "upper": [fraction_text(x) for x in self.upper_points],
+            "box": [fraction_text(self.box[0]), fraction_text(self.box[1])],
+            "distance": fraction_text(self.distance),
         }
 
 

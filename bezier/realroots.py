@@ -25,6 +25,7 @@ from flint import fmpq, fmpq_mat, fmpq_poly
 
 from cad.approx import approx_float, float_label
 from cad.poly import Poly
+from cad.rationals import fraction_text
 
 from .errors import InvalidCurveError
 
@@ -95,10 +96,6 @@ def poly_text(p: fmpq_poly, variable: str = "t") -> str:
     for k, c in enumerate(q.coeffs()):
         total = total + _fr(c) * v ** k
     return str(total)
-
-
-def _format(q: Fraction) -> str:
-    return str(q.numerator) if q.denominator == 1 else f"{q.numerator}/{q.denominator}"
 
 
 # ---------------------------------------------------------------------------- Sturm sequences
@@ -260,21 +257,21 @@ class RealAlgebraic:
         of the number among its real roots, ``interval`` an exact isolating interval.
         """
         if self.is_rational:
-            return {"exact": _format(self.lo), "approx": approx_float(self.lo)}
+            return {"exact": fraction_text(self.lo), "approx": approx_float(self.lo)}
         # a readable interval, still tight enough to tell nearby roots apart at a glance
         self.refine_to(max(abs(self.lo), abs(self.hi), Fraction(1)) / 2 ** 30)
         approx = approx_float(self.approx())
         return {
             "poly": poly_text(self.poly, variable),
             "index": self.index(),
-            "interval": [_format(self.lo), _format(self.hi)],
+            "interval": [fraction_text(self.lo), fraction_text(self.hi)],
             "approx": approx,
         }
 
     def __str__(self) -> str:
         if self.is_rational:
-            return _format(self.lo)
-        return f"root of {poly_text(self.poly)} in ({_format(self.lo)}, {_format(self.hi)})"
+            return fraction_text(self.lo)
+        return f"root of {poly_text(self.poly)} in ({fraction_text(self.lo)}, {fraction_text(self.hi)})"
 
     def __repr__(self) -> str:
         return f"RealAlgebraic<{self}>"

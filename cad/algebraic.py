@@ -22,6 +22,7 @@ from flint import arb, arb_poly, fmpq, fmpq_mat, fmpq_poly, fmpz_poly
 from .approx import float_label
 from .errors import CannotDecideError
 from .flintbridge import arb_of_interval, arb_sign, fraction, to_fmpq, working_precision
+from .rationals import fraction_text
 
 Coordinate = Union[Fraction, "RealAlgebraic"]
 
@@ -168,7 +169,7 @@ def poly_text(coeffs: Sequence[int], var: str = "x") -> str:
 
 def coord_text(c: Coordinate) -> str:
     if isinstance(c, Fraction):
-        return str(c.numerator) if c.denominator == 1 else f"{c.numerator}/{c.denominator}"
+        return fraction_text(c)
     return str(c)
 
 

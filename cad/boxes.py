@@ -41,7 +41,7 @@ from .bernstein import (
     reduce_content,
     split_coefficients,
 )
-from .errors import InvalidInputError, NotSupportedError
+from .errors import FormulaSyntaxError, InvalidInputError, NotSupportedError, NumberError
 from .formula import (
     NEGATED,
     And,
@@ -56,10 +56,9 @@ from .formula import (
     free_variables,
     normalize_atoms,
     parse_formula,
-    parse_number,
-    parse_number_text,
 )
 from .poly import Poly
+from .rationals import fraction_text, read_number
 
 __all__ = ["BoxLimits", "approximate", "certify_box", "split_box", "box_volume", "parse_box"]
 
@@ -106,20 +105,21 @@ class BoxLimits:
 
 # ---------------------------------------------------------------------------- boxes
 def _to_fraction(v: object, what: str) -> Fraction:
-    if isinstance(v, bool):
-        raise InvalidInputError(f"{what}: expected a rational number, got {v!r}", v)
-    if isinstance(v, (int, Fraction)):
-        return Fraction(v)
-    if isinstance(v, float):
-        if not math.isfinite(v):
-            raise InvalidInputError(f"{what}: expected a finite number, got {v!r}", v)
-        return parse_number(repr(v))  # the decimal the user wrote (JSON -0.8 is -4/5), not the binary double
-    if isinstance(v, str):
-        try:
-            return parse_number_text(v)
-        except ValueError as err:
-            raise InvalidInputError(f"{what}: {v!r} is not a rational number", v) from err
-    raise InvalidInputError(f"{what}: expected a rational number, got {type(v).__name__}", v)
+    # floats are read as the decimal the user wrote (JSON -0.8 is -4/5), not as the binary double
+    try:
+        return read_number(v)
+    except FormulaSyntaxError as err:
+        raise InvalidInputError(f"{what}: {v!r} is not a rational number", v) from err
+    except NumberError as err:
+        if err.kind == "boolean":
+            message = f"{what}: expected a rational number, got {v!r}"
+        elif err.kind == "not_finite":
+            message = f"{what}: expected a finite number, got {v!r}"
+        elif err.kind == "too_long":
+            message = f"{what}: {v!r} is not a rational number"
+        else:
+            message = f"{what}: expected a rational number, got {type(v).__name__}"
+        raise InvalidInputError(message, v) from err
 
 
 def parse_box(box: Mapping[str, Sequence[object]]) -> Box:
@@ -161,17 +161,13 @@ def split_box(box: Mapping[str, tuple[Fraction, Fraction]], var: str) -> tuple[B
 
 
 def _box_json(intervals: Mapping[str, tuple[Fraction, Fraction]]) -> dict:
-    out: dict = {v: [_frac_text(lo), _frac_text(hi)] for v, (lo, hi) in intervals.items()}
+    out: dict = {v: [fraction_text(lo), fraction_text(hi)] for v, (lo, hi) in intervals.items()}
     out["approx"] = {v: [approx_float(lo), approx_float(hi)] for v, (lo, hi) in intervals.items()}
     return out
 
 
 def _or_inf(x: float | None) -> float:
     return math.inf if x is None else x
-
-
-def _frac_text(c: Fraction) -> str:
-    return str(c.numerator) if c.denominator == 1 else f"{c.numerator}/{c.denominator}"
 
 
 # ---------------------------------------------------------------------------- formulas
@@ -879,8 +875,8 @@ class _Search:
         return {
             "inner": [self._node_box(n) for n in inner],
             "undecided": [self._node_box(n) for n in undecided],
-            "volume": {"inner": _frac_text(vi), "undecided": _frac_text(vu), "outer": _frac_text(vi + vu),
-                       "box": _frac_text(vol), "ratio": _frac_text(ratio),
+            "volume": {"inner": fraction_text(vi), "undecided": fraction_text(vu), "outer": fraction_text(vi + vu),
+                       "box": fraction_text(vol), "ratio": fraction_text(ratio),
                        "approx": {"inner": approx_float(vi), "undecided": approx_float(vu),
                                   "outer": approx_float(vi + vu), "box": approx_float(vol),
                                   "ratio": approx_float(ratio)}},
@@ -968,7 +964,7 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
     out["quantifier"] = kind
     out["stats"]["setup_seconds"] = time.perf_counter() - setup - out["stats"]["seconds"]
     out["limits"] = {"max_depth": limits.max_depth, "max_boxes": limits.max_boxes,
-                     "tolerance": _frac_text(limits.tolerance), "max_pieces": limits.max_pieces,
+                     "tolerance": fraction_text(limits.tolerance), "max_pieces": limits.max_pieces,
                      "time_budget": time_budget}
     return out
 

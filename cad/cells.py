@@ -19,10 +19,11 @@ import numpy as np
 
 from .algebraic import Coordinate, compare, real_roots
 from .approx import root_values
-from .errors import InvalidInputError
+from .errors import FormulaSyntaxError, InvalidInputError, NumberError
 from .flintbridge import make_context, to_flint, to_fmpq, to_univariate, univariate_factors
 from .formula import parse_polynomial
 from .poly import Poly
+from .rationals import read_number
 
 
 @lru_cache(maxsize=4096)
@@ -165,23 +166,24 @@ def coerce_point(pt: Mapping[str, Any], variables: Sequence[str]) -> dict[str, F
 
 
 def exact_number(x: Any, name: str = "value") -> Fraction:
-    """Exact rational from an int, Fraction, decimal string or float (floats via their shortest repr)."""
-    from .formula import parse_number_text
+    """Exact rational from an int, Fraction, decimal string or float (floats via their shortest repr).
 
-    if isinstance(x, bool):
-        raise InvalidInputError(f"{name}: expected a number, got {x!r}", x)
-    if isinstance(x, (int, Fraction)):
-        return Fraction(x)
-    if isinstance(x, float):
-        if x != x or x in (float("inf"), float("-inf")):
-            raise InvalidInputError(f"{name}: {x!r} is not a finite number", x)
-        return Fraction(repr(x))
-    if isinstance(x, str):
-        try:
-            return parse_number_text(x)
-        except ValueError as err:
-            raise InvalidInputError(f"{name}: {x!r} is not a rational number", x) from err
-    raise InvalidInputError(f"{name}: expected a number, got {type(x).__name__}", x)
+    Read by :func:`cad.rationals.read_number`; a value that is no number raises InvalidInputError.
+    """
+    try:
+        return read_number(x)
+    except FormulaSyntaxError as err:
+        raise InvalidInputError(f"{name}: {x!r} is not a rational number", x) from err
+    except NumberError as err:
+        if err.kind == "boolean":
+            message = f"{name}: expected a number, got {x!r}"
+        elif err.kind == "not_finite":
+            message = f"{name}: {x!r} is not a finite number"
+        elif err.kind == "too_long":
+            message = f"{name}: {x!r} is not a rational number"
+        else:
+            message = f"{name}: expected a number, got {type(x).__name__}"
+        raise InvalidInputError(message, x) from err
 
 
 # ---------------------------------------------------------------------------- floats for plotting

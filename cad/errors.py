@@ -29,6 +29,20 @@ class InvalidInputError(CadError, ValueError):
         super().__init__(message)
 
 
+class NumberError(InvalidInputError):
+    """A value that is no exact number, or number text too long to read (see :func:`cad.rationals.read_number`).
+
+    ``kind`` says why, so that each layer can word the error its own way: ``"boolean"``,
+    ``"not_finite"``, ``"type"`` (neither a number nor a string) or ``"too_long"``. Text that
+    is not a number is a :class:`FormulaSyntaxError`, text beyond the parse limits a
+    :class:`ParseLimitError`.
+    """
+
+    def __init__(self, kind: str, message: str, value: object = None):
+        self.kind = kind
+        super().__init__(message, value)
+
+
 class NotSupportedError(CadError):
     """The input is valid but asks for something the engine does not implement."""
 

@@ -14,6 +14,8 @@ from __future__ import annotations
 from fractions import Fraction
 from typing import Iterator, Mapping, Union
 
+from .rationals import fraction_text
+
 Monomial = tuple[tuple[str, int], ...]
 Number = Union[int, Fraction]
 
@@ -260,11 +262,11 @@ class Poly:
             a = -c if c < 0 else c
             mono = "*".join(v if e == 1 else f"{v}^{e}" for v, e in m)
             if not mono:
-                body = _frac_str(a)
+                body = fraction_text(a)
             elif a == 1:
                 body = mono
             else:
-                body = f"{_frac_str(a)}*{mono}"
+                body = f"{fraction_text(a)}*{mono}"
             if i == 0:
                 parts.append(("-" if sign == "-" else "") + body)
             else:
@@ -273,9 +275,3 @@ class Poly:
 
     def __repr__(self) -> str:
         return f"Poly({str(self)!r})"
-
-
-def _frac_str(c: Fraction) -> str:
-    return str(c.numerator) if c.denominator == 1 else f"{c.numerator}/{c.denominator}"
-
-

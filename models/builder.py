@@ -28,11 +28,12 @@ from bezier.curve import BezierCurve, bernstein_to_monomial, end_condition_point
 from bezier.errors import InvalidCurveError
 from cad.formula import Expr
 from cad.poly import Poly
+from cad.rationals import fraction_text
 
 from .errors import InvalidProblemError
 from .expressions import SignalContext, derivative_name
 from .registry import _NAME, RESERVED_NAMES, get_model, validate_model
-from .values import exact_number, fraction_text, read_polynomial
+from .values import exact_number, read_polynomial
 
 __all__ = ["build_problem", "Problem", "parse_request", "ParsedRequest", "OutputSpec", "ConstraintSpec",
            "MAX_DEGREE", "MAX_ELEVATION"]

@@ -28,11 +28,12 @@ from bezier.realroots import RealAlgebraic, real_roots, value_at
 from cad.approx import approx_float
 from cad.formula import Expr
 from cad.poly import Poly
+from cad.rationals import fraction_text
 
 from .builder import TIME, ConstraintSpec, ParsedRequest, bound_curve, parse_request, signal_curves
 from .errors import InvalidProblemError
 from .expressions import derivative_name
-from .values import exact_number, fraction_text
+from .values import exact_number
 
 __all__ = ["check_trajectory", "signal_range", "first_violation", "DEFAULT_SAMPLES", "MAX_SAMPLES"]
 

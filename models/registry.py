@@ -27,9 +27,10 @@ from typing import Any
 from cad.errors import FormulaSyntaxError
 from cad.formula import KEYWORDS, Expr, parse_rational_expression
 from cad.poly import Poly
+from cad.rationals import fraction_text
 
 from .errors import InvalidModelError, UnknownModelError
-from .values import exact_number, fraction_text
+from .values import exact_number
 
 __all__ = ["list_models", "get_model", "validate_model", "DERIVATIVE", "RESERVED_NAMES"]
 

@@ -7,39 +7,35 @@ from fractions import Fraction
 from math import isfinite
 from typing import Any, Mapping
 
-from cad.errors import FormulaSyntaxError
-from cad.formula import parse_number, parse_number_text, parse_polynomial
+from cad.errors import FormulaSyntaxError, NumberError
+from cad.formula import parse_polynomial
 from cad.poly import Poly
+from cad.rationals import fraction_text, read_number
 
 from .errors import InvalidProblemError, ModelError
 
-__all__ = ["exact_number", "fraction_text", "read_polynomial", "json_ready"]
+__all__ = ["exact_number", "read_polynomial", "json_ready"]
 
 
 def exact_number(value: object, field: str, error: type[ModelError] = InvalidProblemError) -> Fraction:
-    """The exact rational given as an int, a Fraction, a string (``"1/3"``, ``"2.5e-3"``) or a float (its repr)."""
-    if isinstance(value, bool):
-        raise error("expected a number, got a boolean", field, value)
-    if isinstance(value, Fraction):
-        return value
-    if isinstance(value, int):
-        return Fraction(value)
-    if isinstance(value, float):
-        if not isfinite(value):
-            raise error("expected a finite number", field, value)
-        # the shortest repr is the literal the client most likely wrote
-        return parse_number(repr(value))
-    if isinstance(value, str):
-        try:
-            return parse_number_text(value)
-        except FormulaSyntaxError as err:
-            raise error(f"expected an exact number: {err}", field, value, err.position) from None
-    raise error(f"expected a number, got {type(value).__name__}", field, value)
+    """The exact rational given as an int, a Fraction, a string (``"1/3"``, ``"2.5e-3"``) or a float (its repr).
 
-
-def fraction_text(q: Fraction) -> str:
-    """``3/7`` or ``-2``."""
-    return str(q.numerator) if q.denominator == 1 else f"{q.numerator}/{q.denominator}"
+    Read by :func:`cad.rationals.read_number`; a value that is no number raises ``error`` at ``field``.
+    """
+    try:
+        return read_number(value)
+    except FormulaSyntaxError as err:
+        raise error(f"expected an exact number: {err}", field, value, err.position) from None
+    except NumberError as err:
+        if err.kind == "boolean":
+            message = "expected a number, got a boolean"
+        elif err.kind == "not_finite":
+            message = "expected a finite number"
+        elif err.kind == "too_long":
+            message = f"expected an exact number: {err}"
+        else:
+            message = f"expected a number, got {type(value).__name__}"
+        raise error(message, field, value) from None
 
 
 def read_polynomial(value: object, field: str, error: type[ModelError] = InvalidProblemError) -> Poly:
@@ -59,7 +55,7 @@ def json_ready(obj: Any) -> Any:
     if isinstance(obj, bool) or obj is None or isinstance(obj, (int, str)):
         return obj
     if isinstance(obj, Fraction):
-        return str(obj)
+        return fraction_text(obj)
     if isinstance(obj, Mapping):
         return {str(k): json_ready(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple, set, frozenset)):

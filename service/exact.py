@@ -3,8 +3,8 @@
 JSON numbers would become Python floats (``0.1`` is then 0.1000000000000000055...), so the
 routes that need exact values re-read the raw body with :func:`loads_exact`, which keeps
 each decimal literal as its text; :func:`to_fraction` then turns it, or a string such as
-``"1/3"``, into a Fraction with the project's own number reader (:mod:`cad.formula`), within
-the request's parse limits: those of the settings, set for each request by
+``"1/3"``, into a Fraction with the project's one number reader (:func:`cad.rationals.read_number`),
+within the request's parse limits: those of the settings, set for each request by
 :class:`ParseLimitsMiddleware` (validators cannot be handed the settings).
 """
 
@@ -19,8 +19,9 @@ from pydantic import BeforeValidator, PlainSerializer, WithJsonSchema
 from pydantic_core import PydanticCustomError
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-from cad.errors import ParseLimitError
-from cad.formula import ParseLimits, parse_number, parse_number_text
+from cad.errors import FormulaSyntaxError, ParseLimitError
+from cad.formula import ParseLimits, parse_number
+from cad.rationals import fraction_text, read_number
 
 # A number string is a constant expression such as "-3/7": two literals of the longest kind
 # and a little more. Longer strings are refused before parsing.
@@ -74,35 +75,21 @@ def loads_exact(raw: bytes | str) -> Any:
 
 
 def to_fraction(value: Any, limits: ParseLimits | None = None) -> Fraction:
-    """Exact value of an int, a kept decimal literal, or a string like ``"-3/7"`` or ``"2.5e-3"``."""
+    """Exact value of an int, a kept decimal literal, or a string like ``"-3/7"`` or ``"2.5e-3"``.
+
+    :func:`cad.rationals.read_number` within ``limits`` (default: the request's), number text
+    at most MAX_NUMBER_TEXT long; raises a ValueError (those of read_number, and "empty
+    number" for blank text). A float is only met when a caller bypassed :func:`loads_exact`,
+    and is read as its shortest repr.
+    """
     lim = limits if limits is not None else request_limits()
-    if isinstance(value, bool):
-        raise ValueError("a boolean is not a number")
-    if isinstance(value, Fraction):
-        return value
-    if isinstance(value, int):
-        return Fraction(value)
-    if isinstance(value, DecimalText):
-        return parse_number(str(value), lim)
-    if isinstance(value, float):
-        # Only reached when a caller bypassed loads_exact: the shortest repr is the literal
-        # the client most likely wrote.
-        if value != value or value in (float("inf"), float("-inf")):
-            raise ValueError("not a finite number")
-        return parse_number(repr(value), lim)
-    if isinstance(value, str):
-        text = value.strip()
-        if len(text) > MAX_NUMBER_TEXT:
-            raise ValueError(f"number text longer than {MAX_NUMBER_TEXT} characters")
-        if not text:
-            raise ValueError("empty number")
-        return parse_number_text(text, lim)
-    raise ValueError(f"expected a number or a string holding an exact number, got {type(value).__name__}")
-
-
-def fraction_text(q: Fraction) -> str:
-    """``3/7`` or ``-2``: the canonical exact form used in ids and responses."""
-    return str(q.numerator) if q.denominator == 1 else f"{q.numerator}/{q.denominator}"
+    try:
+        return read_number(value, lim, max_length=MAX_NUMBER_TEXT)
+    except FormulaSyntaxError:
+        if isinstance(value, str) and not value.strip():
+            # the service's own word for it: a blank string is a missing number, not a formula
+            raise ValueError("empty number") from None
+        raise
 
 
 def _validate(value: Any) -> Fraction:

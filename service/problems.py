@@ -11,9 +11,10 @@ from typing import Any
 
 from cad.approx import approx_float
 from cad.formula import Formula, Quantified, atoms, free_variables, parse_formula, parse_number, tokenize
+from cad.rationals import fraction_text
 from service.compute import Plan
 from service.errors import limit_error
-from service.exact import fraction_text, to_fraction
+from service.exact import to_fraction
 from service.ids import canonical_formula_text, canonical_json, make_id
 from service.settings import Settings
 

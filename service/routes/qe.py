@@ -10,11 +10,11 @@ import anyio.to_thread
 from fastapi import APIRouter, Body, Path, Request
 from fastapi.responses import Response
 
+from cad.rationals import fraction_text
 from service import examples as ex
 from service.deps import ComputeDep, ExactJson, SettingsDep
 from service.engine import ProgressSink
 from service.errors import limit_error
-from service.exact import fraction_text
 from service.ids import canonical_json, make_id
 from service.problems import qe_plan, time_budget
 from service.responses import ERRORS, accepted, result_response

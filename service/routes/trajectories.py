@@ -10,12 +10,13 @@ import anyio.to_thread
 from fastapi import APIRouter, Body, Path
 from fastapi.responses import Response
 
+from cad.rationals import fraction_text
 from service import examples as ex
 from service.compute import Computations
 from service.deps import ComputeDep, ExactJson, SettingsDep
 from service.engine import ProgressSink, to_json
 from service.errors import ServiceError
-from service.exact import decimal_texts_to_str, fraction_text, to_fraction
+from service.exact import decimal_texts_to_str, to_fraction
 from service.ids import canonical_json, make_id
 from service.problems import ANSWER_OPTIONS, SERVICE_KEYS, approximate_plan, linear_box, qe_plan, time_budget
 from service.responses import ERRORS, accepted, json_text, result_response
