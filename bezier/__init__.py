@@ -1,6 +1,8 @@
 """Exact Bézier trajectory algebra: curves with symbolic control points, control-polygon envelopes, real roots.
 
-No knowledge of flat systems or of HTTP; control points are :class:`cad.poly.Poly`.
+No knowledge of flat systems or of HTTP; control points are :class:`cad.poly.Poly`, and
+exact numbers those of the engine (:data:`cad.algebraic.Coordinate`: ``Fraction`` or
+:class:`cad.algebraic.RealAlgebraic`).
 """
 
 from .curve import (
@@ -27,7 +29,7 @@ from .envelope import (
     second_differences,
 )
 from .errors import BezierError, IncompatibleCurvesError, InvalidCurveError, NotNumericError
-from .realroots import RealAlgebraic, real_roots, value_at
+from .realroots import number_dict, real_roots, value_at
 
 __all__ = [
     "BezierCurve",
@@ -53,7 +55,7 @@ __all__ = [
     "IncompatibleCurvesError",
     "InvalidCurveError",
     "NotNumericError",
-    "RealAlgebraic",
+    "number_dict",
     "real_roots",
     "value_at",
 ]

@@ -155,6 +155,64 @@ class RealAlgebraic:
 
     __repr__ = __str__
 
+    def approx(self) -> float:
+        """The float nearest to the number (+-inf beyond the float range), from a bisected copy of the interval.
+
+        Unlike ``float()`` it leaves the interval as it is, and does not depend on it: once both
+        ends round to the same float, so does the number between them (an irrational number is
+        never a rounding boundary, so the bisection ends).
+        """
+        h = self.poly
+        lo, hi = to_fmpq(self.lo), to_fmpq(self.hi)
+        v = h(lo)
+        slo = (v > 0) - (v < 0)
+        half = fmpq(1, 2)
+        while float_label(fraction(lo)) != float_label(fraction(hi)):
+            mid = (lo + hi) * half
+            v = h(mid)
+            if (v > 0) - (v < 0) == slo:
+                lo = mid
+            else:
+                hi = mid
+        return float_label(fraction(lo))
+
+    # Exact order with other real algebraic numbers and with rationals (int or Fraction); a float
+    # is refused (NotImplemented), so that no float decides an order.
+    def __lt__(self, other: object) -> bool:
+        o = _exact(other)
+        return NotImplemented if o is None else compare(self, o) < 0
+
+    def __le__(self, other: object) -> bool:
+        o = _exact(other)
+        return NotImplemented if o is None else compare(self, o) <= 0
+
+    def __gt__(self, other: object) -> bool:
+        o = _exact(other)
+        return NotImplemented if o is None else compare(self, o) > 0
+
+    def __ge__(self, other: object) -> bool:
+        o = _exact(other)
+        return NotImplemented if o is None else compare(self, o) >= 0
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, RealAlgebraic):
+            # coefficients are primitive with a positive leading one: the key names the number
+            return self.key() == other.key()
+        if isinstance(other, (int, Fraction)):
+            return False  # an irreducible polynomial of degree >= 2 has no rational root
+        return NotImplemented
+
+    def __hash__(self) -> int:
+        return hash(self.key())
+
+
+def _exact(x: object) -> Coordinate | None:
+    if isinstance(x, (Fraction, RealAlgebraic)):
+        return x
+    if isinstance(x, int):
+        return Fraction(x)
+    return None
+
 
 def poly_text(coeffs: Sequence[int], var: str = "x") -> str:
     """Integer polynomial as text in the formula language."""

@@ -24,8 +24,10 @@ from flint import fmpq, fmpq_poly
 
 from bezier.curve import BezierCurve
 from bezier.envelope import bezier_envelope
-from bezier.realroots import RealAlgebraic, real_roots, value_at
+from bezier.realroots import number_dict, real_roots, value_at
+from cad.algebraic import Coordinate, between, compare
 from cad.approx import approx_float
+from cad.flintbridge import fraction, to_fmpq
 from cad.formula import Expr
 from cad.poly import Poly
 from cad.rationals import fraction_text
@@ -41,72 +43,56 @@ DEFAULT_SAMPLES = 101
 MAX_SAMPLES = 10001
 
 
-def _fq(q: Fraction) -> fmpq:
-    return fmpq(q.numerator, q.denominator)
-
-
-def _fr(q: fmpq) -> Fraction:
-    return Fraction(int(q.p), int(q.q))
-
-
 def _time_poly(curve: BezierCurve) -> fmpq_poly:
-    return fmpq_poly([_fq(c.constant_value()) for c in curve.to_monomial()])
+    return fmpq_poly([to_fmpq(c.constant_value()) for c in curve.to_monomial()])
 
 
-def _between(a: RealAlgebraic, b: RealAlgebraic | Fraction) -> Fraction:
-    """A rational strictly between a < b."""
-    bb = b if isinstance(b, RealAlgebraic) else RealAlgebraic.rational(b)
-    while not a.hi < bb.lo:
-        a.refine()
-        bb.refine()
-    return (a.hi + bb.lo) / 2
-
-
-def first_violation(g: fmpq_poly, horizon: Fraction, strict: bool) -> tuple[RealAlgebraic, bool] | None:
+def first_violation(g: fmpq_poly, horizon: Fraction, strict: bool) -> tuple[Coordinate, bool] | None:
     """Where ``g >= 0`` (or ``g > 0`` if strict) first fails on [0, T]: (t, attained) or None.
 
     ``attained`` is False when the failure set starts just after t (g(t) = 0 is allowed but g < 0 follows).
     """
     if g.is_zero():
-        return (RealAlgebraic.rational(0), True) if strict else None
-    g0 = _fr(g(fmpq(0)))
+        return (Fraction(0), True) if strict else None
+    g0 = fraction(g(fmpq(0)))
     if g0 < 0 or (strict and g0 == 0):
-        return RealAlgebraic.rational(0), True
+        return Fraction(0), True
     roots = [r for r, _ in real_roots(g, 0, horizon)]
     if strict:
         return (roots[0], True) if roots else None
     for i, r in enumerate(roots):
-        if r.compare(horizon) >= 0:
+        if compare(r, horizon) >= 0:
             break
-        nxt: RealAlgebraic | Fraction = roots[i + 1] if i + 1 < len(roots) else horizon
-        if g(_fq(_between(r, nxt))) < 0:
+        nxt = roots[i + 1] if i + 1 < len(roots) else horizon
+        # g keeps one sign between consecutive roots: any rational in between tells it
+        if g(to_fmpq(between(r, nxt))) < 0:
             return r, False
     return None
 
 
-def signal_range(num: fmpq_poly, den: fmpq_poly, horizon: Fraction) -> tuple[tuple[RealAlgebraic, RealAlgebraic],
-                                                                              tuple[RealAlgebraic, RealAlgebraic]]:
+def signal_range(num: fmpq_poly, den: fmpq_poly, horizon: Fraction) -> tuple[tuple[Coordinate, Coordinate],
+                                                                              tuple[Coordinate, Coordinate]]:
     """``((min, its earliest t), (max, its earliest t))`` of num/den on [0, T]; den must not vanish there."""
     crit = num.derivative() * den - num * den.derivative()
-    times = [RealAlgebraic.rational(0)]
+    times: list[Coordinate] = [Fraction(0)]
     if not crit.is_zero():
         for r, _ in real_roots(crit, 0, horizon):
-            if r.compare(0) > 0 and r.compare(horizon) < 0:
+            if compare(r, Fraction(0)) > 0 and compare(r, horizon) < 0:
                 times.append(r)
-    times.append(RealAlgebraic.rational(horizon))
+    times.append(horizon)
     values = [value_at(num, t, den) for t in times]
     lo = hi = 0
     for i in range(1, len(values)):
-        if values[i].compare(values[lo]) < 0:
+        if compare(values[i], values[lo]) < 0:
             lo = i
-        if values[i].compare(values[hi]) > 0:
+        if compare(values[i], values[hi]) > 0:
             hi = i
     return (values[lo], times[lo]), (values[hi], times[hi])
 
 
-def _extremum(value: RealAlgebraic, t: RealAlgebraic) -> dict[str, Any]:
-    out = value.to_dict("v")
-    out["t"] = t.to_dict("t")
+def _extremum(value: Coordinate, t: Coordinate) -> dict[str, Any]:
+    out = number_dict(value, "v")
+    out["t"] = number_dict(t, "t")
     return out
 
 
@@ -216,12 +202,12 @@ def _check_constraint(parsed: ParsedRequest, c: ConstraintSpec) -> dict[str, Any
         if bad is not None:
             # the signal is undefined (or changes sign through infinity) inside the horizon
             out["satisfied"] = False
-            out["first_violation"] = {"bound": "denominator", "t": bad[0].to_dict("t"), "attained": bad[1]}
+            out["first_violation"] = {"bound": "denominator", "t": number_dict(bad[0], "t"), "attained": bad[1]}
             return out
     (vmin, tmin), (vmax, tmax) = signal_range(num, den, T)
     out["min"] = _extremum(vmin, tmin)
     out["max"] = _extremum(vmax, tmax)
-    found: list[tuple[str, RealAlgebraic, bool]] = []
+    found: list[tuple[str, Coordinate, bool]] = []
     if c.lower is not None:
         lo = _bound_in_time(c.lower)
         v = first_violation(num - den * lo, T, c.strict)
@@ -235,11 +221,11 @@ def _check_constraint(parsed: ParsedRequest, c: ConstraintSpec) -> dict[str, Any
     if found:
         best = found[0]
         for item in found[1:]:
-            order = item[1].compare(best[1])
+            order = compare(item[1], best[1])
             if order < 0 or (order == 0 and item[2] and not best[2]):
                 best = item
         out["satisfied"] = False
-        out["first_violation"] = {"bound": best[0], "t": best[1].to_dict("t"), "attained": best[2]}
+        out["first_violation"] = {"bound": best[0], "t": number_dict(best[1], "t"), "attained": best[2]}
     return out
 
 
@@ -250,7 +236,7 @@ def _bound_text(b: Poly) -> str:
 def _bound_in_time(b: Poly) -> fmpq_poly:
     """A bound (constant, or a polynomial in the time t) as a polynomial in t."""
     co = b.coefficients(TIME) if not b.is_constant() else {0: b}
-    return fmpq_poly([_fq(co[k].constant_value()) if k in co else fmpq(0) for k in range(max(co) + 1)])
+    return fmpq_poly([to_fmpq(co[k].constant_value()) if k in co else fmpq(0) for k in range(max(co) + 1)])
 
 
 def _sample_count(request: Mapping[str, Any]) -> int:
@@ -263,7 +249,7 @@ def _sample_count(request: Mapping[str, Any]) -> int:
 def _samples(parsed: ParsedRequest, curves: Mapping[str, BezierCurve], count: int) -> dict[str, Any]:
     T = parsed.horizon
     times = [T * k / (count - 1) for k in range(count)]
-    ft = [_fq(t) for t in times]
+    ft = [to_fmpq(t) for t in times]
     series: dict[str, list[float | None]] = {}
 
     def add(name: str, expr: Expr) -> None:
@@ -275,7 +261,7 @@ def _samples(parsed: ParsedRequest, curves: Mapping[str, BezierCurve], count: in
         vals: list[float | None] = []
         for t in ft:
             d = den(t)
-            vals.append(None if d == 0 else approx_float(_fr(num(t) / d)))
+            vals.append(None if d == 0 else approx_float(fraction(num(t) / d)))
         series[name] = vals
 
     for y in curves:
