@@ -5,7 +5,7 @@ schema sees it. Every router of the service is an :class:`ExactRoute`, whose req
 body with :func:`loads_exact`: each JSON number literal that is not a small integer becomes a
 :class:`JsonNumber`, a float (what the schemas' float and int fields validate, as before) that
 keeps the literal as written. The exact fields (:data:`ExactNumber`, :data:`NumberText`) read
-that text with the project's own number reader (:mod:`cad.formula`), so ``1e400`` is 10^400,
+that text with the project's one number reader (:func:`cad.rationals.read_number`), so ``1e400`` is 10^400,
 within the request's parse limits: those of the settings, set for each request by
 :class:`ParseLimitsMiddleware` (validators cannot be handed the settings). A literal beyond them
 is refused by the field that holds it, which the error names.
@@ -25,8 +25,9 @@ from pydantic import BeforeValidator, PlainSerializer, WithJsonSchema
 from pydantic_core import PydanticCustomError
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-from cad.errors import InvalidInputError, ParseLimitError
-from cad.formula import ParseLimits, parse_number, parse_number_text
+from cad.errors import FormulaSyntaxError, InvalidInputError, ParseLimitError
+from cad.formula import ParseLimits
+from cad.rationals import fraction_text, read_number
 
 # A number string is a constant expression such as "-3/7": two literals of the longest kind
 # and a little more. Longer strings are refused before parsing.
@@ -121,37 +122,23 @@ class ExactRoute(APIRoute):
 def to_fraction(value: Any, limits: ParseLimits | None = None) -> Fraction:
     """Exact value of an int, a JSON number literal, or a string like ``"-3/7"`` or ``"2.5e-3"``.
 
-    Raises ParseLimitError beyond the limits, InvalidInputError for anything else that is no exact number.
+    :func:`cad.rationals.read_number` within ``limits`` (default: the request's), number text at
+    most MAX_NUMBER_TEXT long; a JSON number is read from its literal, an int within the digit
+    limits like any literal. Raises ParseLimitError beyond the limits, InvalidInputError (a
+    NumberError, a FormulaSyntaxError, or "empty number" for blank text) for anything else.
     """
     lim = limits if limits is not None else request_limits()
-    if isinstance(value, bool):
-        raise InvalidInputError("a boolean is not a number", value)
-    if isinstance(value, Fraction):
-        return value
-    if isinstance(value, int):
-        return parse_number(str(value), lim)  # within the digit and bit limits, like any literal
     if isinstance(value, JsonNumber):
-        return parse_number(value.text, lim)
-    if isinstance(value, float):
-        # Only reached when a caller bypassed loads_exact: the shortest repr is the literal
-        # the client most likely wrote.
-        if value != value or value in (float("inf"), float("-inf")):
-            raise InvalidInputError("not a finite number", value)
-        return parse_number(repr(value), lim)
-    if isinstance(value, str):
-        text = value.strip()
-        if len(text) > MAX_NUMBER_TEXT:
-            raise InvalidInputError(f"number text longer than {MAX_NUMBER_TEXT} characters", value[:100])
-        if not text:
-            raise InvalidInputError("empty number", value)
-        return parse_number_text(text, lim)
-    raise InvalidInputError(f"expected a number or a string holding an exact number, got {type(value).__name__}",
-                            type(value).__name__)
-
-
-def fraction_text(q: Fraction) -> str:
-    """``3/7`` or ``-2``: the canonical exact form used in ids and responses."""
-    return str(q.numerator) if q.denominator == 1 else f"{q.numerator}/{q.denominator}"
+        value = value.text
+    elif isinstance(value, int) and not isinstance(value, bool):
+        value = str(value)
+    try:
+        return read_number(value, lim, max_length=MAX_NUMBER_TEXT)
+    except FormulaSyntaxError:
+        if isinstance(value, str) and not value.strip():
+            # the service's own word for it: a blank string is a missing number, not a formula
+            raise InvalidInputError("empty number", value) from None
+        raise
 
 
 def _limit_error(exc: ParseLimitError) -> PydanticCustomError:
