@@ -57,7 +57,9 @@ def solution_formula(root: Cell, pset: ProjectionSet, nfree: int,
         return None, ("unavailable: a true and a false cell have the same signs on the projection factors "
                       "(the set is not defined by their signs)")
     true_matrix = np.array(cubes_t, dtype=np.uint8).reshape(len(cubes_t), m)
-    false_matrix = np.asfortranarray(np.array(cubes_f, dtype=np.uint8).reshape(len(cubes_f), m))
+    false_rows = np.array(cubes_f, dtype=np.uint8).reshape(len(cubes_f), m)
+    false_matrix = np.asfortranarray(false_rows)  # columns, for _misses
+    false_packed = _pack(false_rows)  # rows, for _conflicts
     # order positions: try to drop high-level factors first, then low-level ones
     positions = sorted(range(m), key=lambda i: -factors[i][0])
     implicants: list[np.ndarray] = []
@@ -69,7 +71,7 @@ def solution_formula(root: Cell, pset: ProjectionSet, nfree: int,
         if check:
             check()
         imp = true_matrix[t].copy()
-        conflicts = _conflicts(imp, false_matrix)
+        conflicts = _conflicts(imp, false_packed, m)
         for step, i in enumerate(positions):  # drop a factor entirely when possible
             if check and step % 32 == 31:
                 check()
@@ -133,9 +135,27 @@ def _misses(column: np.ndarray, signs: int) -> np.ndarray:
     return ((column & np.uint8(signs)) == 0).astype(np.int32)
 
 
-def _conflicts(imp: np.ndarray, cubes: np.ndarray) -> np.ndarray:
+_GROUPS = 21  # 3-bit sign sets per 64-bit word
+
+
+def _pack(cubes: np.ndarray) -> np.ndarray:
+    """Each row's sign sets, 3 bits per position, 21 positions per uint64 word."""
+    rows, m = cubes.shape
+    words = -(-m // _GROUPS)
+    out = np.zeros((rows, words), dtype=np.uint64)
+    for j in range(m):
+        out[:, j // _GROUPS] |= cubes[:, j].astype(np.uint64) << np.uint64(3 * (j % _GROUPS))
+    return out
+
+
+_LOW = np.uint64(sum(1 << (3 * k) for k in range(_GROUPS)))  # the lowest bit of every group
+
+
+def _conflicts(imp: np.ndarray, packed: np.ndarray, m: int) -> np.ndarray:
     """Per cube (row), the number of positions where it is disjoint from the cube ``imp``."""
-    return ((cubes & imp) == 0).sum(axis=1, dtype=np.int32)
+    t = packed & _pack(imp.reshape(1, m))
+    meets = (t | (t >> np.uint64(1)) | (t >> np.uint64(2))) & _LOW  # a group's low bit: the sets meet
+    return (m - np.bitwise_count(meets).sum(axis=1, dtype=np.int32)).astype(np.int32)
 
 
 def _inside_rows(cubes: np.ndarray, imp: np.ndarray) -> np.ndarray:

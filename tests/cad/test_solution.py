@@ -15,7 +15,7 @@ from oracle import decide  # noqa: E402
 
 from cad.formula import evaluate_at, parse_formula  # noqa: E402
 from cad.qe import qe  # noqa: E402
-from cad.solution import _agree_somewhere  # noqa: E402
+from cad.solution import _agree_somewhere, _conflicts, _pack  # noqa: E402
 
 F = Fraction
 
@@ -58,3 +58,15 @@ def test_derivative_augmentation_gives_an_equivalent_formula(text):
         assert inside == want, pt
         assert evaluate_at(g, pt) == want, pt
     assert decided >= 100
+
+
+@pytest.mark.parametrize("m", [1, 5, 20, 21, 22, 43, 73])
+def test_packed_conflicts_count_the_disjoint_positions(m):
+    # the packed (3 bits per position) count against the plain one on random sign sets
+    import numpy as np
+
+    rng = np.random.default_rng(m)
+    cubes = rng.integers(1, 8, size=(300, m)).astype(np.uint8)
+    for _ in range(20):
+        imp = rng.integers(1, 8, size=m).astype(np.uint8)
+        assert (_conflicts(imp, _pack(cubes), m) == ((cubes & imp) == 0).sum(axis=1)).all()
