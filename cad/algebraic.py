@@ -409,7 +409,7 @@ def kpoly_ball(K: NumberField, a: KPoly, x: arb) -> arb:
 
 def kpoly_real_root_count(K: NumberField, a: KPoly) -> int:
     """Number of distinct real roots of a in K[x] (Sturm's theorem at -inf and +inf)."""
-    seq = _sturm_sequence(K, a)
+    seq = kpoly_sturm_sequence(K, a)
 
     def variations(at_plus: bool) -> int:
         signs = []
@@ -426,27 +426,74 @@ def kpoly_real_root_count(K: NumberField, a: KPoly) -> int:
     return variations(False) - variations(True)
 
 
-def _sturm_sequence(K: NumberField, a: KPoly) -> list[KPoly]:
+def kpoly_sturm_sequence(K: NumberField, a: KPoly) -> list[KPoly]:
+    """A Sturm sequence of a in K[x] without inverses in K.
+
+    Each remainder is replaced by a pseudo-remainder scaled by an even power of the divisor's
+    leading coefficient, a positive factor, so sign variations (Sturm's theorem, counting
+    distinct roots even when a is not square-free) are unchanged.
+    """
     seq = [kpoly_trim(list(a))]
     seq.append(kpoly_derivative(K, seq[0]))
     while seq[-1] and len(seq[-1]) > 1:
-        r = kpoly_divmod_rem(K, seq[-2], seq[-1])
+        r = kpoly_positive_prem(K, seq[-2], seq[-1])
         if not r:
             break
         seq.append([K.reduce(-c) for c in r])
     return seq
 
 
+def kpoly_positive_prem(K: NumberField, num: KPoly, den: KPoly) -> KPoly:
+    """c * (num mod den) with c an even power of lc(den), so c > 0; no inverse in K is needed."""
+    r = [c for c in num]
+    lc = den[-1]
+    steps = 0
+    while r and len(r) >= len(den):
+        lead = r[-1]
+        shift = len(r) - len(den)
+        r = [K.mul(lc, c) for c in r]
+        for i, d in enumerate(den):
+            r[i + shift] = K.reduce(r[i + shift] - K.mul(lead, d))
+        r[-1] = fmpq_poly(0)
+        kpoly_trim(r)
+        steps += 1
+    if steps % 2:
+        r = [K.mul(lc, c) for c in r]
+    return _primitive_over_q(r)
+
+
+def _primitive_over_q(r: KPoly) -> KPoly:
+    """r times the positive rational that makes all its rational coefficients coprime integers.
+
+    A positive factor changes neither roots nor signs; it stops the coefficient growth of
+    repeated pseudo-remainders.
+    """
+    from math import gcd, lcm
+
+    den = 1
+    num = 0
+    for c in r:
+        if not c.is_zero():
+            den = lcm(den, int(c.denom()))
+            for x in c.numer().coeffs():
+                num = gcd(num, int(x))
+    if num == 0 or (den == 1 and num == 1):
+        return r
+    scale = fmpq(den, num)
+    return [c * scale for c in r]
+
+
+def kpoly_sign_variations(K: NumberField, seq: list[KPoly], x: Fraction) -> int:
+    """Sign variations of the sequence at the rational x (exact signs in K)."""
+    signs = [K.sign(kpoly_eval_rational(K, p, x)) for p in seq if p]
+    signs = [s for s in signs if s]
+    return sum(1 for s, t in zip(signs, signs[1:]) if s != t)
+
+
 def kpoly_sturm_count(K: NumberField, a: KPoly, lo: Fraction, hi: Fraction) -> int:
     """Number of distinct real roots of a in (lo, hi], lo and hi not roots (Sturm's theorem)."""
-    seq = _sturm_sequence(K, a)
-
-    def variations(x: Fraction) -> int:
-        signs = [K.sign(kpoly_eval_rational(K, p, x)) for p in seq if p]
-        signs = [s for s in signs if s]
-        return sum(1 for s, t in zip(signs, signs[1:]) if s != t)
-
-    return variations(lo) - variations(hi)
+    seq = kpoly_sturm_sequence(K, a)
+    return kpoly_sign_variations(K, seq, lo) - kpoly_sign_variations(K, seq, hi)
 
 
 def kpoly_of_integer_poly(h: fmpz_poly) -> KPoly:

@@ -1,11 +1,14 @@
-"""Leaf stacks over sample points in a large number field, without norms.
+"""Leaf stacks over sample points in a number field, without norms.
 
-At the last level only the order of the roots and the signs between them matter. Over
-K = Q(theta) of high degree the norm Res_t(m, R_f) is expensive, so the real roots of each
-residue R_f in K[x] are isolated directly by Sturm sequences over K (exact signs of elements
-of K) on rational intervals; roots of different factors are separated by bisection, and a
-shared root is recognised exactly through gcd over K. Only a true section cell needs its
-coordinate as a Q-algebraic number, which is then computed from the norm.
+At the last level only the order of the roots and the signs between them matter. First the
+real roots of all residues R_f in K[x] are isolated from certified complex root balls
+(:func:`ball_roots`, Strzebonski's validated numerics), with exact arithmetic in K only for the
+gcd of two residues that share a root. When the balls fail (a multiple root), over a large
+K = Q(theta), where the norm Res_t(m, R_f) is expensive, the roots are isolated by Sturm
+sequences over K (exact signs of elements of K) on rational intervals; roots of different
+factors are separated by bisection, and a shared root is recognised exactly through gcd over K.
+Only a true section cell needs its coordinate as a Q-algebraic number, which is then computed
+from the norm.
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ from __future__ import annotations
 from fractions import Fraction
 from typing import Callable
 
-from flint import acb_poly, arb, arb_poly, fmpq, fmpq_poly
+from flint import acb_poly, arb, arb_poly, fmpq_poly
 
 from .algebraic import (
     Coordinate,
@@ -23,6 +26,9 @@ from .algebraic import (
     eval_fmpq_poly_arb,
     kpoly_derivative,
     kpoly_eval_rational,
+    kpoly_positive_prem,
+    kpoly_sign_variations,
+    kpoly_sturm_sequence,
     kpoly_trim,
     real_roots,
 )
@@ -30,74 +36,17 @@ from .approx import float_label
 from .flintbridge import arb_sign, ball_interval, to_fmpq, univariate_factors, working_precision
 
 
-def sturm_sequence_ff(K: NumberField, a: KPoly) -> list[KPoly]:
-    """A Sturm sequence of a in K[x] without inverses in K.
-
-    Each remainder is replaced by a pseudo-remainder scaled by an even power of the divisor's
-    leading coefficient, a positive factor, so sign variations (Sturm's theorem, counting
-    distinct roots even when a is not square-free) are unchanged.
-    """
-    seq = [kpoly_trim(list(a))]
-    seq.append(kpoly_trim([K.reduce(seq[0][i] * i) for i in range(1, len(seq[0]))]))
-    while seq[-1] and len(seq[-1]) > 1:
-        r = positive_pseudo_remainder(K, seq[-2], seq[-1])
-        if not r:
-            break
-        seq.append([K.reduce(-c) for c in r])
-    return seq
-
-
-def positive_pseudo_remainder(K: NumberField, num: KPoly, den: KPoly) -> KPoly:
-    """c * (num mod den) with c an even power of lc(den), so c > 0; no inverse in K is needed."""
-    r = [c for c in num]
-    lc = den[-1]
-    steps = 0
-    while r and len(r) >= len(den):
-        lead = r[-1]
-        shift = len(r) - len(den)
-        r = [K.mul(lc, c) for c in r]
-        for i, d in enumerate(den):
-            r[i + shift] = K.reduce(r[i + shift] - K.mul(lead, d))
-        r[-1] = fmpq_poly(0)
-        kpoly_trim(r)
-        steps += 1
-    if steps % 2:
-        r = [K.mul(lc, c) for c in r]
-    return _primitive_over_q(r)
-
-
-def _primitive_over_q(r: KPoly) -> KPoly:
-    """r times the positive rational that makes all its rational coefficients coprime integers.
-
-    A positive factor changes neither roots nor signs; it stops the coefficient growth of
-    repeated pseudo-remainders.
-    """
-    from math import gcd, lcm
-
-    den = 1
-    num = 0
-    for c in r:
-        if not c.is_zero():
-            den = lcm(den, int(c.denom()))
-            for x in c.numer().coeffs():
-                num = gcd(num, int(x))
-    if num == 0 or (den == 1 and num == 1):
-        return r
-    scale = fmpq(den, num)
-    return [c * scale for c in r]
-
-
 def gcd_up_to_unit(K: NumberField, a: KPoly, b: KPoly) -> KPoly:
     """A gcd of a and b in K[x] (a non-zero multiple of the monic one).
 
-    Remainders are pseudo-remainders made primitive over Q (see positive_pseudo_remainder).
+    Remainders are pseudo-remainders made primitive over Q (see algebraic.kpoly_positive_prem).
     """
     a = kpoly_trim(list(a))
     b = kpoly_trim(list(b))
     if len(a) < len(b):
         a, b = b, a
     while b:
-        a, b = b, positive_pseudo_remainder(K, a, b)
+        a, b = b, kpoly_positive_prem(K, a, b)
     return a
 
 
@@ -201,17 +150,11 @@ class KRoot:
             self.lo = self.hi = mid
             return
         if self.seq is None:  # isolated from balls: the Sturm sequence is only needed from here on
-            self.seq = sturm_sequence_ff(K, self.R)
-        if _variations(K, self.seq, self.lo) - _variations(K, self.seq, mid) == 1:
+            self.seq = kpoly_sturm_sequence(K, self.R)
+        if kpoly_sign_variations(K, self.seq, self.lo) - kpoly_sign_variations(K, self.seq, mid) == 1:
             self.hi = mid
         else:
             self.lo = mid
-
-
-def _variations(K: NumberField, seq: list[KPoly], x: Fraction) -> int:
-    signs = [K.sign(kpoly_eval_rational(K, p, x)) for p in seq if p]
-    signs = [s for s in signs if s]
-    return sum(1 for s, t in zip(signs, signs[1:]) if s != t)
 
 
 def _cauchy_bound(K: NumberField, R: KPoly) -> Fraction:
@@ -241,10 +184,10 @@ def isolate_kroots(K: NumberField, R: KPoly, owner: int, check: Callable[[], Non
     R = kpoly_trim(list(R))
     if len(R) <= 1:
         return []
-    seq = sturm_sequence_ff(K, R)
+    seq = kpoly_sturm_sequence(K, R)
     B = _cauchy_bound(K, R)
     out: list[KRoot] = []
-    todo = [(-B, B, _variations(K, seq, -B), _variations(K, seq, B))]
+    todo = [(-B, B, kpoly_sign_variations(K, seq, -B), kpoly_sign_variations(K, seq, B))]
     while todo:
         if check:
             check()
@@ -259,7 +202,7 @@ def isolate_kroots(K: NumberField, R: KPoly, owner: int, check: Callable[[], Non
             mid = lo + (hi - lo) * w
             if not kpoly_eval_rational(K, R, mid).is_zero():
                 break
-        vm = _variations(K, seq, mid)
+        vm = kpoly_sign_variations(K, seq, mid)
         todo.append((lo, mid, vlo, vm))
         todo.append((mid, hi, vm, vhi))
     out.sort(key=lambda r: r.lo)
@@ -420,7 +363,7 @@ def _same_root(K: NumberField, a: KRoot, b: KRoot, common: tuple[KPoly, list[KPo
     # endpoints might be roots of g only if they are the exact rational root of a or b
     if kpoly_eval_rational(K, g, lo).is_zero() or kpoly_eval_rational(K, g, hi).is_zero():
         return True
-    return _variations(K, seq, lo) - _variations(K, seq, hi) == 1
+    return kpoly_sign_variations(K, seq, lo) - kpoly_sign_variations(K, seq, hi) == 1
 
 
 PATIENCE = 8  # bisections of an overlapping pair before its gcd is computed
@@ -436,7 +379,7 @@ def merge_roots(K: NumberField, groups: list[list[KRoot]], check: Callable[[], N
         key = (min(id(a.R), id(b.R)), max(id(a.R), id(b.R)))
         if key not in gcds:
             g = gcd_up_to_unit(K, a.R, b.R)
-            gcds[key] = (g, sturm_sequence_ff(K, g)) if len(g) > 1 else None
+            gcds[key] = (g, kpoly_sturm_sequence(K, g)) if len(g) > 1 else None
         return gcds[key]
 
     clashes: dict[tuple[int, int], int] = {}

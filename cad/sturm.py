@@ -1,7 +1,7 @@
 r"""Sturm sequences over Q: counting and isolating the real roots of a rational polynomial in an interval.
 
 The one Sturm sequence of the code base for polynomials with rational coefficients (number
-fields have their own, :func:`cad.algebraic.kpoly_sturm_count`). Roots isolated here are of
+fields have theirs, :func:`cad.algebraic.kpoly_sturm_sequence`). Roots isolated here are of
 the engine's one type, :class:`~cad.algebraic.RealAlgebraic`, as those of
 :func:`cad.algebraic.real_roots` are; only their first isolating intervals differ (bisections
 of the interval searched, on exact signs, instead of arb's balls), so that a root's interval
