@@ -41,7 +41,8 @@ from .bernstein import (
     reduce_content,
     split_coefficients,
 )
-from .errors import FormulaSyntaxError, InvalidInputError, NotSupportedError, NumberError
+from .cells import exact_number
+from .errors import InvalidInputError, NotSupportedError
 from .formula import (
     NEGATED,
     And,
@@ -58,7 +59,7 @@ from .formula import (
     parse_formula,
 )
 from .poly import Poly
-from .rationals import fraction_text, read_number
+from .rationals import fraction_text
 
 __all__ = ["BoxLimits", "approximate", "certify_box", "split_box", "box_volume", "parse_box"]
 
@@ -97,31 +98,13 @@ class BoxLimits:
             least = 0 if name == "max_depth" else 1
             if not isinstance(v, int) or isinstance(v, bool) or v < least:
                 raise InvalidInputError(f"limit {name} must be an integer >= {least}, got {v!r}", v)
-        tol = _to_fraction(self.tolerance, "tolerance")
+        tol = exact_number(self.tolerance, "tolerance")
         if not 0 <= tol <= 1:
             raise InvalidInputError(f"tolerance must lie in [0, 1], got {tol}", self.tolerance)
         return BoxLimits(self.max_depth, self.max_boxes, tol, self.max_pieces)
 
 
 # ---------------------------------------------------------------------------- boxes
-def _to_fraction(v: object, what: str) -> Fraction:
-    # floats are read as the decimal the user wrote (JSON -0.8 is -4/5), not as the binary double
-    try:
-        return read_number(v)
-    except FormulaSyntaxError as err:
-        raise InvalidInputError(f"{what}: {v!r} is not a rational number", v) from err
-    except NumberError as err:
-        if err.kind == "boolean":
-            message = f"{what}: expected a rational number, got {v!r}"
-        elif err.kind == "not_finite":
-            message = f"{what}: expected a finite number, got {v!r}"
-        elif err.kind == "too_long":
-            message = f"{what}: {v!r} is not a rational number"
-        else:
-            message = f"{what}: expected a rational number, got {type(v).__name__}"
-        raise InvalidInputError(message, v) from err
-
-
 def parse_box(box: Mapping[str, Sequence[object]]) -> Box:
     """Exact box {var: (lo, hi)} with lo < hi from numbers or strings like ``"-5/8"``."""
     if not isinstance(box, Mapping):
@@ -134,8 +117,8 @@ def parse_box(box: Mapping[str, Sequence[object]]) -> Box:
             raise InvalidInputError("the variable name 'approx' is reserved for the float twins of a box", var)
         if isinstance(bounds, (str, bytes)) or not isinstance(bounds, Sequence) or len(bounds) != 2:
             raise InvalidInputError(f"bounds of {var!r} must be a pair [lo, hi]", bounds)
-        lo = _to_fraction(bounds[0], f"lower bound of {var}")
-        hi = _to_fraction(bounds[1], f"upper bound of {var}")
+        lo = exact_number(bounds[0], f"lower bound of {var}")
+        hi = exact_number(bounds[1], f"upper bound of {var}")
         if not lo < hi:
             raise InvalidInputError(f"bad box for {var!r}: lower bound {lo} is not below upper bound {hi}", bounds)
         out[var] = (lo, hi)

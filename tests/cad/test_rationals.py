@@ -204,10 +204,10 @@ def test_engine_errors() -> None:
         with pytest.raises(InvalidInputError, match=re.escape(message)):
             cad_exact_number(value, "x")
     box_cases = [
-        (True, "lower bound of x: expected a rational number, got True"),
-        (float("inf"), "lower bound of x: expected a finite number, got inf"),
+        (True, "lower bound of x: expected a number, got True"),
+        (float("inf"), "lower bound of x: inf is not a finite number"),
         ("", "lower bound of x: '' is not a rational number"),
-        (None, "lower bound of x: expected a rational number, got NoneType"),
+        (None, "lower bound of x: expected a number, got NoneType"),
     ]
     for value, message in box_cases:
         with pytest.raises(InvalidInputError, match=re.escape(message)):
