@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import Depends, Request
+from fastapi.exceptions import RequestValidationError
 
 from service.compute import Computations
 from service.exact import ExactRequest
@@ -32,7 +33,12 @@ async def _exact_json(request: Request) -> Any:
     if not isinstance(request, ExactRequest):
         # a router without route_class=ExactRoute: its body was read with floats, a fault of ours
         raise RuntimeError(f"{request.url.path} is not served by an ExactRoute")
-    return await request.json()
+    try:
+        return await request.json()
+    except ValueError as err:
+        # FastAPI parses only JSON bodies itself: an empty or non-JSON body is read first here
+        raise RequestValidationError([{"type": "json_invalid", "loc": ("body",),
+                                       "msg": f"JSON decode error: {err}", "input": None}]) from None
 
 
 SettingsDep = Annotated[Settings, Depends(_settings)]

@@ -124,13 +124,18 @@ def to_fraction(value: Any, limits: ParseLimits | None = None) -> Fraction:
 
     :func:`cad.rationals.read_number` within ``limits`` (default: the request's), number text at
     most MAX_NUMBER_TEXT long; a JSON number is read from its literal, an int within the digit
-    limits like any literal. Raises ParseLimitError beyond the limits, InvalidInputError (a
-    NumberError, a FormulaSyntaxError, or "empty number" for blank text) for anything else.
+    limits like any literal. Raises ParseLimitError beyond the limits, FormulaSyntaxError for text
+    that is no number, and InvalidInputError (a NumberError, or "empty number" for blank text) for
+    anything else: all client errors.
     """
     lim = limits if limits is not None else request_limits()
     if isinstance(value, JsonNumber):
         value = value.text
     elif isinstance(value, int) and not isinstance(value, bool):
+        if value.bit_length() > lim.max_number_bits:  # refused before str(), which fails past 4300 digits
+            raise ParseLimitError("max_number_bits", lim.max_number_bits, value.bit_length(),
+                                  f"an integer of {value.bit_length()} bits exceeds the limit of "
+                                  f"{lim.max_number_bits}")
         value = str(value)
     try:
         return read_number(value, lim, max_length=MAX_NUMBER_TEXT)

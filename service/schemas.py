@@ -50,7 +50,7 @@ class ErrorResponse(BaseModel):
 # ---------------------------------------------------------------------------- QE
 # What the service changes in the engine's options (cad.qe.QeOptions): a budget is never unlimited here
 # (absent, it is the settings' cap), so its description says so, and it gets a sanity bound. The caps
-# themselves are applied in one place, service.problems.capped_budgets.
+# themselves are applied in one place, service.problems.time_budget() and cell_budget().
 SERVICE_OPTION_LIMITS: dict[str, dict[str, Any]] = {
     "time_budget": {"le": 86_400, "note": "At most FLATCAD_TIME_BUDGET, which is also the default."},
     "cell_budget": {"le": 10**9, "note": "At most FLATCAD_CELL_BUDGET, which is also the default."},
@@ -452,7 +452,7 @@ class FeasibleSetRequest(TrajectoryBase):
         "auto", description="\"auto\": the exact set when it is found within half the time budget, else "
         "certified boxes in the rest (\"exact\": false, with the reason the exact route stopped); "
         "\"cad\": exact only; \"boxes\": certified box approximation only.")
-    box: dict[Name, list[ExactNumber]] | None = Field(
+    box: dict[Name, Annotated[list[ExactNumber], Field(min_length=2, max_length=2)]] | None = Field(
         None, description="For boxes (method boxes, or auto's fallback): bounds [lo, hi] of every control point "
         "(also from flat_outputs bounds; auto takes the tightest box the linear relations imply where none is given).")
     limits: BoxLimitsIn | None = Field(None, description="Limits of the certified boxes.")

@@ -235,13 +235,18 @@ def test_service_errors() -> None:
         ({}, "expected a number or a string holding an exact number, got dict"),
     ]
     for value, message in cases:
-        with pytest.raises(ValueError) as info:
+        # a client error, never a plain ValueError (the service answers those with a 500)
+        with pytest.raises(InvalidInputError) as info:
             to_fraction(value, LIMITS)
         assert str(info.value) == message
     with pytest.raises(ParseLimitError):
         to_fraction("1e1001", LIMITS)
+    # regression: an int past Python's 4300-digit str() limit raised a plain ValueError
+    with pytest.raises(ParseLimitError) as limit:
+        to_fraction(10**5000, LIMITS)
+    assert limit.value.limit == "max_number_bits"
     # regression: positions used to count in the stripped text, not in the text the client sent
-    with pytest.raises(ValueError, match="at position 4"):
+    with pytest.raises(FormulaSyntaxError, match="at position 4"):
         to_fraction("  1+*2", LIMITS)
 
 

@@ -162,3 +162,26 @@ def test_no_redirect_reflects_the_host_header(client: TestClient) -> None:
         r = client.get(path, headers={"host": "attacker.example"}, follow_redirects=False)
         assert r.status_code == 404, (path, r.status_code)
         assert "location" not in r.headers and "attacker" not in r.text
+
+
+@pytest.mark.parametrize("path", ["/v1/trajectories/check", "/v1/trajectories/feasible-set",
+                                  "/v1/trajectories/plot"])
+@pytest.mark.parametrize("body, content_type", [(b"", "application/json"), (b"{bad", "text/plain"),
+                                                (b"\xff\xfe", "application/octet-stream")])
+def test_an_empty_or_non_json_body_is_a_422(client: TestClient, path: str, body: bytes, content_type: str) -> None:
+    # regression: the exact-number body dependency let JSONDecodeError escape as a 500 when FastAPI
+    # had not parsed the body itself (empty, or not declared JSON)
+    resp = client.post(path, content=body, headers={"content-type": content_type})
+    assert resp.status_code == 422, resp.text
+    assert error_of(resp)["code"] == "validation_error"
+
+
+def test_a_feasible_set_box_that_is_not_a_pair_is_a_422(client: TestClient) -> None:
+    # regression: a box entry of three numbers reached the planner's unpacking and became a 500
+    body = {"model": "double_integrator", "horizon": "2", "method": "boxes",
+            "flat_outputs": {"y": {"degree": 4, "initial": ["0", "0"], "final": ["1", "0"]}},
+            "constraints": [{"signal": "u", "lower": "-3", "upper": "3"}], "keep": ["y_2"],
+            "box": {"y_2": [0, 1, 2]}}
+    resp = client.post("/v1/trajectories/feasible-set", json=body)
+    assert resp.status_code == 422, resp.text
+    assert [e["loc"] for e in error_of(resp)["detail"]["errors"]] == [["body", "box", "y_2"]]
