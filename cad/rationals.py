@@ -28,7 +28,20 @@ __all__ = ["NumberError", "fraction_text", "read_number"]
 
 def fraction_text(q: Fraction | int) -> str:
     """The canonical exact text of a rational: ``-2`` for an integer, else ``-3/7`` (lowest terms, sign in front)."""
-    return str(q.numerator) if q.denominator == 1 else f"{q.numerator}/{q.denominator}"
+    num = _decimal(q.numerator)
+    return num if q.denominator == 1 else f"{num}/{_decimal(q.denominator)}"
+
+
+def _decimal(n: int) -> str:
+    """n in decimal, also past Python's str() limit on digits (which guards parsing, not our results)."""
+    try:
+        return str(n)
+    except ValueError:
+        if n < 0:
+            return "-" + _decimal(-n)
+        half = max(1, int(n.bit_length() * 0.30103) // 2)  # about half the digits
+        high, low = divmod(n, 10**half)
+        return _decimal(high) + _decimal(low).rjust(half, "0")
 
 
 def read_number(value: object, limits: ParseLimits | None = None, *, max_length: int | None = None) -> Fraction:

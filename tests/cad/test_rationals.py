@@ -257,3 +257,18 @@ def test_no_other_copy_of_the_printer() -> None:
             if path.name != "rationals.py" and "numerator}/{" in path.read_text():
                 copies.append(str(path.relative_to(ROOT)))
     assert copies == []
+
+
+@pytest.mark.parametrize("q", [Fraction(10**5000), Fraction(-(3**12000) - 1, 7), Fraction(1, 2**20000 + 1)])
+def test_results_past_pythons_digit_limit_are_printed(q: Fraction) -> None:
+    # regression: fraction_text used str(), which refuses integers over 4300 digits, so a large exact
+    # result (a control point 1e400 in a check request) became a 500 when printed
+    import sys
+
+    text = fraction_text(q)
+    old = sys.get_int_max_str_digits()
+    sys.set_int_max_str_digits(0)
+    try:
+        assert Fraction(text) == q
+    finally:
+        sys.set_int_max_str_digits(old)
