@@ -14,12 +14,12 @@ from dataclasses import asdict, dataclass, field
 from fractions import Fraction
 from typing import Any, Callable, Mapping, Sequence
 
-from .algebraic import Coordinate, coord_text
 from .approx import approx_float
 from .cells import coerce_point, exact_number
 from .cells import contains as cells_contain
 from .cells import contains_float as cells_contain_float
 from .errors import BudgetExceededError, InvalidInputError, NotSupportedError
+from .evaluation import build_tree
 from .flintbridge import (
     canonical,
     coefficients_in,
@@ -45,9 +45,10 @@ from .formula import (
     parse_formula,
     to_text,
 )
-from .lifting import Cell, InvalidProjection, Lifter, RootInfo
+from .lifting import Cell, InvalidProjection, Lifter
 from .options import Projection, QeOptions
 from .ordering import brown_order, sotd_order
+from .output import Describer, output_cells, sample_entry, unbounded
 from .poly import Poly
 from .polyhedra import Polyhedron, linear_conjunction
 from .preprocess import prenex, simplify, to_nnf
@@ -262,13 +263,13 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     t_lift = time.monotonic()
     root = Cell(0, None, None, "root")
     try:
-        _build(root, matrix, atom_data, lifter, quant, len(order), nfree, open_set)
+        build_tree(root, matrix, atom_data, lifter, quant, len(order), nfree, open_set)
         if nfree and opts.solution_formula and len(lifter.skipped) <= 400:
             # sections skipped by the open-set rule are false, but their sign vectors are
             # needed for a short formula: lift them now (they stay false)
             for sk in lifter.skipped:
                 sk.truth = None
-                _build(sk, matrix, atom_data, lifter, quant, len(order), nfree, False)
+                build_tree(sk, matrix, atom_data, lifter, quant, len(order), nfree, False)
     except InvalidProjection as e:
         # a reduced projection is only valid where its hypotheses hold: start again without it
         again = QeOptions(**{**asdict(opts), **e.fallback})
@@ -287,8 +288,8 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         return _constant_result(bool(root.truth), free_order, params, input_text, stats, t0), []
 
     t_out = time.monotonic()
-    describe = _Describer(pset, order)
-    cells = _output_cells(root, nfree, describe, opts.merge, free_order)
+    describe = Describer(pset, order)
+    cells = output_cells(root, nfree, describe, opts.merge, free_order)
     stats["seconds_cells"] = round(time.monotonic() - t_out, 6)
     formula_text: str | None = None
     status = "not requested"
@@ -504,327 +505,9 @@ def _constant_result(truth: bool, free_order: list[str], params: list[str], text
     cells = []
     if truth:
         cells = [{"dimension": len(free_order),
-                  "conditions": [_unbounded(v) for v in free_order],
+                  "conditions": [unbounded(v) for v in free_order],
                   "sample": [{"var": v, "exact": "0", "approx": 0.0} for v in free_order]}]
     return QeResult(free_order, params, None, cells, "true" if truth else "false", "exact", stats, text)
-
-
-def _unbounded(v: str) -> dict:
-    return {"var": v, "lower": None, "upper": None, "lower_closed": False, "upper_closed": False}
-
-
-# ---------------------------------------------------------------------------- partial CAD
-def _eval3(f: Formula, signs_of: Callable[[int], int | None]) -> bool | None:
-    """Three-valued truth of an NNF formula from the atom signs known so far."""
-    if isinstance(f, Rel):
-        s = signs_of(id(f))
-        return None if s is None else f.holds(s)
-    if isinstance(f, Const):
-        return f.value
-    if isinstance(f, And):
-        unknown = False
-        for a in f.args:
-            v = _eval3(a, signs_of)
-            if v is False:
-                return False
-            if v is None:
-                unknown = True
-        return None if unknown else True
-    if isinstance(f, Or):
-        unknown = False
-        for a in f.args:
-            v = _eval3(a, signs_of)
-            if v is True:
-                return True
-            if v is None:
-                unknown = True
-        return None if unknown else False
-    raise TypeError(f"unexpected node {type(f).__name__} in the matrix")
-
-
-def _build(cell: Cell, matrix: Formula, atom_data: dict, lifter: Lifter, quant: list, n: int, nfree: int,
-           open_set: bool = False) -> bool:
-    path = cell.path()
-    j = cell.level
-
-    def sign_of(aid: int) -> int | None:
-        sgn, items = atom_data[aid]
-        s = sgn
-        unknown = False
-        for lvl, fid, e in items:
-            if lvl > j:
-                unknown = True
-                continue
-            v = path[lvl - 1].signs[fid]
-            if v == 0:
-                return 0
-            if v < 0 and e % 2:
-                s = -s
-        return None if unknown else s
-
-    t = _eval3(matrix, sign_of)
-    if t is not None:
-        cell.truth = t
-        return t
-    if j == n:
-        raise AssertionError("formula undecided at a full-dimensional sample point")
-    q = quant[j + 1]
-    if j + 1 == n:
-        # leaves: evaluate from the signs and build only the true cells
-        def keep(signs: list[int], kind: str) -> bool:
-            def leaf_sign(aid: int) -> int | None:
-                sgn, items = atom_data[aid]
-                s = sgn
-                for lvl, fid, e in items:
-                    v = signs[fid] if lvl == n else path[lvl - 1].signs[fid]
-                    if v == 0:
-                        return 0
-                    if v < 0 and e % 2:
-                        s = -s
-                return s
-
-            t = _eval3(matrix, leaf_sign)
-            assert t is not None
-            return t
-
-        if q == "forall":
-            got = lifter.lift(cell, keep, stop_at_false=True)
-            res = got is not None
-            cell.children = None
-        else:
-            got = lifter.lift(cell, keep, stop_at_true=(q == "exists"), need_coordinates=j < nfree)
-            assert got is not None
-            res = bool(got)
-            cell.children = got if j < nfree else None
-        cell.truth = res
-        return res
-    children = lifter.lift(cell)
-    assert children is not None
-    cell.children = children
-
-    def build(ch: Cell) -> bool:
-        return _build(ch, matrix, atom_data, lifter, quant, n, nfree, open_set)
-
-    if q == "exists":
-        # over an open set a true section has true neighbouring sectors: sectors suffice
-        order_ = [c for c in children if c.kind == "sector"] if open_set else children
-        res = any(build(ch) for ch in order_)
-    elif q == "forall":
-        res = all(build(ch) for ch in children)
-    else:
-        res = False
-        for ch in children:
-            if ch.kind == "sector" and build(ch):
-                res = True
-        for i, ch in enumerate(children):
-            if ch.kind != "section":
-                continue
-            if open_set and not (children[i - 1].truth and children[i + 1].truth):
-                # a point of an open set has a neighbourhood inside it, which meets both neighbours
-                ch.truth = False
-                lifter.skipped.append(ch)
-                continue
-            if build(ch):
-                res = True
-    if j >= nfree:
-        cell.children = None  # quantified stacks are not part of the answer: free the memory
-    cell.truth = res
-    return res
-
-
-# ---------------------------------------------------------------------------- output cells
-class _Describer:
-    """Texts of projection factors (and of the derivatives used at nullified points)."""
-
-    def __init__(self, pset: ProjectionSet, order: list[str]):
-        self.pset = pset
-        self.order = order
-        self._cache: dict[tuple, str] = {}
-
-    def text(self, level: int, fid: int, nu: tuple[int, ...] = ()) -> str:
-        key = (level, fid, nu)
-        if key not in self._cache:
-            p = self.pset.levels[level][fid].poly
-            names = p.context().names()
-            for i, k in enumerate(nu):
-                for _ in range(k):
-                    p = p.derivative(names[i])
-            self._cache[key] = str(from_flint(p))
-        return self._cache[key]
-
-    def bound(self, level: int, info: RootInfo) -> tuple[frozenset, float | None]:
-        cands = {(self.text(level, fid), idx) for fid, idx in info.describers}
-        if not cands:
-            cands = {(self.text(level, fid, nu), idx) for fid, idx, nu in info.nullified_describers}
-        return frozenset(cands), approx_float(info.value)
-
-
-def _pick(cands: frozenset) -> tuple[str, int]:
-    return min(cands, key=lambda c: (len(c[0]), c[0], c[1]))
-
-
-class _Piece:
-    """A run of consecutive true cells of one stack with the same description above them."""
-
-    __slots__ = ("kind", "lower", "upper", "lower_closed", "upper_closed", "equals", "sub", "sample_cell",
-                 "first", "last", "dimension")
-
-    def __init__(self) -> None:
-        self.kind = "interval"
-        self.lower: tuple[frozenset, float | None] | None = None
-        self.upper: tuple[frozenset, float | None] | None = None
-        self.lower_closed = False
-        self.upper_closed = False
-        self.equals: tuple[frozenset, float | None] | None = None
-        self.sub: list[_Piece] | None = None  # None: every value of the later variables
-        self.sample_cell: Cell | None = None
-        self.first = 0
-        self.last = 0
-        self.dimension = 0
-
-
-def _pieces(cell: Cell, nfree: int, describe: _Describer, merge: bool) -> list[_Piece] | None:
-    """Description of the true part over ``cell`` (None means: all of the cylinder)."""
-    if cell.children is None or cell.level >= nfree:
-        return None
-    out: list[_Piece] = []
-    k = cell.level + 1
-    for ch in cell.children:
-        if not ch.truth:
-            continue
-        sub = _pieces(ch, nfree, describe, merge)
-        p = _Piece()
-        p.first = p.last = ch.position
-        p.sample_cell = ch
-        p.sub = sub
-        p.dimension = (1 if ch.kind == "sector" else 0) + _sub_dimension(sub, nfree - k)
-        if ch.kind == "section":
-            assert ch.root is not None
-            b = describe.bound(k, ch.root)
-            p.kind = "equals"
-            p.equals = b
-        else:
-            p.lower = describe.bound(k, ch.lower) if ch.lower else None
-            p.upper = describe.bound(k, ch.upper) if ch.upper else None
-        if merge and out and out[-1].last + 1 == p.first:
-            m = _merge(out[-1], p)
-            if m is not None:
-                out[-1] = m
-                continue
-        out.append(p)
-    return out
-
-
-def _sub_dimension(sub: list[_Piece] | None, remaining: int) -> int:
-    if sub is None:
-        return remaining
-    return max((p.dimension for p in sub), default=0)
-
-
-def _same_sub(a: list[_Piece] | None, b: list[_Piece] | None) -> list[_Piece] | None | bool:
-    """Merged common description of two neighbouring subtrees, or False if they differ."""
-    if a is None or b is None:
-        return None if (a is None and b is None) else False
-    if len(a) != len(b):
-        return False
-    merged: list[_Piece] = []
-    for x, y in zip(a, b):
-        if x.kind != y.kind or x.lower_closed != y.lower_closed or x.upper_closed != y.upper_closed:
-            return False
-        m = _Piece()
-        m.kind = x.kind
-        m.lower_closed, m.upper_closed = x.lower_closed, x.upper_closed
-        m.first, m.last = x.first, x.last
-        m.dimension = max(x.dimension, y.dimension)
-        m.sample_cell = x.sample_cell if x.dimension >= y.dimension else y.sample_cell
-        for attr in ("lower", "upper", "equals"):
-            u, v = getattr(x, attr), getattr(y, attr)
-            if (u is None) != (v is None):
-                return False
-            if u is not None:
-                inter = u[0] & v[0]
-                if not inter:
-                    return False
-                setattr(m, attr, (inter, u[1]))
-        sub = _same_sub(x.sub, y.sub)
-        if sub is False:
-            return False
-        m.sub = sub  # type: ignore[assignment]
-        merged.append(m)
-    return merged
-
-
-def _merge(a: _Piece, b: _Piece) -> _Piece | None:
-    sub = _same_sub(a.sub, b.sub)
-    if sub is False:
-        return None
-    m = _Piece()
-    m.kind = "interval"
-    # lower end from a, upper end from b
-    if a.kind == "equals":
-        m.lower, m.lower_closed = a.equals, True
-    else:
-        m.lower, m.lower_closed = a.lower, a.lower_closed
-    if b.kind == "equals":
-        m.upper, m.upper_closed = b.equals, True
-    else:
-        m.upper, m.upper_closed = b.upper, b.upper_closed
-    m.sub = sub  # type: ignore[assignment]
-    m.first, m.last = a.first, b.last
-    m.dimension = max(a.dimension, b.dimension)
-    m.sample_cell = a.sample_cell if a.dimension >= b.dimension else b.sample_cell
-    return m
-
-
-def _bound_json(b: tuple[frozenset, float | None] | None) -> dict | None:
-    if b is None:
-        return None
-    poly, idx = _pick(b[0])
-    return {"poly": poly, "index": idx, "approx": b[1]}
-
-
-def _output_cells(root: Cell, nfree: int, describe: _Describer, merge: bool, names: list[str]) -> list[dict]:
-    if root.children is None:
-        if root.truth:
-            return [{"dimension": nfree, "conditions": [_unbounded(v) for v in names],
-                     "sample": [{"var": v, "exact": "0", "approx": 0.0} for v in names]}]
-        return []
-    top = _pieces(root, nfree, describe, merge) or []
-    out: list[dict] = []
-
-    def walk(pieces: list[_Piece], conds: list[dict]) -> None:
-        for p in pieces:
-            lvl = len(conds)
-            v = names[lvl]
-            c: dict[str, Any]
-            if p.kind == "equals":
-                c = {"var": v, "equals": _bound_json(p.equals)}
-            else:
-                c = {"var": v, "lower": _bound_json(p.lower), "upper": _bound_json(p.upper),
-                     "lower_closed": p.lower_closed, "upper_closed": p.upper_closed}
-            here = conds + [c]
-            if p.sub is None:
-                full = here + [_unbounded(w) for w in names[lvl + 1:]]
-                assert p.sample_cell is not None
-                coords = p.sample_cell.coords()
-                sample = [_sample_entry(names[i], coords[i]) for i in range(len(coords))]
-                sample += [{"var": w, "exact": "0", "approx": 0.0} for w in names[len(coords):]]
-                dim = sum(1 for c in full if c.get("equals") is None)
-                out.append({"dimension": dim, "conditions": full, "sample": sample})
-            else:
-                walk(p.sub, here)
-
-    walk(top, [])
-    return out
-
-
-def _sample_entry(v: str, c: Coordinate) -> dict:
-    from .leaves import KRoot, coordinate_of
-
-    if isinstance(c, KRoot):  # a leaf section's root over Q(theta), kept lazily
-        assert c.K is not None
-        c = coordinate_of(c.K, c)
-    return {"var": v, "exact": coord_text(c), "approx": approx_float(c)}
 
 
 # ---------------------------------------------------------------------------- instantiation
@@ -911,7 +594,7 @@ def _instantiated_sample(conds: list[dict], point: Mapping[str, Fraction], names
                 sample.append({"var": v, "exact": None, "approx": None})
                 continue
             cond["equals"]["approx"] = approx_float(r)  # the bound at this cell's own sample point
-            sample.append(_sample_entry(v, r))
+            sample.append(sample_entry(v, r))
             if isinstance(r, Fraction):
                 prefix.append((v, r))
             else:
@@ -923,7 +606,7 @@ def _instantiated_sample(conds: list[dict], point: Mapping[str, Fraction], names
             if cond.get(key) is not None:
                 cond[key]["approx"] = None if val is None else approx_float(val)
         x = between(lo, hi)
-        sample.append(_sample_entry(v, x))
+        sample.append(sample_entry(v, x))
         prefix.append((v, x))
     return sample
 
