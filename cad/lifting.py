@@ -33,7 +33,8 @@ from .algebraic import (
     kpoly_trim,
     real_roots,
 )
-from .errors import BudgetExceededError, CannotDecideError
+from .budget import Budget
+from .errors import CannotDecideError
 from .flintbridge import (
     arb_sign,
     coefficients_in,
@@ -362,10 +363,9 @@ class NotWellOriented(InvalidProjection):
 class Lifter:
     """Builds stacks over cells for the projection set ``pset``."""
 
-    def __init__(self, pset: ProjectionSet, deadline: float | None, cell_budget: int | None,
+    def __init__(self, pset: ProjectionSet, budget: Budget | None = None,
                  sections: bool = True, progress: Callable[[dict], None] | None = None,
-                 time_budget: float | None = None, well_oriented: bool = False,
-                 box: BoxPruner | None = None):
+                 well_oriented: bool = False, box: BoxPruner | None = None):
         self.pset = pset
         # McCallum's projection (reduced to leading coefficients) is in use: check its hypotheses
         self.well_oriented = well_oriented
@@ -374,13 +374,10 @@ class Lifter:
         # there need not be valid (see BoxPruner): the checks are skipped for samples outside it
         self.box = box
         self.names = pset.ctx.names()
-        self.deadline = deadline
-        self.cell_budget = cell_budget
+        self.budget = budget if budget is not None else Budget()
         self.sections = sections
-        self.cells = 0
         self.skipped: list[Cell] = []  # sections decided false by the open-set rule, not lifted
         self.record_false = True
-        self.time_budget = time_budget
         self.progress = progress
         self._last_progress = time.monotonic()
         self._root_cache: dict[tuple, Coordinate] = {}
@@ -432,24 +429,22 @@ class Lifter:
             d = self._floors[key] = invariance_degrees(coefficients_in(fac.poly, k - 1), may_vanish_on(self.box))[-1]
         return d
 
+    @property
+    def cells(self) -> int:
+        """Cells built so far (counted against the budget's cell budget)."""
+        return self.budget.cells
+
     def _tick(self, level: int) -> None:
-        self.cells += 1
-        if self.cell_budget is not None and self.cells > self.cell_budget:
-            raise BudgetExceededError("cell_budget", self.cell_budget,
-                                      f"cell_budget of {self.cell_budget} cells exceeded")
-        now = time.monotonic()
-        if self.deadline is not None and now > self.deadline:
-            raise BudgetExceededError("time_budget", self.time_budget or 0.0,
-                                      f"time_budget of {self.time_budget} s exceeded during lifting")
-        if self.progress and now - self._last_progress > 0.5:
-            self._last_progress = now
-            self.progress({"phase": "lifting", "level": level, "cells": self.cells})
+        self.budget.count_cell()
+        if self.progress:
+            now = time.monotonic()
+            if now - self._last_progress > 0.5:
+                self._last_progress = now
+                self.progress({"phase": "lifting", "level": level, "cells": self.cells})
 
     def check_deadline(self) -> None:
         """Raise when the time budget is spent (for long steps inside one stack)."""
-        if self.deadline is not None and time.monotonic() > self.deadline:
-            raise BudgetExceededError("time_budget", self.time_budget or 0.0,
-                                      f"time_budget of {self.time_budget} s exceeded during lifting")
+        self.budget.check("lifting")
 
     def _settle(self, stack: list[Cell], cell: Cell, verdict: bool | None, signs: list[int],
                 make: Callable[[], Cell], stop_at_true: bool, stop_at_false: bool) -> str | None:

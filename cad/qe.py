@@ -15,6 +15,7 @@ from fractions import Fraction
 from typing import Any, Callable, Mapping, Sequence
 
 from .approx import approx_float
+from .budget import Budget
 from .cells import coerce_point, exact_number
 from .cells import contains as cells_contain
 from .cells import contains_float as cells_contain_float
@@ -162,7 +163,8 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     """One decomposition, with the polynomials ``extra`` added to the projection set; also returns
     the free-variable projection factors as (level, polynomial)."""
     t0 = time.monotonic()
-    deadline = None if opts.time_budget is None else t0 + float(opts.time_budget)
+    budget = Budget(opts.time_budget, opts.cell_budget, start=t0)
+    deadline = budget.deadline
     if opts.projection not in (*OPERATORS, "auto"):
         raise InvalidInputError(f"projection must be one of {[*OPERATORS, 'auto']}", opts.projection)
     f = parse_formula(formula) if isinstance(formula, str) else formula
@@ -218,7 +220,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     lin = linear_conjunction(matrix, quant_kinds) if opts.simplify else None
     if lin is not None:
         return _polyhedral_result(lin, order, nfree, free_order, params, input_text, stats, t0,
-                                  _deadline_check(deadline, opts.time_budget, "the polyhedral projection")), []
+                                  budget.checker("the polyhedral projection")), []
 
     ctx = make_context(order)
     t_proj = time.monotonic()
@@ -229,7 +231,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     for op in operators:
         if needless is not None:
             needless.dropped = 0
-        projections.append(_projected(matrix, order, nfree, quant_kinds, ctx, extra, op, opts, stats, deadline,
+        projections.append(_projected(matrix, order, nfree, quant_kinds, ctx, extra, op, opts, stats, budget,
                                       progress, needless))
         pruned_in_box.append(needless.dropped if needless is not None else 0)
     chosen = 0
@@ -255,8 +257,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     open_set = all(r.op in ("<", ">", "!=") for r in _atoms(matrix)) and all(k == "exists" for k in quant_kinds)
     stats["open_set"] = open_set
     quant = [None] * (nfree + 1) + [kind for kind, vs in blocks for _ in vs]  # quant[level]
-    lifter = Lifter(pset, deadline, opts.cell_budget, sections=not opts.full_dimensional_only,
-                    progress=progress, time_budget=opts.time_budget,
+    lifter = Lifter(pset, budget, sections=not opts.full_dimensional_only, progress=progress,
                     well_oriented=operator == "mccallum", box=needless)
     if constraint is not None:
         lifter.constraint = (len(order), constraint[2])
@@ -273,8 +274,8 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     except InvalidProjection as e:
         # a reduced projection is only valid where its hypotheses hold: start again without it
         again = QeOptions(**{**asdict(opts), **e.fallback})
-        if deadline is not None:
-            again.time_budget = max(0.0, deadline - time.monotonic())
+        if budget.deadline is not None:
+            again.time_budget = budget.remaining()
         res, factors = _solve(formula, variables, parameters, again, progress, extra)
         note = f"{e}; recomputed with " + ", ".join(f"{k}={v!r}" for k, v in e.fallback.items())
         res.stats.setdefault("recomputed", []).insert(0, note)
@@ -297,7 +298,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         t_f = time.monotonic()
         if progress:
             progress({"phase": "formula", "level": nfree, "cells": lifter.cells})
-        check = _deadline_check(deadline, opts.time_budget, "the solution formula")
+        check = budget.checker("the solution formula")
         formula_text, status = solution_formula(root, pset, nfree, describe.text, check)
         if opts.full_dimensional_only and formula_text is not None:
             status = "exact on the full-dimensional cells only (full_dimensional_only)"
@@ -312,7 +313,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
 
 
 def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[str], ctx: Any,
-               extra: tuple[Poly, ...], operator: str, opts: QeOptions, stats: dict, deadline: float | None,
+               extra: tuple[Poly, ...], operator: str, opts: QeOptions, stats: dict, budget: Budget,
                progress: Callable[[dict], None] | None, needless: BoxPruner | None
                ) -> tuple[ProjectionSet, dict, Any]:
     """The projection set of the matrix's factors under ``operator``, the atoms' factor ids, and
@@ -337,7 +338,7 @@ def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[
     pair_filter = None
     discriminant_filter = None
     if opts.equational_constraints and len(order) > max(nfree, 1) and quant_kinds[-1] == "exists":
-        constraint = _equational_constraint(matrix, order, ctx, pset, deadline)
+        constraint = _equational_constraint(matrix, order, ctx, pset, budget.deadline)
     if isinstance(constraint, str):
         stats["equational_constraint"] = constraint
         constraint = None
@@ -353,7 +354,7 @@ def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[
 
         def discriminant_filter(level: int, f: Any) -> bool:
             return level != n_top or str(f) in keys
-    project(pset, deadline, progress, check=_deadline_check(deadline, opts.time_budget), pair_filter=pair_filter,
+    project(pset, budget.deadline, progress, check=budget.checker("projection"), pair_filter=pair_filter,
             discriminant_filter=discriminant_filter, needless=needless, operator=operator)
     return pset, atom_data, constraint
 
@@ -483,18 +484,6 @@ def prune_level_one(pset: ProjectionSet, bounds: tuple[Fraction | None, Fraction
     for fac in kept:
         pset.index[str(fac.poly)] = (1, fac.id)
     return dropped
-
-
-def _deadline_check(deadline: float | None, budget: float | None, phase: str = "projection"
-                    ) -> Callable[[], None]:
-    from .errors import BudgetExceededError
-
-    def check() -> None:
-        if deadline is not None and time.monotonic() > deadline:
-            raise BudgetExceededError("time_budget", budget or 0.0,
-                                      f"time_budget of {budget} s exceeded during {phase}")
-
-    return check
 
 
 def _constant_result(truth: bool, free_order: list[str], params: list[str], text: str, stats: dict,

@@ -1,0 +1,42 @@
+"""The one budget of a computation: deadline and cell count."""
+
+from __future__ import annotations
+
+import pytest
+
+from cad.budget import Budget
+from cad.errors import BudgetExceededError
+from cad.qe import qe
+
+
+def test_no_budget_never_raises():
+    b = Budget()
+    for _ in range(1000):
+        b.count_cell()
+    b.check("anything")
+    assert b.remaining() is None and b.cells == 1000
+
+
+def test_a_spent_time_budget_names_the_phase():
+    b = Budget(time_budget=0.0, start=0.0)  # a deadline long past, whatever the clock
+    with pytest.raises(BudgetExceededError, match="during the solution formula") as info:
+        b.checker("the solution formula")()
+    assert info.value.limit == "time_budget" and b.remaining() == 0.0
+
+
+def test_the_cell_budget_counts_cells():
+    b = Budget(cell_budget=3)
+    for _ in range(3):
+        b.count_cell()
+    with pytest.raises(BudgetExceededError, match="cell_budget of 3 cells"):
+        b.count_cell()
+
+
+def test_qe_counts_its_cells_against_the_budget():
+    # the lifter's count is the budget's: the cells of an unlimited run, then one fewer is refused
+    free = qe("x^2 + y^2 < 1 and y > x^3", variables=["x", "y"])
+    built = free.stats["cells_built"]
+    assert qe("x^2 + y^2 < 1 and y > x^3", variables=["x", "y"],
+              options={"cell_budget": built}).stats["cells_built"] == built
+    with pytest.raises(BudgetExceededError):
+        qe("x^2 + y^2 < 1 and y > x^3", variables=["x", "y"], options={"cell_budget": built - 1})
