@@ -25,29 +25,22 @@ def eval3(f: Formula, signs_of: Callable[[int], int | None]) -> bool | None:
         return None if s is None else f.holds(s)
     if isinstance(f, Const):
         return f.value
-    if isinstance(f, And):
+    if isinstance(f, (And, Or)):
+        decisive = isinstance(f, Or)  # one true argument decides a disjunction, one false a conjunction
         unknown = False
         for a in f.args:
             v = eval3(a, signs_of)
-            if v is False:
-                return False
+            if v is decisive:
+                return decisive
             if v is None:
                 unknown = True
-        return None if unknown else True
-    if isinstance(f, Or):
-        unknown = False
-        for a in f.args:
-            v = eval3(a, signs_of)
-            if v is True:
-                return True
-            if v is None:
-                unknown = True
-        return None if unknown else False
+        return None if unknown else not decisive
     raise TypeError(f"unexpected node {type(f).__name__} in the matrix")
 
 
 def build_tree(cell: Cell, matrix: Formula, atom_data: dict, lifter: Lifter, quant: list, n: int, nfree: int,
-           open_set: bool = False) -> bool:
+               open_set: bool = False) -> bool:
+    """Decide ``cell`` (its truth, set on it), lifting its stack only while the formula is undecided."""
     path = cell.path()
     j = cell.level
 
