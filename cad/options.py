@@ -26,9 +26,9 @@ class QeOptions:
 
     This is the one declaration of the options: the service builds its request schema (types,
     defaults, descriptions, bounds) and its cache key (the ``answer`` options) from these fields,
-    and the Python API passes them through, so an option added here reaches the HTTP API and the
-    Python API (the command line declares its own flags, for a subset). A budget of None is no limit;
-    the bounds in the metadata are enforced by the service's schema, not here.
+    the Python API passes them through and ``flatcad qe`` makes a flag of each, so an option added
+    here reaches all three. A budget of None is no limit; the bounds in the metadata are enforced by
+    the service's schema, not here.
     """
 
     time_budget: float | None = _option(None, "Seconds of wall-clock time for this computation.",

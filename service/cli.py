@@ -94,9 +94,47 @@ def _serve(args: argparse.Namespace) -> int:
 def _qe(args: argparse.Namespace) -> Any:
     from models.api import qe
 
+    options = {name: getattr(args, name) for name in _option_fields() if name not in ("time_budget", "cell_budget")}
     return qe(args.formula, _names(args.variables), _names(args.parameters), time_budget=args.time_budget,
-              cell_budget=args.cell_budget, progress=_progress(args),
-              solution_formula=not args.no_formula, simplify=not args.no_simplify)
+              cell_budget=args.cell_budget, progress=_progress(args), **options)
+
+
+def _option_fields() -> dict[str, Any]:
+    """The engine's options (cad.options.QeOptions): the one declaration the flags are made from."""
+    import dataclasses
+    from typing import get_type_hints
+
+    from cad.options import QeOptions
+
+    hints = get_type_hints(QeOptions)
+    return {f.name: (f, hints[f.name]) for f in dataclasses.fields(QeOptions)}
+
+
+def _engine_options(c: argparse.ArgumentParser) -> None:
+    """A flag for every engine option but the time budget (``computing`` adds that one): ``--no-NAME``
+    for a switch that is on by default, ``--NAME`` for one that is off, ``--NAME VALUE`` otherwise."""
+    from typing import get_args
+
+    for name, (f, hint) in _option_fields().items():
+        if name == "time_budget":
+            continue
+        flag = name.replace("_", "-")
+        doc = f.metadata["doc"]
+        if hint is bool:
+            if f.default:
+                # --no-formula: the flag this command had before the options were declared once
+                aliases = ["--no-formula"] if name == "solution_formula" else []
+                c.add_argument(f"--no-{flag}", *aliases, dest=name, action="store_false", default=True,
+                               help=f"off: {doc}")
+            else:
+                c.add_argument(f"--{flag}", dest=name, action="store_true", default=False, help=doc)
+        elif get_args(hint) and all(isinstance(a, str) for a in get_args(hint)):
+            c.add_argument(f"--{flag}", dest=name, choices=list(get_args(hint)), default=f.default,
+                           help=f"{doc} (default {f.default})")
+        else:
+            kind = next((t for t in get_args(hint) or (hint,) if t in (int, float)), float)
+            c.add_argument(f"--{flag}", dest=name, type=kind, default=f.default, metavar="N",
+                           help=f"{doc} (default: no limit)" if f.default is None else doc)
 
 
 def _feasible_set(args: argparse.Namespace) -> Any:
@@ -170,9 +208,7 @@ def parser() -> argparse.ArgumentParser:
     q.add_argument("formula", help="formula in flatcad's language, e.g. 'forall x: x^2 + b*x + c > 0'")
     q.add_argument("--variables", metavar="a,b", help="free variables in CAD order, comma-separated")
     q.add_argument("--parameters", metavar="p,q", help="parameters (ordered first), comma-separated")
-    q.add_argument("--cell-budget", type=int, default=None, metavar="N", help="most CAD cells")
-    q.add_argument("--no-formula", action="store_true", help="cells only, no solution formula")
-    q.add_argument("--no-simplify", action="store_true", help="no preprocessing of the input")
+    _engine_options(q)
     q.set_defaults(run=_qe)
 
     f = computing("feasible-set", "exact feasible control points of a trajectory request "

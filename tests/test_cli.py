@@ -37,6 +37,35 @@ def test_qe_parameters_and_options(capsys: pytest.CaptureFixture[str]) -> None:
     assert out["formula"] is None
 
 
+def test_every_engine_option_is_a_flag_of_qe(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+                                             ) -> None:
+    # the flags are made from cad.options.QeOptions: each non-default value reaches the engine
+    import dataclasses
+
+    from cad.options import QeOptions
+
+    seen: list[dict[str, Any]] = []
+    real = api._options
+
+    def spy(*args: Any) -> QeOptions:
+        opts = real(*args)
+        seen.append(dataclasses.asdict(opts))
+        return opts
+
+    monkeypatch.setattr(api, "_options", spy)
+    flags = ["--time-budget", "600", "--cell-budget", "100000", "--full-dimensional-only", "--no-simplify",
+             "--no-solution-formula", "--no-merge", "--no-equational-constraints", "--projection", "lazard"]
+    status, out, _ = _run(capsys, "qe", "x^2 + y^2 < 1", "--variables", "x,y", *flags)
+    assert status == 0 and out["formula"] is None and out["stats"]["projection"] == "lazard"
+    wanted = {"time_budget": 600.0, "cell_budget": 100000, "full_dimensional_only": True, "simplify": False,
+              "solution_formula": False, "merge": False, "equational_constraints": False, "projection": "lazard"}
+    assert set(wanted) == {f.name for f in dataclasses.fields(QeOptions)}  # a new option needs a flag here
+    assert seen == [wanted]
+    defaults = dataclasses.asdict(QeOptions())
+    for name in wanted:
+        assert cli.parser().parse_args(["qe", "x > 0"]).__dict__[name] == defaults[name]
+
+
 def test_errors_go_to_stderr_with_status_1(capsys: pytest.CaptureFixture[str]) -> None:
     status, out, err = _run(capsys, "qe", "0 < 3*a1 <")
     assert status == 1 and out is None
