@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import re
-import time
+import tracemalloc
 from decimal import Decimal
 from fractions import Fraction
 from math import gcd
@@ -137,13 +137,19 @@ def test_text_that_is_no_number_is_a_syntax_error_placed_in_the_text_as_given(te
     ("1/" + "3" * 3900, "max_number_bits"),  # the denominator of a quotient is a literal too
     ("(((9^99)^99)^99)", "max_number_bits"),
 ])
-def test_limits_refuse_oversized_literals_fast(text: str, limit: str) -> None:
-    start = time.perf_counter()
-    with pytest.raises(ParseLimitError) as info:
-        read_number(text, LIMITS)
+def test_limits_refuse_oversized_literals_before_the_arithmetic(text: str, limit: str) -> None:
+    # refused before the big-number arithmetic: unbounded, some of these take minutes or all memory, so
+    # the memory the refusal allocates is bounded far below any of those numbers (the time it takes is
+    # measured in benchmarks/parse_limits_bench.py, not here)
+    tracemalloc.start()
+    try:
+        with pytest.raises(ParseLimitError) as info:
+            read_number(text, LIMITS)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
     assert info.value.limit == limit
-    # refused before the big-number arithmetic: unbounded, some of these take minutes or all memory
-    assert time.perf_counter() - start < 0.5
+    assert peak < 1_000_000
 
 
 def test_limits_in_force_apply_and_given_limits_win() -> None:
@@ -157,13 +163,18 @@ def test_limits_in_force_apply_and_given_limits_win() -> None:
             read_number(1e300)  # a float is read as the literal of its repr, within the same limits
 
 
-def test_long_text_is_refused_unread() -> None:
+def test_long_text_is_refused_unread(monkeypatch: pytest.MonkeyPatch) -> None:
+    import cad.formula
+
+    def unread(*args: object) -> None:
+        raise AssertionError("the text was parsed")
+
     text = "1" * 10_000_000
-    start = time.perf_counter()
-    with pytest.raises(NumberError) as info:
-        read_number(text, LIMITS, max_length=MAX_NUMBER_TEXT)
+    with monkeypatch.context() as m:
+        m.setattr(cad.formula, "parse_number_text", unread)
+        with pytest.raises(NumberError) as info:
+            read_number(text, LIMITS, max_length=MAX_NUMBER_TEXT)
     assert info.value.kind == "too_long" and str(MAX_NUMBER_TEXT) in str(info.value)
-    assert time.perf_counter() - start < 0.5
     assert read_number(" " * 20_000 + "7", LIMITS, max_length=MAX_NUMBER_TEXT) == 7  # measured once stripped
 
 
