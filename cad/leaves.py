@@ -218,8 +218,9 @@ BALL_ATTEMPTS = ((64, None), (160, 2.0**-48))  # (bits of theta, root radius wan
 def ball_roots(K: NumberField, residues: list[tuple[int, KPoly]], check: Callable[[], None] | None = None
                ) -> list[KRoot] | None:
     """The distinct real roots of all residues over K, ascending, isolated from certified complex
-    root balls (Strzebonski's validated numerics), exact arithmetic only for shared roots; None
-    when a residue has a multiple root or the precision tried does not separate the roots.
+    root balls (Strzebonski's validated numerics), exact arithmetic only to match shared roots and to
+    recognise a multiple one; None when a residue has a multiple root or the precision tried does not
+    separate the roots.
 
     Each residue's coefficients are balls at theta's ball; arb's root finder certifies that each
     output ball holds exactly one root of every polynomial inside the coefficient balls, so a

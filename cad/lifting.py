@@ -493,10 +493,13 @@ class Lifter:
         rational = all(isinstance(c, Fraction) for c in coords)
         K: NumberField | None = None
         reps: list[Rep] = []
+        known: list[tuple[KPoly, tuple[int, ...]]] = []  # residues over a field, already computed
         if not rational:
             K, reps = cell.field()
             if keep is not None and K is not None:
-                leaves = self._leaves_over_field(cell, K, reps, keep, stop_at_true, stop_at_false,
+                # a leaf stack: no delineating derivatives at the top level, so these residues serve both paths
+                known = [_field_residue(fac.poly, K, reps, k) for fac in factors]
+                leaves = self._leaves_over_field(cell, K, known, keep, stop_at_true, stop_at_false,
                                                  need_coordinates)
                 if leaves is not False:
                     return leaves  # type: ignore[return-value]
@@ -528,7 +531,7 @@ class Lifter:
                 multiplicities.append(mult)
             else:
                 assert K is not None
-                KR, nu = _field_residue(fac.poly, K, reps, k)
+                KR, nu = known[fac.id] if known else _field_residue(fac.poly, K, reps, k)
                 if any(nu) and self._delineate(cell, k):
                     KR, nu = _delineating_residue(fac.poly, k, lambda d: _field_residue(d, K, reps, k))
                 residues.append(KR)
@@ -675,7 +678,7 @@ class Lifter:
             prev = nxt
         return stack
 
-    def _leaves_over_field(self, cell: Cell, K: NumberField, reps: list[Rep],
+    def _leaves_over_field(self, cell: Cell, K: NumberField, known: list[tuple[KPoly, tuple[int, ...]]],
                            keep: Callable[[list[int], str], bool], stop_at_true: bool,
                            stop_at_false: bool, need_coordinates: bool = True) -> list[Cell] | None | bool:
         """Leaf stack over a point of a number field, without norms (see leaves).
@@ -690,13 +693,8 @@ class Lifter:
 
         k = cell.level + 1
         factors = self.pset.levels[k]
-        residues: list[KPoly] = []
-        nullified: dict[int, tuple[int, ...]] = {}
-        for fac in factors:
-            R, nu = _field_residue(fac.poly, K, reps, k)
-            residues.append(R)
-            if any(nu):
-                nullified[fac.id] = nu
+        residues: list[KPoly] = [R for R, _nu in known]
+        nullified = {fac.id: nu for fac, (_R, nu) in zip(factors, known) if any(nu)}
         self._guard(k, nullified, cell, [len(R) - 1 for R in residues])
         nf = len(factors)
         roots = ball_roots(K, list(enumerate(residues)), self.check_deadline)

@@ -63,4 +63,13 @@ class QeOptions:
         return QeOptions(**dict(o))
 
 
-__all__ = ["QeOptions", "Projection"]
+def option_fields() -> dict[str, tuple[Any, Any]]:
+    """Each option's name -> (its dataclass field, with default and metadata; its type)."""
+    import dataclasses
+    from typing import get_type_hints
+
+    hints = get_type_hints(QeOptions)
+    return {f.name: (f, hints[f.name]) for f in dataclasses.fields(QeOptions)}
+
+
+__all__ = ["QeOptions", "Projection", "option_fields"]

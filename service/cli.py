@@ -92,22 +92,12 @@ def _serve(args: argparse.Namespace) -> int:
 
 
 def _qe(args: argparse.Namespace) -> Any:
+    from cad.options import option_fields
     from models.api import qe
 
-    options = {name: getattr(args, name) for name in _option_fields() if name not in ("time_budget", "cell_budget")}
+    options = {name: getattr(args, name) for name in option_fields() if name not in ("time_budget", "cell_budget")}
     return qe(args.formula, _names(args.variables), _names(args.parameters), time_budget=args.time_budget,
               cell_budget=args.cell_budget, progress=_progress(args), **options)
-
-
-def _option_fields() -> dict[str, Any]:
-    """The engine's options (cad.options.QeOptions): the one declaration the flags are made from."""
-    import dataclasses
-    from typing import get_type_hints
-
-    from cad.options import QeOptions
-
-    hints = get_type_hints(QeOptions)
-    return {f.name: (f, hints[f.name]) for f in dataclasses.fields(QeOptions)}
 
 
 def _engine_options(c: argparse.ArgumentParser) -> None:
@@ -115,7 +105,9 @@ def _engine_options(c: argparse.ArgumentParser) -> None:
     for a switch that is on by default, ``--NAME`` for one that is off, ``--NAME VALUE`` otherwise."""
     from typing import get_args
 
-    for name, (f, hint) in _option_fields().items():
+    from cad.options import option_fields
+
+    for name, (f, hint) in option_fields().items():
         if name == "time_budget":
             continue
         flag = name.replace("_", "-")

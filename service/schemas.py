@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import dataclasses
-from typing import Annotated, Any, Literal, get_type_hints
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, WrapValidator, create_model, field_validator
 
-from cad.options import QeOptions
+from cad.options import option_fields
 from models.builder import MAX_DEGREE, MAX_ELEVATION
 from models.check import MAX_SAMPLES
 from service import examples as ex
@@ -55,17 +54,16 @@ SERVICE_OPTION_LIMITS: dict[str, dict[str, Any]] = {
     "time_budget": {"le": 86_400, "note": "At most FLATCAD_TIME_BUDGET, which is also the default."},
     "cell_budget": {"le": 10**9, "note": "At most FLATCAD_CELL_BUDGET, which is also the default."},
 }
-_ENGINE_OPTIONS = {f.name: f for f in dataclasses.fields(QeOptions)}
-_ENGINE_TYPES = get_type_hints(QeOptions)
+_ENGINE_OPTIONS = option_fields()
 
 
 def engine_option(name: str) -> tuple[Any, Any]:
     """(type, Field) of a request field for the engine option ``name``, from its declaration in QeOptions."""
-    spec = _ENGINE_OPTIONS[name]
+    spec, kind = _ENGINE_OPTIONS[name]
     service = SERVICE_OPTION_LIMITS.get(name, {})
     bounds = {k: v for k, v in {**spec.metadata, **service}.items() if k in ("gt", "ge", "le")}
     doc = " ".join([spec.metadata["doc"], *([service["note"]] if "note" in service else [])])
-    return _ENGINE_TYPES[name], Field(spec.default, description=doc, **bounds)
+    return kind, Field(spec.default, description=doc, **bounds)
 
 
 def options_model(name: str, options: list[str]) -> Any:

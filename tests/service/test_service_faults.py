@@ -35,33 +35,20 @@ def _internal(r: Any) -> str:
     return str(error_id)
 
 
+# a ValueError not raised as one of the request's errors is a bug of ours too, no client error
+@pytest.mark.parametrize("exc", [RuntimeError, ValueError])
 def test_a_bug_in_a_route_is_a_500_with_an_error_id(client: TestClient, monkeypatch: pytest.MonkeyPatch,
-                                                    caplog: pytest.LogCaptureFixture) -> None:
+                                                    caplog: pytest.LogCaptureFixture, exc: type[Exception]) -> None:
     import service.routes.qe as qe_routes
 
     def broken(*args: object, **kwargs: object) -> None:
-        raise RuntimeError("simulated bug")
+        raise exc("simulated bug")
 
     monkeypatch.setattr(qe_routes, "qe_plan", broken)
     with caplog.at_level(logging.ERROR, logger="flatcad"):
         error_id = _internal(client.post("/v1/qe", json={"formula": QUADRATIC}))
     logged = [rec.getMessage() for rec in caplog.records if error_id in rec.getMessage()]
-    assert len(logged) == 1 and "RuntimeError: simulated bug" in logged[0] and "Traceback" in logged[0]
-
-
-def test_a_stray_value_error_is_a_500_with_an_error_id(client: TestClient, monkeypatch: pytest.MonkeyPatch,
-                                                       caplog: pytest.LogCaptureFixture) -> None:
-    """A ValueError not raised as one of the request's errors (a bug of ours) is no client error."""
-    import service.routes.qe as qe_routes
-
-    def broken(*args: object, **kwargs: object) -> None:
-        raise ValueError("simulated bug")
-
-    monkeypatch.setattr(qe_routes, "qe_plan", broken)
-    with caplog.at_level(logging.ERROR, logger="flatcad"):
-        error_id = _internal(client.post("/v1/qe", json={"formula": QUADRATIC}))
-    logged = [rec.getMessage() for rec in caplog.records if error_id in rec.getMessage()]
-    assert len(logged) == 1 and "ValueError: simulated bug" in logged[0] and "Traceback" in logged[0]
+    assert len(logged) == 1 and f"{exc.__name__}: simulated bug" in logged[0] and "Traceback" in logged[0]
 
 
 def test_a_bug_in_a_worker_is_a_500_logged_by_the_server(caplog: pytest.LogCaptureFixture) -> None:
