@@ -20,7 +20,7 @@ __all__ = [
     "arb", "fmpq", "fmpq_poly", "fmpz", "fmpz_poly", "fmpq_mpoly",
     "make_context", "to_flint", "from_flint", "coefficients_in", "main_level", "degree_in",
     "resultant", "discriminant", "irreducible_factors", "to_univariate", "univariate_factors",
-    "fraction", "to_fmpq", "substitute_rationals", "is_zero", "arb_of_interval", "ball_interval",
+    "fraction", "to_fmpq", "substitute_rationals", "is_zero", "arb_of_interval", "ball_interval", "ball_grid",
 ]
 
 
@@ -222,17 +222,32 @@ def univariate_factors_with_multiplicity(p: fmpq_poly) -> tuple[int, list[tuple[
     return sgn, [((g if g.leading_coefficient() > 0 else -g), int(e)) for g, e in facs if g.degree() >= 1]
 
 
-def ball_interval(b: arb) -> tuple[Fraction, Fraction]:
-    """The closed rational interval [mid - rad, mid + rad] of the ball b."""
+def _ball_ends(b: arb) -> tuple[int, int, int]:
+    """(lo, hi, e) with [lo * 2^e, hi * 2^e] = [mid - rad, mid + rad], the exact ends of the ball b."""
     mid, rad = b.mid(), b.rad()
     m, e = mid.man_exp() if not mid.is_zero() else (0, 0)
     r, f = rad.man_exp() if not rad.is_zero() else (0, 0)
     m, e, r, f = int(m), int(e), int(r), int(f)
-    low = min(e, f)  # both ends over the common power of two: one normalisation each
+    low = min(e, f)  # both ends over the common power of two
     m, r = m << (e - low), r << (f - low)
+    return m - r, m + r, low
+
+
+def ball_interval(b: arb) -> tuple[Fraction, Fraction]:
+    """The closed rational interval [mid - rad, mid + rad] of the ball b."""
+    lo, hi, low = _ball_ends(b)
     if low >= 0:
-        return Fraction((m - r) << low), Fraction((m + r) << low)
-    return Fraction(m - r, 1 << -low), Fraction(m + r, 1 << -low)
+        return Fraction(lo << low), Fraction(hi << low)
+    return Fraction(lo, 1 << -low), Fraction(hi, 1 << -low)
+
+
+def ball_grid(b: arb, scale: int) -> tuple[int, int]:
+    """Integers (lo, hi) with [lo, hi] / 2^scale the smallest interval on that grid containing the ball b."""
+    lo, hi, low = _ball_ends(b)
+    shift = low + scale
+    if shift >= 0:
+        return lo << shift, hi << shift
+    return lo >> -shift, -((-hi) >> -shift)  # floor and ceiling: rounding outwards keeps b inside
 
 
 def arb_of_interval(lo: Fraction, hi: Fraction) -> arb:

@@ -33,7 +33,7 @@ from .algebraic import (
     real_roots,
 )
 from .approx import float_label
-from .flintbridge import arb_sign, ball_interval, to_fmpq, univariate_factors, working_precision
+from .flintbridge import arb_sign, ball_grid, to_fmpq, univariate_factors, working_precision
 
 
 def gcd_up_to_unit(K: NumberField, a: KPoly, b: KPoly) -> KPoly:
@@ -241,11 +241,13 @@ def ball_roots(K: NumberField, residues: list[tuple[int, KPoly]], check: Callabl
             check()
         K.theta.refine_to(Fraction(1, 2**bits) * (1 + abs(K.theta.lo)))
         clusters = None
+        # ends on the grid 2^-scale, finer than the balls of this attempt, compare as integers
+        scale = 2 * (bits + 32) + 64
         with working_precision(bits + 32):
             th = K.theta.ball()
             points: list[_Point] = []
             for fid, R in todo.items():
-                found = _real_root_intervals(R, th, bits, tol)
+                found = _real_root_intervals(R, th, bits, tol, scale)
                 if found is None:
                     if fid not in square_free:  # more precision cannot isolate a multiple root
                         square_free[fid] = len(gcd_up_to_unit(K, R, kpoly_derivative(K, R))) <= 1
@@ -254,17 +256,18 @@ def ball_roots(K: NumberField, residues: list[tuple[int, KPoly]], check: Callabl
                     break
                 points.extend(_Point(lo, hi, fid, label) for lo, hi, label in found)
             else:
-                clusters = _clusters(K, todo, points, gcds, th, bits, tol)
+                clusters = _clusters(K, todo, points, gcds, th, bits, tol, scale)
         if clusters is None:
             continue
         out: list[KRoot] = []
         counts: dict[int, int] = {}
+        unit = 3 << scale
         for i, c in enumerate(clusters):
-            # widen into the gaps, so that the ends are no roots and (lo, hi] holds the root
-            left = clusters[i - 1].hi if i else c.lo - 1
-            right = clusters[i + 1].lo if i + 1 < len(clusters) else c.hi + 1
+            # widen a third into the gaps, so that the ends are no roots and (lo, hi] holds the root
+            left = clusters[i - 1].hi if i else c.lo - (1 << scale)
+            right = clusters[i + 1].lo if i + 1 < len(clusters) else c.hi + (1 << scale)
             R = min((todo[f] for f in c.owners), key=len)
-            r = KRoot(R, c.lo - (c.lo - left) / 3, c.hi + (right - c.hi) / 3, c.owners[0])
+            r = KRoot(R, Fraction(2 * c.lo + left, unit), Fraction(2 * c.hi + right, unit), c.owners[0])
             r.owners = []
             for f in c.owners:
                 counts[f] = counts.get(f, 0) + 1
@@ -277,16 +280,16 @@ def ball_roots(K: NumberField, residues: list[tuple[int, KPoly]], check: Callabl
 
 
 class _Point:
-    """A real root known to lie in [lo, hi], of the residues of ``owners``."""
+    """A real root known to lie in [lo, hi] / 2^scale (integer ends), of the residues of ``owners``."""
 
     __slots__ = ("lo", "hi", "owners", "label")
 
-    def __init__(self, lo: Fraction, hi: Fraction, owner: int, label: float | None):
+    def __init__(self, lo: int, hi: int, owner: int, label: float | None):
         self.lo, self.hi, self.owners, self.label = lo, hi, [owner], label
 
 
 def _clusters(K: NumberField, todo: dict[int, KPoly], points: list[_Point], gcds: dict[tuple[int, int], KPoly],
-              th: arb, bits: int, tol: float | None) -> list[_Point] | None:
+              th: arb, bits: int, tol: float | None, scale: int) -> list[_Point] | None:
     """The points with shared roots merged, ascending and disjoint; None if more precision is needed."""
     points.sort(key=lambda p: p.lo)
     pairs = {(min(a.owners[0], b.owners[0]), max(a.owners[0], b.owners[0]))
@@ -299,7 +302,7 @@ def _clusters(K: NumberField, todo: dict[int, KPoly], points: list[_Point], gcds
             g = gcds[(f, h)] = kpoly_trim(gcd_up_to_unit(K, todo[f], todo[h]))
         if len(g) <= 1:
             continue  # coprime: overlapping roots of f and h are distinct, precision must separate them
-        common = _real_root_intervals(g, th, bits, tol)
+        common = _real_root_intervals(g, th, bits, tol, scale)
         if common is None:
             return None
         for lo, hi, _label in common:
@@ -322,9 +325,10 @@ def _clusters(K: NumberField, todo: dict[int, KPoly], points: list[_Point], gcds
     return points
 
 
-def _real_root_intervals(R: KPoly, th: arb, bits: int, tol: float | None
-                         ) -> list[tuple[Fraction, Fraction, float | None]] | None:
-    """(lo, hi, float label) of every real root of R at theta's ball, or None if isolation fails."""
+def _real_root_intervals(R: KPoly, th: arb, bits: int, tol: float | None, scale: int
+                         ) -> list[tuple[int, int, float | None]] | None:
+    """(lo, hi, float label) of every real root of R at theta's ball, the root in [lo, hi] / 2^scale,
+    or None if isolation fails."""
     balls = [eval_fmpq_poly_arb(c, th) for c in R]
     if 0 in balls[-1]:
         return None
@@ -340,8 +344,9 @@ def _real_root_intervals(R: KPoly, th: arb, bits: int, tol: float | None
         mirror = z.conjugate()
         if any(w is not z and w.overlaps(mirror) for w in zs):
             return None
-        lo, hi = ball_interval(z.real)
-        label = float(z.real.mid()) if hi - lo <= Fraction(1, 2**50) * (1 + abs(lo)) else None
+        lo, hi = ball_grid(z.real, scale)
+        # a label when the ball is narrower than 2^-50 (1 + |lo|)
+        label = float(z.real.mid()) if (hi - lo) << 50 <= (1 << scale) + abs(lo) else None
         found.append((lo, hi, label))
     return found
 
