@@ -1,7 +1,7 @@
 """Partial CAD evaluation (Collins and Hong 1991): the formula's truth over the CAD tree, lifting a cell
 only while its truth is undecided.
 
-A cell's truth is three-valued from the signs known at its level (:func:`eval3`); leaves are
+A cell's truth is three-valued from the signs known at its level (:class:`Matrix`); leaves are
 evaluated from the signs of their stack and only the true ones are built; quantified levels
 short-circuit (``exists`` stops at the first true cell, ``forall`` at the first false one); over
 an open set (strict relations, existential quantifiers only) sections are decided from their
@@ -12,40 +12,85 @@ from __future__ import annotations
 
 from typing import Callable
 
-from .formula import And, Const, Formula, Or, Rel
+from .formula import And, Const, Formula, Or, Rel, sign_satisfies
 from .lifting import Cell, Lifter
 
-__all__ = ["build_tree", "eval3"]
+__all__ = ["Matrix", "build_tree"]
+
+_ATOM, _AND, _OR, _CONST = 0, 1, 2, 3
 
 
-def eval3(f: Formula, signs_of: Callable[[int], int | None]) -> bool | None:
-    """Three-valued truth of an NNF formula from the atom signs known so far."""
-    if isinstance(f, Rel):
-        s = signs_of(id(f))
-        return None if s is None else f.holds(s)
-    if isinstance(f, Const):
-        return f.value
-    if isinstance(f, (And, Or)):
-        decisive = isinstance(f, Or)  # one true argument decides a disjunction, one false a conjunction
-        unknown = False
-        for a in f.args:
-            v = eval3(a, signs_of)
-            if v is decisive:
-                return decisive
-            if v is None:
-                unknown = True
-        return None if unknown else not decisive
-    raise TypeError(f"unexpected node {type(f).__name__} in the matrix")
+def _mask(op: str) -> int:
+    """Bit s + 1 is set for each sign s in {-1, 0, 1} that satisfies ``op``."""
+    return sum(1 << (s + 1) for s in (-1, 0, 1) if sign_satisfies(s, op))
 
 
-def build_tree(cell: Cell, matrix: Formula, atom_data: dict, lifter: Lifter, quant: list, n: int, nfree: int,
+class Matrix:
+    """An NNF matrix compiled for three-valued evaluation from projection-factor signs.
+
+    Nodes are tuples: (ATOM, atom index, mask of satisfying signs), (AND | OR, children),
+    (CONST, value). An atom's sign is its constant sign times the signs of its factors with odd
+    exponent, zero when one factor is zero; ``atoms[i]`` is (constant sign, ((level, factor id,
+    exponent), ...)).
+    """
+
+    __slots__ = ("root", "atoms")
+
+    def __init__(self, f: Formula, atom_data: dict[int, tuple[int, list[tuple[int, int, int]]]]):
+        self.atoms: list[tuple[int, tuple[tuple[int, int, int], ...]]] = []
+        index: dict[int, int] = {}
+
+        def compile_(g: Formula) -> tuple:
+            if isinstance(g, Rel):
+                if id(g) not in index:
+                    index[id(g)] = len(self.atoms)
+                    sgn, items = atom_data[id(g)]
+                    self.atoms.append((sgn, tuple(items)))
+                return (_ATOM, index[id(g)], _mask(g.op))
+            if isinstance(g, Const):
+                return (_CONST, g.value)
+            if isinstance(g, (And, Or)):
+                return (_AND if isinstance(g, And) else _OR, tuple(compile_(a) for a in g.args))
+            raise TypeError(f"unexpected node {type(g).__name__} in the matrix")
+
+        self.root = compile_(f)
+
+    def truth(self, sign_of: Callable[[int], int | None]) -> bool | None:
+        """Three-valued truth from the atoms' signs (``sign_of(i)`` is None while unknown)."""
+        return _truth(self.root, sign_of)
+
+
+def _truth(node: tuple, sign_of: Callable[[int], int | None]) -> bool | None:
+    tag = node[0]
+    if tag == _ATOM:
+        s = sign_of(node[1])
+        return None if s is None else bool(node[2] >> (s + 1) & 1)
+    if tag == _CONST:
+        return bool(node[1])
+    decisive = tag == _OR  # one true argument decides a disjunction, one false a conjunction
+    unknown = False
+    for a in node[1]:
+        if a[0] == _ATOM:  # inline: most children of a trajectory problem's conjunction are atoms
+            s = sign_of(a[1])
+            v = None if s is None else bool(a[2] >> (s + 1) & 1)
+        else:
+            v = _truth(a, sign_of)
+        if v is decisive:
+            return decisive
+        if v is None:
+            unknown = True
+    return None if unknown else not decisive
+
+
+def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, nfree: int,
                open_set: bool = False) -> bool:
     """Decide ``cell`` (its truth, set on it), lifting its stack only while the formula is undecided."""
     path = cell.path()
     j = cell.level
+    atoms = matrix.atoms
 
     def sign_of(aid: int) -> int | None:
-        sgn, items = atom_data[aid]
+        sgn, items = atoms[aid]
         s = sgn
         unknown = False
         for lvl, fid, e in items:
@@ -59,7 +104,7 @@ def build_tree(cell: Cell, matrix: Formula, atom_data: dict, lifter: Lifter, qua
                 s = -s
         return None if unknown else s
 
-    t = eval3(matrix, sign_of)
+    t = matrix.truth(sign_of)
     if t is not None:
         cell.truth = t
         return t
@@ -67,20 +112,39 @@ def build_tree(cell: Cell, matrix: Formula, atom_data: dict, lifter: Lifter, qua
         raise AssertionError("formula undecided at a full-dimensional sample point")
     q = quant[j + 1]
     if j + 1 == n:
-        # leaves: evaluate from the signs and build only the true cells
+        # leaves: evaluate from the signs and build only the true cells. Over the stack the
+        # factors below the top level keep their signs: each atom's sign is that part (0 if one
+        # of them vanishes) times its top-level factors' signs, odd exponents flipping it.
+        below: list[int] = []
+        top: list[tuple[tuple[int, bool], ...]] = []
+        for sgn, items in atoms:
+            s, mine = sgn, []
+            for lvl, fid, e in items:
+                if lvl == n:
+                    mine.append((fid, bool(e % 2)))
+                    continue
+                v = path[lvl - 1].signs[fid]
+                if v == 0:
+                    s = 0
+                elif v < 0 and e % 2:
+                    s = -s
+            below.append(s)
+            top.append(tuple(mine))
+
         def keep(signs: list[int], kind: str) -> bool:
-            def leaf_sign(aid: int) -> int | None:
-                sgn, items = atom_data[aid]
-                s = sgn
-                for lvl, fid, e in items:
-                    v = signs[fid] if lvl == n else path[lvl - 1].signs[fid]
+            def leaf_sign(aid: int) -> int:
+                s = below[aid]
+                if s == 0:
+                    return 0
+                for fid, odd in top[aid]:
+                    v = signs[fid]
                     if v == 0:
                         return 0
-                    if v < 0 and e % 2:
+                    if v < 0 and odd:
                         s = -s
                 return s
 
-            t = eval3(matrix, leaf_sign)
+            t = matrix.truth(leaf_sign)
             assert t is not None
             return t
 
@@ -100,7 +164,7 @@ def build_tree(cell: Cell, matrix: Formula, atom_data: dict, lifter: Lifter, qua
     cell.children = children
 
     def build(ch: Cell) -> bool:
-        return build_tree(ch, matrix, atom_data, lifter, quant, n, nfree, open_set)
+        return build_tree(ch, matrix, lifter, quant, n, nfree, open_set)
 
     if q == "exists":
         # over an open set a true section has true neighbouring sectors: sectors suffice

@@ -20,7 +20,7 @@ from .cells import coerce_point, exact_number
 from .cells import contains as cells_contain
 from .cells import contains_float as cells_contain_float
 from .errors import BudgetExceededError, InvalidInputError, NotSupportedError
-from .evaluation import build_tree
+from .evaluation import Matrix, build_tree
 from .flintbridge import (
     canonical,
     coefficients_in,
@@ -264,13 +264,14 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     t_lift = time.monotonic()
     root = Cell(0, None, None, "root")
     try:
-        build_tree(root, matrix, atom_data, lifter, quant, len(order), nfree, open_set)
+        compiled = Matrix(matrix, atom_data)
+        build_tree(root, compiled, lifter, quant, len(order), nfree, open_set)
         if nfree and opts.solution_formula and len(lifter.skipped) <= 400:
             # sections skipped by the open-set rule are false, but their sign vectors are
             # needed for a short formula: lift them now (they stay false)
             for sk in lifter.skipped:
                 sk.truth = None
-                build_tree(sk, matrix, atom_data, lifter, quant, len(order), nfree, False)
+                build_tree(sk, compiled, lifter, quant, len(order), nfree, False)
     except InvalidProjection as e:
         # a reduced projection is only valid where its hypotheses hold: start again without it
         again = QeOptions(**{**asdict(opts), **e.fallback})
