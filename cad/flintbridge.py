@@ -60,6 +60,9 @@ def fraction(c: fmpq | fmpz | int) -> Fraction:
 
 
 def to_fmpq(c: Fraction | int) -> fmpq:
+    """The flint rational of c."""
+    if type(c) is Fraction:  # the common case: no normalising copy
+        return fmpq(c.numerator, c.denominator)
     c = Fraction(c)
     return fmpq(c.numerator, c.denominator)
 
