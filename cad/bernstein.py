@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from fractions import Fraction
+from functools import lru_cache
 from itertools import chain, pairwise, product
 from math import comb, gcd, prod
 from operator import add, sub
@@ -48,8 +49,11 @@ class BernsteinTensor:
 
 
 # ---------------------------------------------------------------------------- power basis -> Bernstein
+@lru_cache(maxsize=1024)  # every factor of a projection is taken to the same box: few distinct (n, lo, hi)
 def interval_transform_matrix(n: int, lo: Fraction, hi: Fraction) -> fmpq_mat:
-    """Matrix sending power coefficients ``(p_0..p_n)`` in x to Bernstein coefficients on [lo, hi]."""
+    """Matrix sending power coefficients ``(p_0..p_n)`` in x to Bernstein coefficients on [lo, hi].
+
+    Shared between calls (cached): read it, never write to it."""
     w = hi - lo
     # x = lo + w t: q_k = sum_{j >= k} C(j, k) lo^(j-k) w^k p_j  (power coefficients in t)
     shift = fmpq_mat(n + 1, n + 1)

@@ -15,7 +15,7 @@ from itertools import permutations
 from typing import Any, Sequence
 
 from .errors import BudgetExceededError
-from .flintbridge import from_flint, make_context, signed_factorization, to_flint
+from .flintbridge import make_context, signed_factorization, to_flint
 from .formula import Formula, Rel, atoms
 from .projection import BoxPruner, ProjectionSet, project
 
@@ -44,10 +44,15 @@ def brown_order(formula: Formula, names: Sequence[str]) -> list[str]:
     return projected_first[::-1]
 
 
+class _OverBound(Exception):
+    """A candidate's projection grew past the best sotd so far."""
+
+
 def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | None,
-                    operator: str = "mccallum") -> int:
+                    operator: str = "mccallum", above: int | None = None) -> int | None:
     """The sum of total degrees of the (box-pruned) projection set in this order, under ``operator``
-    (McCallum's by default: the smaller and cheaper one on most inputs, and the default's choice)."""
+    (McCallum's by default: the smaller and cheaper one on most inputs, and the default's choice);
+    None as soon as the levels already final exceed ``above``."""
     ctx = make_context(list(order))
     pset = ProjectionSet(ctx, len(order))
     for r in atoms(matrix):
@@ -58,8 +63,24 @@ def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | Non
         if deadline is not None and time.monotonic() > deadline:
             raise BudgetExceededError("time_budget", 0.0, "order candidate over its share of the time")
 
-    project(pset, check=check, needless=BoxPruner.of(matrix, {}), operator=operator)
-    return sum(from_flint(f.poly).degree() for level in pset.levels for f in level)
+    needless = BoxPruner.of(matrix, {})
+
+    def level_done(info: dict) -> None:
+        # called as level k starts: pruned now (project's own pruning then finds nothing more to
+        # drop), levels k..n are final, so their sum is a lower bound of the whole
+        k = info["level"]
+        if above is None:
+            return
+        if needless is not None:
+            pset.drop(k, needless)
+        if sum(int(f.poly.total_degree()) for level in pset.levels[k:] for f in level) > above:
+            raise _OverBound
+
+    try:
+        project(pset, progress=level_done, check=check, needless=needless, operator=operator)
+    except _OverBound:
+        return None
+    return None if above is not None and pset.sotd() > above else pset.sotd()
 
 
 def sotd_order(matrix: Formula, params: Sequence[str], brown: Sequence[str], bound: Sequence[str],
@@ -77,11 +98,15 @@ def sotd_order(matrix: Formula, params: Sequence[str], brown: Sequence[str], bou
         if deadline is not None:
             cap = deadline if cap is None else min(cap, deadline)
         try:
-            score = projection_sotd(matrix, list(params) + cand + list(bound), cap)
+            score = projection_sotd(matrix, list(params) + cand + list(bound), cap,
+                                    above=None if best is None else best[0])
         except BudgetExceededError:
             if best is None:  # the budget ran out on Brown's own order: keep it, the CAD reports the budget
                 return list(brown), "brown", {",".join(cand): "over the time budget"}
             tried[",".join(cand)] = "over its time share"
+            continue
+        if score is None:
+            tried[",".join(cand)] = f"above {best[0] if best else '?'} (stopped early)"
             continue
         tried[",".join(cand)] = score
         if best is None or score < best[0]:

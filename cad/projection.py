@@ -76,6 +76,10 @@ class ProjectionSet:
     def count(self) -> int:
         return sum(len(lv) for lv in self.levels)
 
+    def sotd(self) -> int:
+        """The sum of the total degrees of all factors (Dolzmann, Seidl, Sturm 2004)."""
+        return sum(int(f.poly.total_degree()) for level in self.levels for f in level)
+
     def drop(self, level: int, needless: Callable[[ProjectionFactor], bool]) -> int:
         """Remove the derived factors of ``level`` that ``needless`` rejects; input factors stay and
         keep their ids (they come first), the others are renumbered. Returns how many went."""

@@ -237,8 +237,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     chosen = 0
     if len(projections) > 1:
         # the smaller projection (sum of total degrees) builds fewer cells; McCallum's on a tie
-        sotd = {op: sum(from_flint(f.poly).degree() for level in p[0].levels for f in level)
-                for op, p in zip(operators, projections)}
+        sotd = {op: p[0].sotd() for op, p in zip(operators, projections)}
         stats["projection_sotd"] = sotd
         chosen = min(range(len(operators)), key=lambda i: sotd[operators[i]])
     pset, atom_data, constraint = projections[chosen]

@@ -80,3 +80,21 @@ def test_sotd_order_picks_the_smallest_projection_and_keeps_the_answer():
     pts = [{"x": Fraction(i, 2), "y": Fraction(j, 2), "z": Fraction(k, 3)}
            for i in range(-3, 4, 2) for j in range(-3, 4, 3) for k in range(-5, 6, 2)]
     assert chosen.contains(pts) == given.contains(pts)
+
+
+def test_projection_sotd_stops_early_exactly_when_the_sum_exceeds_the_bound():
+    from itertools import permutations
+
+    from cad.ordering import projection_sotd
+    from cad.preprocess import simplify, to_nnf
+
+    text = "x^2 + y^2 + z^2 < 4 and x*y*z > -1 and z > x^2 - 2 and -2 < x < 2 and -2 < y < 2 and -2 < z < 2"
+    matrix = simplify(to_nnf(parse_formula(text)), {"x", "y", "z"})
+    for order in permutations(["x", "y", "z"]):
+        full = projection_sotd(matrix, list(order), None)
+        assert isinstance(full, int)
+        # a bound below the sum stops the candidate (None); at or above it, the sum comes back unchanged
+        for above in (0, full // 3, full - 1):
+            assert projection_sotd(matrix, list(order), None, above=above) is None, (order, above)
+        for above in (full, full + 1, 10 * full):
+            assert projection_sotd(matrix, list(order), None, above=above) == full, (order, above)
