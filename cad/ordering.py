@@ -15,7 +15,7 @@ from itertools import permutations
 from typing import Any, Sequence
 
 from .errors import BudgetExceededError
-from .flintbridge import make_context, signed_factorization, to_flint
+from .flintbridge import make_context
 from .formula import Formula, Rel, atoms
 from .projection import BoxPruner, ProjectionSet, project
 
@@ -53,11 +53,7 @@ def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | Non
     """The sum of total degrees of the (box-pruned) projection set in this order, under ``operator``
     (McCallum's by default: the smaller and cheaper one on most inputs, and the default's choice);
     None as soon as the levels already final exceed ``above``."""
-    ctx = make_context(list(order))
-    pset = ProjectionSet(ctx, len(order))
-    for r in atoms(matrix):
-        for g, _ in signed_factorization(to_flint(r.poly, ctx))[1]:
-            pset.add(g)
+    pset, _ = ProjectionSet.of_atoms(matrix, make_context(list(order)), len(order))
 
     def check() -> None:
         if deadline is not None and time.monotonic() > deadline:

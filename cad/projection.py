@@ -24,6 +24,7 @@ from typing import Any, Callable, Mapping
 
 from flint import fmpq_mpoly, fmpq_mpoly_ctx
 
+from .algebraic import compare, real_roots
 from .flintbridge import (
     coefficients_in,
     degree_in,
@@ -32,9 +33,13 @@ from .flintbridge import (
     irreducible_factors,
     main_level,
     resultant,
+    signed_factorization,
+    to_flint,
     to_fmpq,
+    to_univariate,
+    univariate_factors,
 )
-from .formula import And, Formula, Rel
+from .formula import And, Formula, Rel, atoms
 
 
 @dataclass
@@ -73,6 +78,25 @@ class ProjectionSet:
         self.index[key] = (lvl, fac.id)
         return (lvl, fac.id)
 
+    @staticmethod
+    def of_atoms(matrix: Formula, ctx: fmpq_mpoly_ctx, n: int
+                 ) -> tuple[ProjectionSet, dict[int, tuple[int, list[tuple[int, int, int]]]]]:
+        """The set of the irreducible factors of the matrix's atoms, and per atom (by id) its
+        constant sign and factors as (level, id, exponent)."""
+        pset = ProjectionSet(ctx, n)
+        atom_data: dict[int, tuple[int, list[tuple[int, int, int]]]] = {}
+        for r in atoms(matrix):
+            if id(r) in atom_data:
+                continue
+            sgn, facs = signed_factorization(to_flint(r.poly, ctx))
+            items = []
+            for g, e in facs:
+                lvl_id = pset.add(g)
+                assert lvl_id is not None
+                items.append((lvl_id[0], lvl_id[1], e))
+            atom_data[id(r)] = (sgn, items)
+        return pset, atom_data
+
     def count(self) -> int:
         return sum(len(lv) for lv in self.levels)
 
@@ -94,6 +118,18 @@ class ProjectionSet:
             for fac in kept:
                 self.index[str(fac.poly)] = (level, fac.id)
         return dropped
+
+    def drop_rootless(self, lo: Fraction | None, hi: Fraction | None) -> int:
+        """Remove the derived level-1 factors without a real root in the closed interval [lo, hi].
+
+        Sound when every level-1 cell outside the interval falsifies a relation of the top-level
+        conjunction, so that it is decided there and roots outside never matter.
+        """
+        def rootless(fac: ProjectionFactor) -> bool:
+            return not any((lo is None or compare(r, lo) >= 0) and (hi is None or compare(r, hi) <= 0)
+                           for h in univariate_factors(to_univariate(fac.poly, 0)) for r in real_roots(h))
+
+        return self.drop(1, rootless)
 
 
 class BoxPruner:

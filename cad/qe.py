@@ -28,7 +28,6 @@ from .flintbridge import (
     from_flint,
     main_level,
     make_context,
-    signed_factorization,
     to_flint,
 )
 from .formula import (
@@ -251,7 +250,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
 
     bounds = _constant_bounds(matrix, order[0])
     if bounds is not None:
-        pruned = prune_level_one(pset, bounds)
+        pruned = pset.drop_rootless(*bounds)
         stats["level1_factors_outside_bounds"] = pruned
     open_set = all(r.op in ("<", ">", "!=") for r in _atoms(matrix)) and all(k == "exists" for k in quant_kinds)
     stats["open_set"] = open_set
@@ -318,18 +317,7 @@ def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[
                ) -> tuple[ProjectionSet, dict, Any]:
     """The projection set of the matrix's factors under ``operator``, the atoms' factor ids, and
     the equational constraint used (None when none is)."""
-    pset = ProjectionSet(ctx, len(order))
-    atom_data: dict[int, tuple[int, list[tuple[int, int, int]]]] = {}
-    for r in _atoms(matrix):
-        if id(r) in atom_data:
-            continue
-        sgn, facs = signed_factorization(to_flint(r.poly, ctx))
-        items = []
-        for cg, e in facs:
-            lvl_id = pset.add(cg)
-            assert lvl_id is not None
-            items.append((lvl_id[0], lvl_id[1], e))
-        atom_data[id(r)] = (sgn, items)
+    pset, atom_data = ProjectionSet.of_atoms(matrix, ctx, len(order))
     for p in extra:  # derivatives from an earlier round: projection factors, not atoms
         for g, _ in to_flint(p, ctx).factor()[1]:
             if not g.is_constant():
@@ -447,43 +435,6 @@ def _constant_bounds(matrix: Formula, var: str) -> tuple[Fraction | None, Fracti
     if lo is None and hi is None:
         return None
     return lo, hi
-
-
-def prune_level_one(pset: ProjectionSet, bounds: tuple[Fraction | None, Fraction | None]) -> int:
-    """Drop derived level-1 factors without real roots in the closed interval ``bounds``.
-
-    Sound because every level-1 cell outside the interval falsifies a relation of the top-level
-    conjunction and is decided there, so roots outside it never matter.
-    """
-    from .algebraic import compare, real_roots
-    from .flintbridge import to_univariate, univariate_factors
-
-    lo, hi = bounds
-    kept = []
-    dropped = 0
-    for fac in pset.levels[1]:
-        if fac.origin == "input":
-            kept.append(fac)
-            continue
-        inside = False
-        for h in univariate_factors(to_univariate(fac.poly, 0)):
-            for r in real_roots(h):
-                if (lo is None or compare(r, lo) >= 0) and (hi is None or compare(r, hi) <= 0):
-                    inside = True
-                    break
-            if inside:
-                break
-        if inside:
-            kept.append(fac)
-        else:
-            dropped += 1
-    for i, fac in enumerate(kept):
-        fac.id = i
-    pset.levels[1] = kept
-    pset.index = {k: v for k, v in pset.index.items() if v[0] != 1}
-    for fac in kept:
-        pset.index[str(fac.poly)] = (1, fac.id)
-    return dropped
 
 
 def _constant_result(truth: bool, free_order: list[str], params: list[str], text: str, stats: dict,

@@ -63,6 +63,32 @@ def test_box_pruning_keeps_the_set(text):
     assert pruned.stats.get("projection_factors", 0) <= full.stats.get("projection_factors", 0)
 
 
+@given(st.fractions(-3, 3, max_denominator=4), st.fractions(0, 3, max_denominator=4))
+@settings(max_examples=25, deadline=None)
+def test_drop_rootless_keeps_exactly_the_derived_factors_with_a_root_in_the_interval(lo, width):
+    from cad.algebraic import compare, real_roots
+    from cad.flintbridge import to_univariate, univariate_factors
+
+    hi = lo + width
+    ctx = make_context(["x", "y"])
+    pset = ProjectionSet(ctx, 2)
+    # level-1 factors with roots at +-1/2, +-sqrt(2), 3/2 and none (x^2 + 1), derived from these curves
+    for text in ("y^2 - (x^2 - 2)", "y - (4*x^2 - 1)*(x^2 + 1)", "(2*x - 3)*y - 1", "x + 5"):
+        pset.add(canonical(to_flint(parse_polynomial(text), ctx)))
+    project(pset)
+    before = list(pset.levels[1])
+
+    def inside(fac):
+        return any(compare(r, lo) >= 0 and compare(r, hi) <= 0
+                   for h in univariate_factors(to_univariate(fac.poly, 0)) for r in real_roots(h))
+
+    expected = [str(f.poly) for f in before if f.origin == "input" or inside(f)]
+    gone = pset.drop_rootless(lo, hi)
+    assert [str(f.poly) for f in pset.levels[1]] == expected
+    assert gone == len(before) - len(expected)
+    assert all(f.id == i and pset.index[str(f.poly)] == (1, i) for i, f in enumerate(pset.levels[1]))
+
+
 def test_sotd_order_picks_the_smallest_projection_and_keeps_the_answer():
     from cad.ordering import projection_sotd
 
