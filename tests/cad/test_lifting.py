@@ -1,0 +1,128 @@
+"""cad.lifting: stacks checked against independent computations.
+
+Over rational points, the sections of a stack are the distinct real roots of the residues,
+counted by Sturm sequences over Q (cad.sturm); over every point, the sign vector recorded for a
+cell is the exact sign of each factor at its sample; and a leaf stack over an algebraic point
+(certified root balls, cad.leaves) equals the stack built through norms (the inner path).
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+from flint import fmpq, fmpq_poly
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from cad.algebraic import RealAlgebraic
+from cad.flintbridge import canonical, make_context, to_flint, to_fmpq
+from cad.formula import parse_polynomial
+from cad.lifting import Cell, Lifter
+from cad.projection import ProjectionSet, project
+from cad.sturm import count_roots
+
+_coef = st.integers(-3, 3)
+# bivariate polynomials c_ij x^i y^j with 1 <= deg_y <= 3, biased to shared and tangent roots by
+# building some of them as products
+_terms = st.dictionaries(st.tuples(st.integers(0, 2), st.integers(0, 3)), _coef, min_size=2, max_size=6)
+
+
+def _text(terms: dict[tuple[int, int], int]) -> str:
+    return " + ".join(f"({c})*x^{i}*y^{j}" for (i, j), c in terms.items() if c) or "0"
+
+
+def _pset(texts: list[str]) -> ProjectionSet | None:
+    ctx = make_context(["x", "y"])
+    pset = ProjectionSet(ctx, 2)
+    for t in texts:
+        g = to_flint(parse_polynomial(t), ctx)
+        if g.is_zero() or g.is_constant():
+            continue
+        for h, _ in g.factor()[1]:
+            if not h.is_constant():
+                pset.add(canonical(h))
+    if not pset.levels[2]:
+        return None
+    return project(pset)
+
+
+def _exact_sign_at(fac_poly, x: Fraction, y: Fraction) -> int:
+    """Sign of f(x, y) at a rational point, by exact substitution."""
+    v = fac_poly.subs({"x": to_fmpq(x), "y": to_fmpq(y)})
+    c = v.leading_coefficient() if not v.is_zero() else fmpq(0)
+    return (c > 0) - (c < 0)
+
+
+def _stacks(pset: ProjectionSet, leaf: bool) -> list[tuple[Cell, list[Cell]]]:
+    lifter = Lifter(pset)
+    root = Cell(0, None, None, "root")
+    out = []
+    for c1 in lifter.lift(root) or []:
+        stack = lifter.lift(c1, (lambda signs, kind: True) if leaf else None)
+        assert stack is not None
+        out.append((c1, stack))
+    return out
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(_terms, min_size=1, max_size=3), st.booleans())
+def test_stacks_over_rational_points_have_the_sturm_number_of_sections(polys, square):
+    texts = [_text(t) for t in polys]
+    if square and len(texts) > 1:
+        texts.append(f"({texts[0]})*({texts[1]})")  # shared roots across factors
+    pset = _pset(texts)
+    if pset is None:
+        return
+    for c1, stack in _stacks(pset, leaf=False):
+        x = c1.coord
+        if not isinstance(x, Fraction):
+            continue
+        # the distinct real roots of all residues: the square-free part of their product
+        prod = fmpq_poly([1])
+        for fac in pset.levels[2]:
+            r = fac.poly.subs({"x": to_fmpq(x)})
+            if r.is_zero():
+                continue  # nullified over x: not a section
+            coeffs = [fmpq(0)] * (r.degrees()[1] + 1)
+            for (_, j), c in zip(r.monoms(), r.coeffs(), strict=True):
+                coeffs[j] += c
+            prod *= fmpq_poly(coeffs)
+        sf = prod / prod.gcd(prod.derivative()) if prod.degree() > 0 else prod
+        bound = Fraction(2) ** 64
+        expected = count_roots(sf, -bound, bound) if sf.degree() > 0 else 0
+        sections = [c for c in stack if c.kind == "section"]
+        assert len(sections) == expected
+        assert len(stack) == 2 * expected + 1
+        for cell in stack:  # the recorded signs are the signs at the sample
+            if isinstance(cell.coord, Fraction):
+                assert cell.signs == [_exact_sign_at(f.poly, x, cell.coord) for f in pset.levels[2]]
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(_terms, min_size=1, max_size=3))
+def test_leaf_stacks_over_algebraic_points_equal_the_stacks_through_norms(polys):
+    pset = _pset([_text(t) for t in polys])
+    if pset is None:
+        return
+    inner = _stacks(pset, leaf=False)
+    leaves = _stacks(pset, leaf=True)
+    assert [c1.coord for c1, _ in inner] == [c1.coord for c1, _ in leaves]
+    for (c1, a), (_, b) in zip(inner, leaves, strict=True):
+        assert [(c.kind, c.signs) for c in a] == [(c.kind, c.signs) for c in b], c1.coord
+
+
+def test_a_circle_and_a_line_have_the_known_stacks():
+    pset = _pset(["x^2 + y^2 - 1", "y - x"])
+    assert pset is not None
+    stacks = _stacks(pset, leaf=False)
+    # level 1 (Lazard's projection): x = -1, 1 (discriminant), -1/sqrt(2), 1/sqrt(2) (resultant),
+    # 0 (the line's trailing coefficient) -> 11 cells
+    assert len(stacks) == 11
+    counts = [sum(1 for c in st_ if c.kind == "section") for _, st_ in stacks]
+    # sections over x: the line alone outside [-1, 1]; at x = +-1 the line and the circle's double
+    # root; at x = +-1/sqrt(2) the line meets the circle; elsewhere inside, three
+    assert counts == [1, 2, 3, 2, 3, 3, 3, 2, 3, 2, 1]
+    assert any(isinstance(c1.coord, RealAlgebraic) for c1, _ in stacks)
+    leaves = _stacks(pset, leaf=True)
+    assert [[(c.kind, c.signs) for c in s_] for _, s_ in leaves] == [[(c.kind, c.signs) for c in s_]
+                                                                      for _, s_ in stacks]
