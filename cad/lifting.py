@@ -360,6 +360,26 @@ class NotWellOriented(InvalidProjection):
     fallback = {"projection": "lazard"}
 
 
+@dataclass
+class _StackPlan:
+    """How the cells of one stack get their samples and signs, whatever isolated its roots.
+
+    ``sample(i)`` is a sample of sector i (0..m, below root i); ``sector_signs(i, x)`` the factors'
+    signs there (x is None unless ``eager``: then the signs need the sample);
+    ``section_signs(i, left)`` the signs at root i, given those of the sector below it;
+    ``section_root(i)`` root i with the coordinate its section cell keeps; ``relative(i)`` a
+    polynomial over the parent's field vanishing there (or None).
+    """
+
+    infos: list[RootInfo]
+    sample: Callable[[int], Coordinate]
+    sector_signs: Callable[[int, Coordinate | None], list[int]]
+    section_signs: Callable[[int, list[int]], list[int]]
+    section_root: Callable[[int], RootInfo]
+    relative: Callable[[int], KPoly | None]
+    eager: bool
+
+
 class Lifter:
     """Builds stacks over cells for the projection set ``pset``."""
 
@@ -609,7 +629,7 @@ class Lifter:
                 zero_at[pos[key]].append(fid)
         nf = len(factors)
 
-        def sector_signs_at(i: int, x: Coordinate) -> list[int]:
+        def sector_signs_at(i: int, x: Coordinate | None) -> list[int]:
             if rational:
                 s = list(by_sector[i])
             else:
@@ -621,7 +641,8 @@ class Lifter:
                 s[fid] = 0
             return s
 
-        def section_signs_at(i: int, info: RootInfo) -> list[int]:
+        def section_signs_at(i: int, _left: list[int]) -> list[int]:
+            info = infos[i]
             if rational:
                 s = list(by_sector[i + 1])
                 for fid in zero_at[i]:
@@ -636,46 +657,59 @@ class Lifter:
                 s[fid] = 0
             return s
 
-        # build the stack; with ``keep``, cells that keep() rejects are counted but not built
+        def sample(i: int) -> Coordinate:
+            lo, hi = infos[i - 1] if i else None, infos[i] if i < len(infos) else None
+            return between(lo.value if lo else None, hi.value if hi else None)
+
+        def relative(i: int) -> KPoly | None:
+            info = infos[i]
+            return residues[info.describers[0][0]] if not rational and info.describers else None
+
+        plan = _StackPlan(infos, sample, sector_signs_at, section_signs_at, infos.__getitem__, relative,
+                          eager=not rational)
+        return self._assemble(cell, k, plan, nullified, keep, stop_at_true, stop_at_false)
+
+    def _assemble(self, cell: Cell, k: int, plan: _StackPlan, nullified: dict[int, tuple[int, ...]],
+                  keep: Callable[[list[int], str], bool] | None, stop_at_true: bool, stop_at_false: bool
+                  ) -> list[Cell] | None:
+        """The stack over ``cell`` from its plan: sectors and sections in ascending order. With
+        ``keep``, cells it rejects are counted but not built, and their samples never computed
+        unless the plan needs them for the signs."""
         stack: list[Cell] = []
+        infos = plan.infos
         position = 0
-        prev: RootInfo | None = None
         for i in range(len(infos) + 1):
-            nxt = infos[i] if i < len(infos) else None
-            x: Coordinate | None = None
-            if keep is None or not rational:
-                x = between(prev.value if prev else None, nxt.value if nxt else None)
-            signs = sector_signs_at(i, x)  # type: ignore[arg-type]
+            x = plan.sample(i) if keep is None or plan.eager else None
+            signs = plan.sector_signs(i, x)
             self._tick(k)
             verdict = keep(signs, "sector") if keep is not None else None
 
-            def sector(x: Coordinate | None = x, lo: RootInfo | None = prev, hi: RootInfo | None = nxt,
-                       signs: list[int] = signs, verdict: bool | None = verdict, position: int = position) -> Cell:
-                if x is None:
-                    x = between(lo.value if lo else None, hi.value if hi else None)
-                return _stack_cell(k, cell, x, "sector", nullified, signs, position, verdict, lower=lo, upper=hi)
+            def sector(i: int = i, x: Coordinate | None = x, signs: list[int] = signs, verdict: bool | None = verdict,
+                       position: int = position) -> Cell:
+                return _stack_cell(k, cell, x if x is not None else plan.sample(i), "sector", nullified, signs,
+                                   position, verdict, lower=infos[i - 1] if i else None,
+                                   upper=infos[i] if i < len(infos) else None)
 
             outcome = self._settle(stack, cell, verdict, signs, sector, stop_at_true, stop_at_false)
             if outcome is not None:
                 return stack if outcome == "true" else None
             position += 1
-            if nxt is not None and self.sections:
-                signs = section_signs_at(i, nxt)
+            if i < len(infos) and self.sections:
+                signs = plan.section_signs(i, signs)
                 self._tick(k)
                 verdict = keep(signs, "section") if keep is not None else None
 
-                def section(root: RootInfo = nxt, signs: list[int] = signs, verdict: bool | None = verdict,
+                def section(i: int = i, signs: list[int] = signs, verdict: bool | None = verdict,
                             position: int = position) -> Cell:
+                    root = plan.section_root(i)
                     sc = _stack_cell(k, cell, root.value, "section", nullified, signs, position, verdict, root=root)
-                    if not rational and root.describers:
-                        sc.relative = residues[root.describers[0][0]]
+                    sc.relative = plan.relative(i)
                     return sc
 
                 outcome = self._settle(stack, cell, verdict, signs, section, stop_at_true, stop_at_false)
                 if outcome is not None:
                     return stack if outcome == "true" else None
                 position += 1
-            prev = nxt
         return stack
 
     def _leaves_over_field(self, cell: Cell, K: NumberField, known: list[tuple[KPoly, tuple[int, ...]]],
@@ -689,7 +723,7 @@ class Lifter:
         Sturm sequences over K with exact signs. Over a small field a failed validation returns
         False: the caller's norm-based stack is cheaper there.
         """
-        from .leaves import KRoot, ball_roots, isolate_kroots, merge_roots
+        from .leaves import ball_roots, isolate_kroots, merge_roots
 
         k = cell.level + 1
         factors = self.pset.levels[k]
@@ -705,72 +739,52 @@ class Lifter:
             groups = [isolate_kroots(K, R, fid, self.check_deadline) if len(R) > 1 else []
                       for fid, R in enumerate(residues)]
             roots = merge_roots(K, groups, self.check_deadline)
-        # with validated roots, the sign far right and a flip at each (simple) root
-        far_right = [0 if fid in nullified else K.sign(residues[fid][-1]) if residues[fid] else 0
-                     for fid in range(nf)] if by_balls else []
-        above = [0] * nf
-        if by_balls:
-            for r in roots:
-                for fid, _index in r.owners:
-                    above[fid] += 1
-
-        def signs_at(x: Fraction | None) -> list[int]:
-            if by_balls:
-                return [far_right[fid] if above[fid] % 2 == 0 else -far_right[fid] for fid in range(nf)]
-            assert x is not None
-            return [0 if fid in nullified else K.sign(kpoly_eval_rational(K, residues[fid], x))
-                    for fid in range(nf)]
-
         infos = [RootInfo(r, [o for o in r.owners if o[0] not in nullified],  # type: ignore[arg-type]
                           [(o[0], o[1], nullified[o[0]]) for o in r.owners if o[0] in nullified])
                  for r in roots]
-        stack: list[Cell] = []
-        position = 0
-        prev = None
-        for i in range(len(roots) + 1):
-            nxt = roots[i] if i < len(roots) else None
-            lo, hi = prev.hi if prev else None, nxt.lo if nxt else None
-            # with validated roots the sample is needed only if the sector is built
-            x = None if by_balls else between(lo, hi)
-            signs = signs_at(x)
-            self._tick(k)
-            lower = infos[i - 1] if i > 0 else None
-            upper = infos[i] if i < len(roots) else None
-            verdict = keep(signs, "sector")
-            outcome = self._settle(stack, cell, verdict, signs,
-                                   lambda: _stack_cell(k, cell, x if x is not None else between(lo, hi), "sector",
-                                                       nullified, signs, position, True, lower=lower, upper=upper),
-                                   stop_at_true, stop_at_false)
-            if outcome is not None:
-                return stack if outcome == "true" else None
-            position += 1
-            if nxt is not None and by_balls:
-                for fid, _index in nxt.owners:
-                    above[fid] -= 1
-            if nxt is not None and self.sections:
-                owners = {o[0] for o in nxt.owners}
-                if by_balls:  # a residue without a root here has the sign of the sectors beside it
-                    signs = [0 if (fid in nullified or fid in owners) else s for fid, s in enumerate(signs)]
-                else:
-                    signs = [0 if (fid in nullified or fid in owners) else
-                             K.sign(kpoly_eval_rational(K, residues[fid], nxt.lo)) for fid in range(nf)]
-                self._tick(k)
-                verdict = keep(signs, "section")
+        if by_balls:
+            # with validated roots, the sign far right and a flip at each (simple) root: the signs of
+            # sector i from the parity of each residue's roots above it
+            far_right = [0 if fid in nullified else K.sign(residues[fid][-1]) if residues[fid] else 0
+                         for fid in range(nf)]
+            above = [0] * nf
+            for r in roots:
+                for fid, _index in r.owners:
+                    above[fid] += 1
+            by_sector: list[list[int]] = []
+            for i in range(len(roots) + 1):
+                if i:
+                    for fid, _index in roots[i - 1].owners:
+                        above[fid] -= 1
+                by_sector.append([far_right[fid] if above[fid] % 2 == 0 else -far_right[fid] for fid in range(nf)])
 
-                def section(root: KRoot = nxt, info: RootInfo = infos[i], signs: list[int] = signs) -> Cell:
-                    # a quantified leaf only reports its truth: its exact coordinate is not needed;
-                    # a free one keeps the isolated root, made Q-algebraic only if it becomes an
-                    # output sample (a norm over a large field can take seconds)
-                    value: Coordinate = root if need_coordinates else root.lo  # type: ignore[assignment]
-                    at = RootInfo(value, info.describers, info.nullified_describers)
-                    return _stack_cell(k, cell, value, "section", nullified, signs, position, True, root=at)
+        def sample(i: int) -> Coordinate:
+            return between(roots[i - 1].hi if i else None, roots[i].lo if i < len(roots) else None)
 
-                outcome = self._settle(stack, cell, verdict, signs, section, stop_at_true, stop_at_false)
-                if outcome is not None:
-                    return stack if outcome == "true" else None
-                position += 1
-            prev = nxt
-        return stack
+        def sector_signs(i: int, x: Coordinate | None) -> list[int]:
+            if by_balls:
+                return list(by_sector[i])
+            assert isinstance(x, Fraction)
+            return [0 if fid in nullified else K.sign(kpoly_eval_rational(K, residues[fid], x))
+                    for fid in range(nf)]
+
+        def section_signs(i: int, left: list[int]) -> list[int]:
+            owners = {o[0] for o in roots[i].owners}
+            if by_balls:  # a residue without a root here has the sign of the sectors beside it
+                return [0 if (fid in nullified or fid in owners) else s for fid, s in enumerate(left)]
+            return [0 if (fid in nullified or fid in owners) else
+                    K.sign(kpoly_eval_rational(K, residues[fid], roots[i].lo)) for fid in range(nf)]
+
+        def section_root(i: int) -> RootInfo:
+            # a quantified leaf only reports its truth: its exact coordinate is not needed; a free
+            # one keeps the isolated root, made Q-algebraic only if it becomes an output sample (a
+            # norm over a large field can take seconds)
+            value: Coordinate = roots[i] if need_coordinates else roots[i].lo  # type: ignore[assignment]
+            return RootInfo(value, infos[i].describers, infos[i].nullified_describers)
+
+        plan = _StackPlan(infos, sample, sector_signs, section_signs, section_root, lambda i: None,
+                          eager=not by_balls)
+        return self._assemble(cell, k, plan, nullified, keep, stop_at_true, stop_at_false)
 
 
 LARGE_FIELD = 6  # from this degree of Q(theta) on, leaf stacks avoid norms
