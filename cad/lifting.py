@@ -141,13 +141,16 @@ def _rational_residue(f: fmpq_mpoly, names: tuple[str, ...], values: list[Fracti
     return to_univariate(g, k - 1), tuple(nu)
 
 
-def _field_residue(f: fmpq_mpoly, K: NumberField, reps: list[Rep], k: int
-                   ) -> tuple[KPoly, tuple[int, ...]]:
-    """Lazard residue of f at an algebraic point (coordinates in Q(theta)), in K[x_k]."""
+def _field_residue(f: fmpq_mpoly, K: NumberField, reps: list[Rep], k: int,
+                   powers: dict[tuple[int, int], fmpq_poly] | None = None) -> tuple[KPoly, tuple[int, ...]]:
+    """Lazard residue of f at an algebraic point (coordinates in Q(theta)), in K[x_k].
+
+    ``powers`` caches the coordinates' powers in K between the factors of one stack."""
     nu = [0] * len(reps)
     # exponent tuple (x_1..x_k) -> element of K; rational coordinates are constant elements
     terms: dict[tuple[int, ...], fmpq_poly] = {e: fmpq_poly([c]) for e, c in f.to_dict().items()}
-    powers: dict[tuple[int, int], fmpq_poly] = {}
+    if powers is None:
+        powers = {}
 
     def power(i: int, e: int) -> fmpq_poly:
         key = (i, e)
@@ -166,7 +169,12 @@ def _field_residue(f: fmpq_mpoly, K: NumberField, reps: list[Rep], k: int
             new: dict[tuple[int, ...], fmpq_poly] = {}
             for e, c in cur.items():
                 ee = e[:i] + (0,) + e[i + 1:]
-                val = K.mul(c, power(i, e[i])) if e[i] else c
+                if not e[i]:
+                    val = c
+                elif c.degree() <= 0:  # a rational times a reduced element stays reduced
+                    val = power(i, e[i]) * c
+                else:
+                    val = K.mul(c, power(i, e[i]))
                 new[ee] = K.reduce(new.get(ee, fmpq_poly(0)) + val)
             new = {e: c for e, c in new.items() if not c.is_zero()}
             if new:
@@ -514,11 +522,12 @@ class Lifter:
         K: NumberField | None = None
         reps: list[Rep] = []
         known: list[tuple[KPoly, tuple[int, ...]]] = []  # residues over a field, already computed
+        powers: dict[tuple[int, int], fmpq_poly] = {}  # the coordinates' powers in K, for all residues
         if not rational:
             K, reps = cell.field()
             if keep is not None and K is not None:
                 # a leaf stack: no delineating derivatives at the top level, so these residues serve both paths
-                known = [_field_residue(fac.poly, K, reps, k) for fac in factors]
+                known = [_field_residue(fac.poly, K, reps, k, powers) for fac in factors]
                 leaves = self._leaves_over_field(cell, K, known, keep, stop_at_true, stop_at_false,
                                                  need_coordinates)
                 if leaves is not False:
@@ -551,9 +560,9 @@ class Lifter:
                 multiplicities.append(mult)
             else:
                 assert K is not None
-                KR, nu = known[fac.id] if known else _field_residue(fac.poly, K, reps, k)
+                KR, nu = known[fac.id] if known else _field_residue(fac.poly, K, reps, k, powers)
                 if any(nu) and self._delineate(cell, k):
-                    KR, nu = _delineating_residue(fac.poly, k, lambda d: _field_residue(d, K, reps, k))
+                    KR, nu = _delineating_residue(fac.poly, k, lambda d: _field_residue(d, K, reps, k, powers))
                 residues.append(KR)
                 degrees.append(len(KR) - 1)
                 mine = []
