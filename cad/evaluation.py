@@ -159,7 +159,9 @@ def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, 
             cell.children = got if j < nfree else None
         cell.truth = res
         return res
-    children = lifter.lift(cell)
+    # over an open set a quantified exists-stack is decided by its sectors: its sections are never
+    # lifted, so their coordinates are not needed
+    children = lifter.lift(cell, need_coordinates=not (q == "exists" and open_set))
     assert children is not None
     cell.children = children
 

@@ -513,7 +513,9 @@ class Lifter:
 
         With ``keep(signs, kind)`` (for leaves), only the cells it accepts are built and their
         truth is set; ``stop_at_true`` returns at the first accepted cell, ``stop_at_false``
-        returns None at the first rejected one.
+        returns None at the first rejected one. ``need_coordinates=False`` promises that no
+        section of the stack is lifted or output (a quantified leaf, or a quantified stack of an
+        open set, where sectors decide): over a number field its roots then need no norms.
         """
         k = cell.level + 1
         factors = self.pset.levels[k]
@@ -525,13 +527,15 @@ class Lifter:
         powers: dict[tuple[int, int], fmpq_poly] = {}  # the coordinates' powers in K, for all residues
         if not rational:
             K, reps = cell.field()
-            if keep is not None and K is not None:
-                # a leaf stack: no delineating derivatives at the top level, so these residues serve both paths
+            if (keep is not None or not need_coordinates) and K is not None:
+                # a leaf stack, or one whose sections stay unlifted: these residues serve both paths
                 known = [_field_residue(fac.poly, K, reps, k, powers) for fac in factors]
-                leaves = self._leaves_over_field(cell, K, known, keep, stop_at_true, stop_at_false,
-                                                 need_coordinates)
-                if leaves is not False:
-                    return leaves  # type: ignore[return-value]
+                # below the top level a nullified factor may need a delineating derivative: norms then
+                if keep is not None or not (self._delineate(cell, k) and any(any(nu) for _, nu in known)):
+                    by_balls = self._stack_over_field(cell, K, known, keep, stop_at_true, stop_at_false,
+                                                      need_coordinates)
+                    if by_balls is not False:
+                        return by_balls  # type: ignore[return-value]
         residues: list = []
         nullified: dict[int, tuple[int, ...]] = {}
         roots_of: list[list[tuple]] = []
@@ -721,16 +725,17 @@ class Lifter:
                 position += 1
         return stack
 
-    def _leaves_over_field(self, cell: Cell, K: NumberField, known: list[tuple[KPoly, tuple[int, ...]]],
-                           keep: Callable[[list[int], str], bool], stop_at_true: bool,
-                           stop_at_false: bool, need_coordinates: bool = True) -> list[Cell] | None | bool:
-        """Leaf stack over a point of a number field, without norms (see leaves).
+    def _stack_over_field(self, cell: Cell, K: NumberField, known: list[tuple[KPoly, tuple[int, ...]]],
+                          keep: Callable[[list[int], str], bool] | None, stop_at_true: bool,
+                          stop_at_false: bool, need_coordinates: bool = True) -> list[Cell] | None | bool:
+        """A stack over a point of a number field without norms (see leaves): a leaf stack (with
+        ``keep``), or one whose sections are never lifted (``need_coordinates`` False).
 
         The roots come from certified balls when those isolate them (then every residue is
         square-free and no two share a root, so each residue's signs follow from its leading
-        coefficient and the parity of its roots above); otherwise, over a large field, from
-        Sturm sequences over K with exact signs. Over a small field a failed validation returns
-        False: the caller's norm-based stack is cheaper there.
+        coefficient and the parity of its roots above); otherwise, for a leaf stack over a large
+        field, from Sturm sequences over K with exact signs. Otherwise False: the caller's
+        norm-based stack is cheaper there (or, below the top level, the only one).
         """
         from .leaves import ball_roots, isolate_kroots, merge_roots
 
@@ -743,7 +748,7 @@ class Lifter:
         roots = ball_roots(K, list(enumerate(residues)), self.check_deadline)
         by_balls = roots is not None
         if roots is None:
-            if K.degree < LARGE_FIELD:
+            if K.degree < LARGE_FIELD or keep is None:
                 return False
             groups = [isolate_kroots(K, R, fid, self.check_deadline) if len(R) > 1 else []
                       for fid, R in enumerate(residues)]
@@ -787,8 +792,9 @@ class Lifter:
         def section_root(i: int) -> RootInfo:
             # a quantified leaf only reports its truth: its exact coordinate is not needed; a free
             # one keeps the isolated root, made Q-algebraic only if it becomes an output sample (a
-            # norm over a large field can take seconds)
-            value: Coordinate = roots[i] if need_coordinates else roots[i].lo  # type: ignore[assignment]
+            # norm over a large field can take seconds); an unlifted inner section keeps it too, so
+            # that lifting it by mistake fails loudly (it is no RealAlgebraic)
+            value: Coordinate = roots[i] if need_coordinates or keep is None else roots[i].lo  # type: ignore
             return RootInfo(value, infos[i].describers, infos[i].nullified_describers)
 
         plan = _StackPlan(infos, sample, sector_signs, section_signs, section_root, lambda i: None,

@@ -126,3 +126,31 @@ def test_a_circle_and_a_line_have_the_known_stacks():
     leaves = _stacks(pset, leaf=True)
     assert [[(c.kind, c.signs) for c in s_] for _, s_ in leaves] == [[(c.kind, c.signs) for c in s_]
                                                                       for _, s_ in stacks]
+
+
+def test_open_existential_stacks_need_no_section_coordinates(monkeypatch):
+    """Over an open set an exists-stack is decided by its sectors: its stacks over algebraic points
+    come from root balls (no norms), and the answer is that of the norm-based stacks."""
+    import cad.qe as qe_module
+
+    text = "exists y, z: x^2 + y^2 + z^2 < 1 and z > x*y - 1/3 and 3*y^2 > x - 1/2 and z^2 < 2*x + 1"
+    calls = {"inner": 0}
+    real = Lifter._stack_over_field
+
+    def spy(self, cell, K, known, keep, *args):
+        if keep is None:
+            calls["inner"] += 1
+        return real(self, cell, K, known, keep, *args)
+
+    monkeypatch.setattr(Lifter, "_stack_over_field", spy)
+    by_balls = qe_module.qe(text, variables=["x"])
+    assert calls["inner"] > 0  # the new path was taken
+
+    def norms_only(self, cell, K, known, keep, *args):
+        return False if keep is None else real(self, cell, K, known, keep, *args)
+
+    monkeypatch.setattr(Lifter, "_stack_over_field", norms_only)
+    by_norms = qe_module.qe(text, variables=["x"])
+    assert by_balls.cells == by_norms.cells and by_balls.formula == by_norms.formula
+    pts = [{"x": Fraction(i, 16)} for i in range(-24, 25)]
+    assert by_balls.contains(pts) == by_norms.contains(pts)
