@@ -12,6 +12,7 @@ from .curve import (
     de_casteljau,
     de_casteljau_split,
     derivative_points,
+    derivative_weights,
     elevate_degree,
     end_condition_points,
     evaluate_on_curves,
@@ -28,7 +29,22 @@ from .envelope import (
     polygon_distance_bound,
     second_differences,
 )
-from .errors import BezierError, IncompatibleCurvesError, InvalidCurveError, NotNumericError
+from .errors import (
+    BezierError,
+    IncompatibleCurvesError,
+    InconsistentConditionsError,
+    InvalidCurveError,
+    NotNumericError,
+)
+from .piecewise import (
+    LinearCondition,
+    LinearSolution,
+    PiecewiseCurve,
+    common_breakpoints,
+    continuity_conditions,
+    derivative_condition,
+    solve_conditions,
+)
 from .realroots import number_dict, real_roots, value_at
 
 __all__ = [
@@ -38,6 +54,7 @@ __all__ = [
     "de_casteljau",
     "de_casteljau_split",
     "derivative_points",
+    "derivative_weights",
     "elevate_degree",
     "end_condition_points",
     "evaluate_on_curves",
@@ -54,6 +71,14 @@ __all__ = [
     "BezierError",
     "IncompatibleCurvesError",
     "InvalidCurveError",
+    "InconsistentConditionsError",
+    "LinearCondition",
+    "LinearSolution",
+    "PiecewiseCurve",
+    "common_breakpoints",
+    "continuity_conditions",
+    "derivative_condition",
+    "solve_conditions",
     "NotNumericError",
     "number_dict",
     "real_roots",

@@ -41,6 +41,7 @@ __all__ = [
     "monomial_to_bernstein",
     "evaluate_on_curves",
     "end_condition_points",
+    "derivative_weights",
 ]
 
 
@@ -158,13 +159,37 @@ def derivative_points(points: Sequence[Scalar], horizon: Rational = 1, order: in
     return c
 
 
+def derivative_weights(degree: int, order: int, tau: Rational) -> list[Fraction]:
+    """Weights w with ``y^(q)(tau) = sum_j w_j c_j`` on [0, 1]: ``y^(q) = N!/(N-q)! sum_i Delta^q c_i B_{i,N-q}``.
+
+    On [0, D] the q-th time derivative is these weights divided by D^q. At tau = 0 only c_0..c_q
+    count, at tau = 1 only c_{N-q}..c_N (the q-th forward difference of the first or last q+1 points).
+
+    >>> [str(w) for w in derivative_weights(3, 1, 0)], [str(w) for w in derivative_weights(3, 2, 1)]
+    (['-3', '3', '0', '0'], ['0', '6', '-12', '6'])
+    """
+    n, q = _count(degree, "the degree"), _count(order, "the derivative order")
+    t = _rational(tau, "tau")
+    w = [Fraction(0)] * (n + 1)
+    if q > n:
+        return w
+    scale = Fraction(factorial(n), factorial(n - q))
+    for i in range(n - q + 1):
+        b = bernstein(i, n - q, t)
+        if b:
+            for k in range(q + 1):
+                w[i + k] += scale * (-1) ** (q - k) * comb(q, k) * b
+    return w
+
+
 def end_condition_points(degree: int, horizon: Scalar, initial: Sequence[Scalar], final: Sequence[Scalar]
                          ) -> list[Poly | None]:
     """The control points of a degree-N curve on [0, T] fixed by y^(i)(0) = initial[i] and
     y^(i)(T) = final[i], None where a point stays free.
 
-    y^(i)(0) = N!/(N-i)!/T^i * Delta^i c_0 and y^(i)(T) = N!/(N-i)!/T^i * nabla^i c_N, solved for
-    c_i and c_{N-i} in turn (T may be symbolic: the points are then polynomials in it).
+    y^(i)(0) = (derivative_weights(N, i, 0) . c) / T^i involves c_0..c_i only, and y^(i)(T) involves
+    c_{N-i}..c_N only: solved for c_i and c_{N-i} in turn (T may be symbolic: the points are then
+    polynomials in it).
 
     >>> [str(c) for c in end_condition_points(4, 2, [0, 1], [3])]
     ['0', '1/2', 'None', 'None', '3']
@@ -175,14 +200,13 @@ def end_condition_points(degree: int, horizon: Scalar, initial: Sequence[Scalar]
         raise InvalidCurveError(f"{p} initial and {q} final conditions fix {p + q} control points, but a "
                                 f"curve of degree {n} has only {n + 1}", n)
     cps: list[Poly | None] = [None] * (n + 1)
-    for i, v in enumerate(initial):
-        target = _poly(v) * (_poly(T) ** i * Fraction(factorial(n - i), factorial(n)))
-        rest = sum(((-1) ** (i - k) * comb(i, k) * cps[k] for k in range(i)), Poly())
-        cps[i] = target - rest
-    for i, v in enumerate(final):
-        target = _poly(v) * (_poly(T) ** i * Fraction(factorial(n - i), factorial(n)))
-        rest = sum(((-1) ** k * comb(i, k) * cps[n - k] for k in range(i)), Poly())
-        cps[n - i] = (target - rest) * (-1) ** i
+    for side, values in ((0, initial), (1, final)):
+        for i, v in enumerate(values):
+            w = derivative_weights(n, i, side)
+            pivot = i if side == 0 else n - i  # the one point of this row not fixed by the rows before it
+            known = [j for j in range(n + 1) if w[j] and j != pivot]
+            rest = sum((w[j] * cps[j] for j in known), Poly())  # type: ignore[operator]
+            cps[pivot] = (_poly(v) * _poly(T) ** i - rest) * Fraction(1, w[pivot])
     return cps
 
 

@@ -21,3 +21,7 @@ class IncompatibleCurvesError(BezierError, ValueError):
 
 class NotNumericError(BezierError, ValueError):
     """A numeric operation (envelope, root isolation) met a symbolic control point."""
+
+
+class InconsistentConditionsError(BezierError, ValueError):
+    """Linear conditions on control points contradict each other (``value`` names the condition)."""
