@@ -25,7 +25,15 @@ from fractions import Fraction
 from typing import Any, Mapping
 
 from bezier.curve import BezierCurve, bernstein_to_monomial, end_condition_points, evaluate_on_curves
-from bezier.errors import InvalidCurveError
+from bezier.errors import InconsistentConditionsError, InvalidCurveError
+from bezier.piecewise import (
+    LinearCondition,
+    PiecewiseCurve,
+    common_breakpoints,
+    continuity_conditions,
+    derivative_condition,
+    solve_conditions,
+)
 from cad.formula import Expr
 from cad.poly import Poly
 from cad.rationals import fraction_text
@@ -36,12 +44,14 @@ from .registry import _NAME, RESERVED_NAMES, get_model, validate_model
 from .values import exact_number, read_polynomial
 
 __all__ = ["build_problem", "Problem", "parse_request", "ParsedRequest", "OutputSpec", "ConstraintSpec",
-           "MAX_DEGREE", "MAX_ELEVATION"]
+           "Segment", "SignalPiece", "signal_pieces", "output_curve", "MAX_DEGREE", "MAX_ELEVATION", "MAX_SEGMENTS"]
 
 MAX_DEGREE = 64
 MAX_ELEVATION = 256
+MAX_SEGMENTS = 64
 
-_REQUEST_OUTPUT_KEYS = {"degree", "initial", "final", "bounds", "via"}
+_REQUEST_OUTPUT_KEYS = {"degree", "initial", "final", "bounds", "via", "segments", "continuity", "waypoints"}
+_SEGMENT_KEYS = {"duration", "degree"}
 _VIA_KEYS = {"t", "value", "derivative"}
 _CONSTRAINT_KEYS = {"signal", "lower", "upper", "strict", "elevate", "semantics"}
 SEMANTICS = ("control_polygon", "exact")
@@ -60,9 +70,36 @@ class OutputSpec:
     via: list[tuple[Fraction, int, Poly]] = field(default_factory=list)  # y^(k)(t) = value
     control_points: list[Poly] = field(default_factory=list)
     free: list[str] = field(default_factory=list)
+    # a piecewise output (``segments`` given): its segments, C^k order and junction values (y, y', ...)
+    segments: list[Segment] | None = None
+    continuity: int = 0
+    waypoints: list[list[Poly]] = field(default_factory=list)
+    segment_bounds: dict[tuple[int, int], tuple[Poly | None, Poly | None]] = field(default_factory=dict)
+    residual: list[tuple[Poly, str]] = field(default_factory=list)  # conditions left on parameters: p = 0
 
     def curve(self, horizon: Fraction) -> BezierCurve:
         return BezierCurve(self.control_points, horizon)
+
+    @property
+    def piecewise(self) -> bool:
+        return self.segments is not None
+
+
+@dataclass
+class Segment:
+    """One Bézier segment of a piecewise output: its duration, degree, control-point names and values."""
+
+    duration: Fraction
+    degree: int
+    names: list[str]
+    control_points: list[Poly] = field(default_factory=list)
+
+
+def output_curve(spec: OutputSpec, horizon: Fraction) -> PiecewiseCurve:
+    """The curve of a flat output as a piecewise curve (one segment for the single-curve form)."""
+    if spec.segments is None:
+        return PiecewiseCurve([spec.curve(horizon)])
+    return PiecewiseCurve(BezierCurve(seg.control_points, seg.duration) for seg in spec.segments)
 
 
 @dataclass
@@ -193,8 +230,10 @@ def _bound_poly(value: object, fld: str, values: Mapping[str, Fraction], symboli
 TIME = "t"
 
 
-def bound_curve(bound: Poly, horizon: Fraction) -> BezierCurve:
-    """A time-varying bound b(t) as a Bézier curve on [0, T] of its own degree in t."""
+def bound_curve(bound: Poly, horizon: Fraction, start: Fraction = Fraction(0)) -> BezierCurve:
+    """A time-varying bound b(t) on [start, start + D] as a Bézier curve in t - start on [0, D], of its own degree."""
+    if start:
+        bound = bound.substitute({TIME: Poly.var(TIME) + start})
     co = bound.coefficients(TIME)
     return BezierCurve.from_monomial([co.get(k, Poly()) for k in range(max(co) + 1)], horizon)
 
@@ -216,12 +255,19 @@ def _fix_control_points(spec: OutputSpec, horizon: Fraction | Poly, fld: str) ->
 
 
 def _output_spec(name: str, raw: object, fld: str, values: Mapping[str, Fraction], symbolic: list[str],
-                 degree: int | None, horizon: Fraction, horizon_symbol: str | None = None) -> OutputSpec:
+                 degree: int | list[int] | None, horizon: Fraction,
+                 horizon_symbol: str | None = None) -> OutputSpec:
     d = _require_dict(raw if raw is not None else {}, fld)
     extra = set(d) - _REQUEST_OUTPUT_KEYS
     if extra:
         raise InvalidProblemError(f"unknown keys {sorted(extra)} (expected {sorted(_REQUEST_OUTPUT_KEYS)})",
                                   f"{fld}.{sorted(extra)[0]}", None)
+    if "segments" in d or isinstance(degree, list):
+        return _piecewise_spec(name, d, fld, values, symbolic, degree, horizon, horizon_symbol)
+    for key in ("continuity", "waypoints"):
+        if key in d:
+            raise InvalidProblemError(f"{key} belongs to a piecewise output: give its segments "
+                                      "[{\"duration\", \"degree\"}, ...] instead of one degree", f"{fld}.{key}", d[key])
     if "degree" in d:
         n = _count(d["degree"], f"{fld}.degree", MAX_DEGREE)
         if degree is not None and degree != n:
@@ -274,12 +320,214 @@ def _output_spec(name: str, raw: object, fld: str, values: Mapping[str, Fraction
     return spec
 
 
+def _values_list(raw: object, fld: str, values: Mapping[str, Fraction], symbolic: list[str]) -> list[Poly]:
+    return [_bound_poly(v, f"{fld}.{i}", values, symbolic) for i, v in enumerate(_require_list(raw, fld))]
+
+
+def _piecewise_spec(name: str, d: dict[str, Any], fld: str, values: Mapping[str, Fraction], symbolic: list[str],
+                    degrees: int | list[int] | None, horizon: Fraction, horizon_symbol: str | None) -> OutputSpec:
+    """A flat output made of Bézier segments joined with C^k continuity (see the README, "Piecewise outputs").
+
+    Control point j of segment s is named ``<output>_<s>_<j>`` (both 0-based). Every condition
+    (initial, final, continuity, waypoints, via) is a linear equation on those points; they are
+    solved exactly (:func:`bezier.piecewise.solve_conditions`), so determined points are
+    polynomials in the free ones and the parameters. Preferred as determined, in this order: the
+    first k+1 points of each later segment (continuity), the first points of segment 0 (initial),
+    the last points of the last segment (final), the last points of a segment before a waypoint,
+    then, for a via condition, the first point of its segment no other condition determines.
+    """
+    if not isinstance(degrees, list) and "degree" in d:
+        raise InvalidProblemError("give one degree (a single curve) or segments, not both", f"{fld}.degree",
+                                  d["degree"])
+    sf = f"{fld}.segments"
+    if "segments" not in d:
+        raise InvalidProblemError("a piecewise output needs its segments [{\"duration\", \"degree\"}, ...] "
+                                  "(the durations are not implied by control points)", sf, None)
+    raw_segments = _require_list(d["segments"], sf)
+    if not 1 <= len(raw_segments) <= MAX_SEGMENTS:
+        raise InvalidProblemError(f"expected 1..{MAX_SEGMENTS} segments", sf, len(raw_segments))
+    if horizon_symbol is not None:
+        raise InvalidProblemError("a piecewise output needs a numeric horizon (the sum of its durations)", sf, None)
+    if isinstance(degrees, list) and len(degrees) != len(raw_segments):
+        raise InvalidProblemError(f"{len(raw_segments)} segments but control points for {len(degrees)} were given",
+                                  f"control_points.{name}", len(degrees))
+    segments: list[Segment] = []
+    for s, raw in enumerate(raw_segments):
+        f = f"{sf}.{s}"
+        seg = _require_dict(raw, f)
+        extra = set(seg) - _SEGMENT_KEYS
+        if extra:
+            raise InvalidProblemError(f"unknown keys {sorted(extra)} (a segment is {{\"duration\", \"degree\"}})",
+                                      f"{f}.{sorted(extra)[0]}", None)
+        if "duration" not in seg:
+            raise InvalidProblemError("a segment needs its duration", f"{f}.duration", None)
+        duration = exact_number(seg["duration"], f"{f}.duration")
+        if duration <= 0:
+            raise InvalidProblemError("a duration must be positive", f"{f}.duration", seg["duration"])
+        given = degrees[s] if isinstance(degrees, list) else None
+        if "degree" in seg:
+            n = _count(seg["degree"], f"{f}.degree", MAX_DEGREE)
+            if given is not None and given != n:
+                raise InvalidProblemError(f"degree {n} but {given + 1} control points were given", f"{f}.degree", n)
+        elif given is not None:
+            n = given
+        else:
+            raise InvalidProblemError("the degree of the segment is required", f"{f}.degree", None)
+        segments.append(Segment(duration, n, [f"{name}_{s}_{j}" for j in range(n + 1)]))
+    total = sum((g.duration for g in segments), Fraction(0))
+    if total != horizon:
+        raise InvalidProblemError(f"the segments' durations sum to {fraction_text(total)} but the horizon is "
+                                  f"{fraction_text(horizon)}", sf, fraction_text(total))
+    last = len(segments) - 1
+    if last and "continuity" not in d:
+        raise InvalidProblemError("continuity is required with several segments: the order k of the C^k "
+                                  "continuity at every junction (0: position only)", f"{fld}.continuity", None)
+    k = _count(d.get("continuity", 0), f"{fld}.continuity", MAX_DEGREE)
+    low = min(g.degree for g in segments)
+    if last and k > low:
+        s_low = next(i for i, g in enumerate(segments) if g.degree == low)
+        raise InvalidProblemError(f"C^{k} continuity needs every segment of degree at least {k}; segment {s_low} "
+                                  f"has degree {low}", f"{fld}.continuity", k)
+    initial = _values_list(d.get("initial", []), f"{fld}.initial", values, symbolic)
+    final = _values_list(d.get("final", []), f"{fld}.final", values, symbolic)
+    for key, vals, g in (("initial", initial, segments[0]), ("final", final, segments[-1])):
+        if len(vals) > g.degree + 1:
+            raise InvalidProblemError(f"{len(vals)} {key} values, but a segment of degree {g.degree} has derivatives "
+                                      f"of order 0..{g.degree} only", f"{fld}.{key}", len(vals))
+    raw_wp = _require_list(d.get("waypoints", []), f"{fld}.waypoints")
+    if raw_wp and len(raw_wp) != last:
+        raise InvalidProblemError(f"waypoints has one entry per junction: {last} for {last + 1} segments (use [] for "
+                                  "a junction without one)", f"{fld}.waypoints", len(raw_wp))
+    waypoints: list[list[Poly]] = []
+    for i, w in enumerate(raw_wp):
+        wf = f"{fld}.waypoints.{i}"
+        vals = _values_list([] if w is None else w, wf, values, symbolic)
+        top = min(segments[i].degree, segments[i + 1].degree)
+        if len(vals) > top + 1:
+            raise InvalidProblemError(f"a waypoint gives y, y', ... up to the degree of its segments ({top})", wf,
+                                      len(vals))
+        waypoints.append(vals)
+    curve_starts = [Fraction(0)]
+    for g in segments:
+        curve_starts.append(curve_starts[-1] + g.duration)
+    via: list[tuple[Fraction, int, Poly]] = []
+    via_at: list[tuple[list[int], str]] = []
+    for i, w in enumerate(_require_list(d.get("via", []), f"{fld}.via")):
+        wf = f"{fld}.via.{i}"
+        w = _require_dict(w, wf)
+        extra = set(w) - _VIA_KEYS
+        if extra or "t" not in w or "value" not in w:
+            raise InvalidProblemError(f"a via condition is {{\"t\", \"value\", \"derivative\"}} (unknown or "
+                                      f"missing keys: {sorted(extra) or sorted({'t', 'value'} - set(w))})", wf, w)
+        t_i = exact_number(w["t"], f"{wf}.t")
+        if not 0 <= t_i <= horizon:
+            raise InvalidProblemError(f"the time of a via condition must lie in [0, T] = [0, {horizon}]",
+                                      f"{wf}.t", w["t"])
+        inside = [s for s in range(last + 1) if curve_starts[s] <= t_i <= curve_starts[s + 1]]
+        order = _count(w.get("derivative", 0), f"{wf}.derivative", min(segments[s].degree for s in inside))
+        via.append((t_i, order, _bound_poly(w["value"], f"{wf}.value", values, symbolic)))
+        via_at.append((inside, wf))
+    spec = OutputSpec(name, segments[0].degree, initial, final, {}, via, segments=segments, continuity=k,
+                      waypoints=waypoints)
+    _solve_piecewise(spec, curve_starts, via_at, fld)
+    for key, box in _require_dict(d.get("bounds", {}), f"{fld}.bounds").items():
+        bf = f"{fld}.bounds.{key}"
+        text = str(key)
+        short = text[len(name) + 1:] if text.startswith(f"{name}_") else text
+        head, sep, tail = short.partition("_")
+        if not (sep and head.isdigit() and tail.isdigit() and int(head) <= last
+                and int(tail) <= segments[int(head)].degree):
+            raise InvalidProblemError(f"a bound key of a piecewise output is a control point {name}_<s>_<j> (or "
+                                      "<s>_<j>): segment s, index j", bf, key)
+        s_i, j = int(head), int(tail)
+        pair = _require_list(box, bf)
+        if len(pair) != 2:
+            raise InvalidProblemError("a bound is a pair [lower, upper] (either may be null)", bf, box)
+        if segments[s_i].names[j] not in spec.free:
+            raise InvalidProblemError(f"control point {segments[s_i].names[j]} is determined by the output's "
+                                      "conditions; bound only free control points", bf, key)
+        lo = None if pair[0] is None else _bound_poly(pair[0], f"{bf}.0", values, symbolic)
+        hi = None if pair[1] is None else _bound_poly(pair[1], f"{bf}.1", values, symbolic)
+        spec.segment_bounds[(s_i, j)] = (lo, hi)
+    return spec
+
+
+def _solve_piecewise(spec: OutputSpec, starts: list[Fraction], via_at: list[tuple[list[int], str]],
+                     fld: str) -> None:
+    """Every linear condition of a piecewise output, solved exactly: the control points in terms of the free ones."""
+    segs = spec.segments or []
+    last, k = len(segs) - 1, spec.continuity
+    conds: list[LinearCondition] = []
+    for i, v in enumerate(spec.initial):
+        conds.append(derivative_condition(segs[0].names, segs[0].duration, i, 0, v, f"{fld}.initial.{i}"))
+    for s in range(last):
+        a, b = segs[s], segs[s + 1]
+        conds += continuity_conditions(a.names, a.duration, b.names, b.duration, k,
+                                       f"{fld}.continuity (junction {s + 1} at t = {fraction_text(starts[s + 1])})")
+    for s, vals in enumerate(spec.waypoints):
+        a, b = segs[s], segs[s + 1]
+        for q, v in enumerate(vals):
+            # both sides: an order above k is not implied by the continuity, so it holds from the left and the right
+            conds.append(derivative_condition(a.names, a.duration, q, a.duration, v, f"{fld}.waypoints.{s}.{q}"))
+            conds.append(derivative_condition(b.names, b.duration, q, 0, v, f"{fld}.waypoints.{s}.{q}"))
+    for i, v in enumerate(spec.final):
+        g = segs[-1]
+        conds.append(derivative_condition(g.names, g.duration, i, g.duration, v, f"{fld}.final.{i}"))
+    for (t_i, q, v), (inside, wf) in zip(spec.via, via_at, strict=True):
+        for s in inside:
+            conds.append(derivative_condition(segs[s].names, segs[s].duration, q, t_i - starts[s], v, wf))
+    preference: list[str] = []
+    for s in range(1, last + 1):
+        preference += segs[s].names[:k + 1]
+    preference += segs[0].names[:len(spec.initial)]
+    preference += segs[-1].names[::-1][:len(spec.final)]
+    for s, vals in enumerate(spec.waypoints):
+        preference += segs[s].names[::-1][:len(vals)]
+    natural = [x for g in segs for x in g.names]
+    order = list(dict.fromkeys(preference + natural))
+    try:
+        sol = solve_conditions(order, conds)
+    except InconsistentConditionsError as e:
+        label = str(e.value)
+        raise InvalidProblemError(str(e), label.split(" (")[0], None) from None
+    for g in segs:
+        g.control_points = [sol.values[x] for x in g.names]
+    free = set(sol.free)
+    spec.free = [x for x in natural if x in free]
+    spec.residual = sol.residual
+    spec.control_points = []
+
+
+def _check_names(outputs: Mapping[str, OutputSpec], model: Mapping[str, Any], symbolic: list[str]) -> None:
+    """Control-point names must not be another name of the problem (a piecewise y_1_2 against a model's y_1's y_1_2)."""
+    taken: dict[str, str] = {}
+    for y in model["flat_outputs"]:
+        taken[y] = f"the flat output {y!r}"
+    for p in model["parameters"]:
+        taken[p["name"]] = f"the parameter {p['name']!r}"
+    for sname in model["signals"]:
+        taken[sname] = f"the signal {sname!r}"
+    for sp in symbolic:
+        taken.setdefault(sp, f"the symbolic parameter {sp!r}")
+    for y, spec in outputs.items():
+        names = ([x for g in spec.segments for x in g.names] if spec.segments is not None
+                 else [f"{y}_{j}" for j in range(spec.degree + 1)])
+        where = "segments" if spec.segments is not None else "degree"
+        for x in names:
+            if x in taken and taken[x] != f"the flat output {y!r}":
+                raise InvalidProblemError(f"control point {x} of {y} would have the name of {taken[x]}; rename it",
+                                          f"flat_outputs.{y}.{where}", x)
+        for x in names:
+            taken[x] = f"a control point of {y!r}"
+
+
 def parse_request(request: Mapping[str, Any], numeric: bool = False,
-                  degrees: Mapping[str, int] | None = None) -> ParsedRequest:
+                  degrees: Mapping[str, int | list[int]] | None = None) -> ParsedRequest:
     """Validate a trajectory request.
 
     ``numeric`` (trajectory check): symbolic parameters must have values. ``degrees`` gives
-    the degrees implied by numeric control points, for outputs the request may leave undescribed.
+    the degrees implied by numeric control points, for outputs the request may leave undescribed
+    (a list of degrees, one per segment, for a piecewise output).
     """
     if not isinstance(request, Mapping):
         raise InvalidProblemError("the request must be an object", None, request)
@@ -307,6 +555,9 @@ def parse_request(request: Mapping[str, Any], numeric: bool = False,
         outputs[y] = _output_spec(y, outputs_in.get(y), fld, values, symbolic, (degrees or {}).get(y), horizon,
                                   horizon_symbol)
 
+    if any(spec.piecewise for spec in outputs.values()):
+        # single-curve names y_j were always checked against parameters; y_s_j may meet other names
+        _check_names(outputs, model, symbolic)
     context = SignalContext(model, values, set(symbolic))
     constraints: list[ConstraintSpec] = []
     raw_constraints = _require_list(request.get("constraints"), "constraints")
@@ -381,6 +632,46 @@ def signal_curves(parsed: ParsedRequest, expr: Expr) -> tuple[BezierCurve, Bezie
     return num, evaluate_on_curves(expr.den, curves, T)
 
 
+@dataclass(frozen=True)
+class SignalPiece:
+    """A signal on ``[start, end]``: the Bézier curves (in t - start, on [0, end - start]) of its numerator and
+    denominator (None for a polynomial signal)."""
+
+    start: Fraction
+    end: Fraction
+    num: BezierCurve
+    den: BezierCurve | None
+
+
+def signal_pieces(parsed: ParsedRequest, expr: Expr) -> list[SignalPiece]:
+    """``expr`` piece by piece: one piece between consecutive breakpoints of the flat outputs it uses.
+
+    A signal of single-curve outputs is one piece on [0, T] (:func:`signal_curves`); one of a piecewise
+    output has a piece per segment; one of several piecewise outputs a piece per interval of the union of
+    their breakpoints (each output's segment cut there by de Casteljau, exactly).
+    """
+    T = parsed.horizon
+    used = SignalContext.outputs_of(expr)
+    if parsed.horizon_symbol is not None or not any(parsed.outputs[y].piecewise for y in used):
+        num, den = signal_curves(parsed, expr)
+        return [SignalPiece(Fraction(0), T, num, den)]
+    whole = {y: output_curve(parsed.outputs[y], T) for y in used}
+    cuts = common_breakpoints(whole.values())
+    out: list[SignalPiece] = []
+    for a, b in zip(cuts, cuts[1:], strict=False):
+        curves: dict[str, BezierCurve] = {}
+        for y, top in used.items():
+            base = whole[y].restrict(a, b)
+            for k in range(top + 1):
+                curves[derivative_name(y, k)] = base.derivative(k)
+        num = evaluate_on_curves(expr.num, curves, b - a)
+        if expr.den.is_constant():
+            out.append(SignalPiece(a, b, num / expr.den.constant_value(), None))
+        else:
+            out.append(SignalPiece(a, b, num, evaluate_on_curves(expr.den, curves, b - a)))
+    return out
+
+
 # ---------------------------------------------------------------------------- the problem
 @dataclass(frozen=True)
 class Problem:
@@ -388,9 +679,9 @@ class Problem:
 
     model: str
     horizon: Fraction
-    control_points: dict[str, list[str]]
-    signals: dict[str, list[str]]
-    denominators: dict[str, list[str]]
+    control_points: dict[str, Any]  # output -> [texts], or [[texts] per segment] for a piecewise output
+    signals: dict[str, Any]  # signal -> Bernstein coefficients, or a list of them per piece
+    denominators: dict[str, Any]
     system: list[str]
     formula: str
     variables: list[str] | None
@@ -405,9 +696,9 @@ class Problem:
             "model": self.model,
             "horizon": self.horizon_symbol or fraction_text(self.horizon),
             "horizon_symbol": self.horizon_symbol,
-            "control_points": {k: list(v) for k, v in self.control_points.items()},
-            "signals": {k: list(v) for k, v in self.signals.items()},
-            "denominators": {k: list(v) for k, v in self.denominators.items()},
+            "control_points": {k: _copy(v) for k, v in self.control_points.items()},
+            "signals": {k: _copy(v) for k, v in self.signals.items()},
+            "denominators": {k: _copy(v) for k, v in self.denominators.items()},
             "system": list(self.system),
             "formula": self.formula,
             "variables": None if self.variables is None else list(self.variables),
@@ -415,6 +706,16 @@ class Problem:
             "free_variables": list(self.free_variables),
             "quantified": list(self.quantified),
         }
+
+
+def _copy(v: list[Any]) -> list[Any]:
+    return [list(x) if isinstance(x, list) else x for x in v]
+
+
+def _control_point_texts(spec: OutputSpec) -> list[Any]:
+    if spec.segments is None:
+        return [str(p) for p in spec.control_points]
+    return [[str(p) for p in g.control_points] for g in spec.segments]
 
 
 class _System:
@@ -467,15 +768,23 @@ class _System:
         self.variables |= diff.variables()
 
 
-def _add_constraint(system: _System, parsed: ParsedRequest,
-                    c: ConstraintSpec) -> tuple[BezierCurve, BezierCurve | None]:
-    num, den = signal_curves(parsed, c.expr)
+def _add_constraint(system: _System, parsed: ParsedRequest, c: ConstraintSpec) -> list[SignalPiece]:
+    """The relations of one constraint, on every piece of its signal (each piece a Bézier curve of its own)."""
+    pieces = signal_pieces(parsed, c.expr)
+    for piece in pieces:
+        _add_piece(system, c, piece)
+    return pieces
+
+
+def _add_piece(system: _System, c: ConstraintSpec, piece: SignalPiece) -> None:
+    num, den = piece.num, piece.den
+    duration = piece.end - piece.start
     r = c.elevate
     gt, lt = (">", "<") if c.strict else (">=", "<=")
     exact = c.semantics == "exact"
     if c.varies_with_time:
         # b(t) is a Bézier curve of its own degree: the polygon of s - b (or N - b*D, with D > 0) is bounded
-        den_c = den if den is not None else BezierCurve.constant(1, parsed.horizon)
+        den_c = den if den is not None else BezierCurve.constant(1, duration)
         sides = [(c.lower, gt, 1), (c.upper, lt, -1)]
         if den is not None and exact:
             system.add_everywhere(den, ">", 0)
@@ -485,26 +794,26 @@ def _add_constraint(system: _System, parsed: ParsedRequest,
         for bound, op, _ in sides:
             if bound is None:
                 continue
-            diff = num - den_c * bound_curve(bound, parsed.horizon)
+            diff = num - den_c * bound_curve(bound, duration, piece.start)
             if exact:
                 system.add_everywhere(diff, op, 0)
             else:
                 for p in diff.elevate_degree(r).control_points:
                     system.add(p, op, 0)
-        return num, den
+        return
     if den is None:
         if exact:
             if c.lower is not None:
                 system.add_everywhere(num, gt, c.lower)
             if c.upper is not None:
                 system.add_everywhere(num, lt, c.upper)
-            return num, None
+            return
         for p in num.elevate_degree(r).control_points:
             if c.lower is not None:
                 system.add(p, gt, c.lower)
             if c.upper is not None:
                 system.add(p, lt, c.upper)
-        return num, None
+        return
     # N/D within bounds with D > 0:  N - lower*D (>|>=) 0  and  N - upper*D (<|<=) 0
     if exact:
         system.add_everywhere(den, ">", 0)
@@ -512,7 +821,7 @@ def _add_constraint(system: _System, parsed: ParsedRequest,
             system.add_everywhere(num - den * c.lower, gt, 0)
         if c.upper is not None:
             system.add_everywhere(num - den * c.upper, lt, 0)
-        return num, den
+        return
     for p in den.elevate_degree(r).control_points:
         system.add(p, ">", 0)
     low = [] if c.lower is None else list((num - den * c.lower).elevate_degree(r).control_points)
@@ -522,7 +831,6 @@ def _add_constraint(system: _System, parsed: ParsedRequest,
             system.add(low[j], gt, 0)
         if up:
             system.add(up[j], lt, 0)
-    return num, den
 
 
 # The normalised time of exact-in-time constraints: tau = t/T in [0, 1]; a name no control point has
@@ -555,14 +863,29 @@ def build_problem(request: Mapping[str, Any]) -> Problem:
     system = _System(parsed.horizon_symbol)
     if parsed.horizon_symbol is not None:
         system.add(Poly.var(parsed.horizon_symbol), ">", 0)
-    signals: dict[str, list[str]] = {}
-    denominators: dict[str, list[str]] = {}
+    signals: dict[str, Any] = {}
+    denominators: dict[str, Any] = {}
     for c in parsed.constraints:
-        num, den = _add_constraint(system, parsed, c)
-        signals[c.signal] = [str(p) for p in num.control_points]
-        if den is not None:
-            denominators[c.signal] = [str(p) for p in den.control_points]
+        pieces = _add_constraint(system, parsed, c)
+        if len(pieces) == 1:
+            signals[c.signal] = [str(p) for p in pieces[0].num.control_points]
+        else:  # a piecewise signal: the Bernstein coefficients of each piece, in time order
+            signals[c.signal] = [[str(p) for p in piece.num.control_points] for piece in pieces]
+        if pieces[0].den is not None:
+            dens = [[str(p) for p in piece.den.control_points] for piece in pieces if piece.den is not None]
+            denominators[c.signal] = dens[0] if len(pieces) == 1 else dens
     for spec in parsed.outputs.values():
+        if spec.segments is not None:
+            # piecewise: conditions are solved into the control points; what is left constrains parameters
+            for p, _label in spec.residual:
+                system.add(p, "=", 0)
+            for (s_i, j), (lo, hi) in sorted(spec.segment_bounds.items()):
+                point = spec.segments[s_i].control_points[j]
+                if lo is not None:
+                    system.add(point, ">=", lo)
+                if hi is not None:
+                    system.add(point, "<=", hi)
+            continue
         curve = spec.curve(parsed.horizon)
         for t_i, k, value in spec.via:  # waypoints: y^(k)(t_i) = value, linear in the control points
             system.add(curve.derivative(k).evaluate(t_i), "=", value)
@@ -603,7 +926,7 @@ def build_problem(request: Mapping[str, Any]) -> Problem:
     return Problem(
         model=str(parsed.model.get("name", "custom")),
         horizon=parsed.horizon,
-        control_points={y: [str(p) for p in spec.control_points] for y, spec in parsed.outputs.items()},
+        control_points={y: _control_point_texts(spec) for y, spec in parsed.outputs.items()},
         signals=signals,
         denominators=denominators,
         system=parts,
