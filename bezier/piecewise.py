@@ -32,11 +32,15 @@ __all__ = ["LinearCondition", "LinearSolution", "PiecewiseCurve", "continuity_co
 # ---------------------------------------------------------------------------- linear conditions
 @dataclass(frozen=True)
 class LinearCondition:
-    """``sum_j weights[j] * x_j = value`` on named unknowns x_j; ``label`` says where the condition comes from."""
+    """``sum_j weights[j] * x_j = value`` on named unknowns x_j; ``label`` says where the condition comes from.
+
+    ``prefer``: unknowns this condition should determine if it still has one of them (else any).
+    """
 
     weights: Mapping[str, Fraction]
     value: Poly
     label: str = ""
+    prefer: frozenset[str] = frozenset()
 
 
 def derivative_condition(names: Sequence[str], duration: Rational, order: int, t: Rational,
@@ -79,7 +83,7 @@ class LinearSolution:
 def solve_conditions(unknowns: Sequence[str], conditions: Iterable[LinearCondition]) -> LinearSolution:
     """Gauss-Jordan elimination over Q: each condition determines the earliest unknown (in ``unknowns``) it still has.
 
-    ``unknowns`` is thus the order of preference for being determined; the unknowns no condition
+    Its earliest ``prefer`` unknown comes first, when it still has one. ``unknowns`` is thus the order of preference for being determined; the unknowns no condition
     determines are free. A condition that reduces to ``0 = c`` with a nonzero number c raises
     :class:`InconsistentConditionsError` naming it; one that reduces to ``0 = p`` with p a
     non-constant polynomial (in parameters) is returned in ``residual``.
@@ -112,7 +116,7 @@ def solve_conditions(unknowns: Sequence[str], conditions: Iterable[LinearConditi
             if not rhs.is_zero():
                 residual.append((rhs, cond.label))
             continue
-        p = min(w, key=order.__getitem__)
+        p = min([x for x in w if x in cond.prefer] or w, key=order.__getitem__)
         c = w.pop(p)
         row = ({x: d / c for x, d in w.items()}, rhs * (1 / c))
         # back-substitute the new pivot into the earlier rows, so that no row holds another pivot

@@ -235,7 +235,8 @@ def bound_curve(bound: Poly, horizon: Fraction, start: Fraction = Fraction(0)) -
     if start:
         bound = bound.substitute({TIME: Poly.var(TIME) + start})
     co = bound.coefficients(TIME)
-    return BezierCurve.from_monomial([co.get(k, Poly()) for k in range(max(co) + 1)], horizon)
+    # a zero bound has no coefficients at all: it is the constant curve 0
+    return BezierCurve.from_monomial([co.get(k, Poly()) for k in range(max(co, default=0) + 1)], horizon)
 
 
 def _fix_control_points(spec: OutputSpec, horizon: Fraction | Poly, fld: str) -> None:
@@ -475,7 +476,9 @@ def _solve_piecewise(spec: OutputSpec, starts: list[Fraction], via_at: list[tupl
         conds.append(derivative_condition(g.names, g.duration, i, g.duration, v, f"{fld}.final.{i}"))
     for (t_i, q, v), (inside, wf) in zip(spec.via, via_at, strict=True):
         for s in inside:
-            conds.append(derivative_condition(segs[s].names, segs[s].duration, q, t_i - starts[s], v, wf))
+            c = derivative_condition(segs[s].names, segs[s].duration, q, t_i - starts[s], v, wf)
+            # a via condition determines a point of its own segment, not one of a neighbour it reaches
+            conds.append(LinearCondition(c.weights, c.value, c.label, frozenset(segs[s].names)))
     preference: list[str] = []
     for s in range(1, last + 1):
         preference += segs[s].names[:k + 1]

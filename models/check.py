@@ -18,7 +18,7 @@ approximations in the answer and in the plotting samples.
 from __future__ import annotations
 
 from fractions import Fraction
-from typing import Any, Mapping
+from typing import Any, Mapping, cast
 
 from flint import fmpq, fmpq_poly
 
@@ -32,7 +32,16 @@ from cad.formula import Expr
 from cad.poly import Poly
 from cad.rationals import fraction_text
 
-from .builder import TIME, ConstraintSpec, ParsedRequest, bound_curve, parse_request, signal_curves
+from .builder import (
+    TIME,
+    ConstraintSpec,
+    ParsedRequest,
+    SignalPiece,
+    bound_curve,
+    output_curve,
+    parse_request,
+    signal_pieces,
+)
 from .errors import InvalidProblemError
 from .expressions import derivative_name
 from .values import exact_number
@@ -47,17 +56,18 @@ def _time_poly(curve: BezierCurve) -> fmpq_poly:
     return fmpq_poly([to_fmpq(c.constant_value()) for c in curve.to_monomial()])
 
 
-def first_violation(g: fmpq_poly, horizon: Fraction, strict: bool) -> tuple[Coordinate, bool] | None:
-    """Where ``g >= 0`` (or ``g > 0`` if strict) first fails on [0, T]: (t, attained) or None.
+def first_violation(g: fmpq_poly, horizon: Fraction, strict: bool,
+                    start: Fraction = Fraction(0)) -> tuple[Coordinate, bool] | None:
+    """Where ``g >= 0`` (or ``g > 0`` if strict) first fails on [start, T]: (t, attained) or None.
 
     ``attained`` is False when the failure set starts just after t (g(t) = 0 is allowed but g < 0 follows).
     """
     if g.is_zero():
-        return (Fraction(0), True) if strict else None
-    g0 = fraction(g(fmpq(0)))
+        return (start, True) if strict else None
+    g0 = fraction(g(to_fmpq(start)))
     if g0 < 0 or (strict and g0 == 0):
-        return Fraction(0), True
-    roots = [r for r, _ in real_roots(g, 0, horizon)]
+        return start, True
+    roots = [r for r, _ in real_roots(g, start, horizon)]
     if strict:
         return (roots[0], True) if roots else None
     for i, r in enumerate(roots):
@@ -70,14 +80,14 @@ def first_violation(g: fmpq_poly, horizon: Fraction, strict: bool) -> tuple[Coor
     return None
 
 
-def signal_range(num: fmpq_poly, den: fmpq_poly, horizon: Fraction) -> tuple[tuple[Coordinate, Coordinate],
-                                                                              tuple[Coordinate, Coordinate]]:
-    """``((min, its earliest t), (max, its earliest t))`` of num/den on [0, T]; den must not vanish there."""
+def signal_range(num: fmpq_poly, den: fmpq_poly, horizon: Fraction, start: Fraction = Fraction(0)
+                 ) -> tuple[tuple[Coordinate, Coordinate], tuple[Coordinate, Coordinate]]:
+    """``((min, its earliest t), (max, its earliest t))`` of num/den on [start, T]; den must not vanish there."""
     crit = num.derivative() * den - num * den.derivative()
-    times: list[Coordinate] = [Fraction(0)]
+    times: list[Coordinate] = [start]
     if not crit.is_zero():
-        for r, _ in real_roots(crit, 0, horizon):
-            if compare(r, Fraction(0)) > 0 and compare(r, horizon) < 0:
+        for r, _ in real_roots(crit, start, horizon):
+            if compare(r, start) > 0 and compare(r, horizon) < 0:
                 times.append(r)
     times.append(horizon)
     values = [value_at(num, t, den) for t in times]
@@ -96,22 +106,85 @@ def _extremum(value: Coordinate, t: Coordinate) -> dict[str, Any]:
     return out
 
 
-def _numeric_control_points(request: Mapping[str, Any]) -> dict[str, list[Fraction]]:
+def _numeric_control_points(request: Mapping[str, Any]) -> dict[str, list[Fraction] | list[list[Fraction]]]:
+    """Each output's numbers: a list, or for a piecewise output a list of lists (one per segment)."""
     raw = request.get("control_points")
     if not isinstance(raw, dict) or not raw:
         raise InvalidProblemError("control_points must map each flat output to its numeric control points",
                                   "control_points", raw)
-    out: dict[str, list[Fraction]] = {}
+    out: dict[str, list[Fraction] | list[list[Fraction]]] = {}
     for y, pts in raw.items():
         if not isinstance(pts, list) or not pts:
-            raise InvalidProblemError("expected a non-empty list of numbers", f"control_points.{y}", pts)
-        out[y] = [exact_number(v, f"control_points.{y}.{j}") for j, v in enumerate(pts)]
+            raise InvalidProblemError("expected a non-empty list of numbers (or of lists, one per segment)",
+                                      f"control_points.{y}", pts)
+        if all(isinstance(v, list) for v in pts):
+            segs: list[list[Fraction]] = []
+            for s, seg in enumerate(pts):
+                if not seg:
+                    raise InvalidProblemError("expected a non-empty list of numbers", f"control_points.{y}.{s}", seg)
+                segs.append([exact_number(v, f"control_points.{y}.{s}.{j}") for j, v in enumerate(seg)])
+            out[y] = segs
+        else:
+            out[y] = [exact_number(v, f"control_points.{y}.{j}") for j, v in enumerate(pts)]
+    return out
+
+
+def _value_entry(y: str, kind: str, expected: Fraction, actual: list[Fraction], **where: Any) -> dict[str, Any]:
+    """A condition ``y^(k) = expected`` met by ``actual`` (one value, or the values from the left and the right)."""
+    out: dict[str, Any] = {"output": y, "kind": kind, **where, "expected": fraction_text(expected),
+                           "actual": fraction_text(actual[0])}
+    if len(actual) > 1:
+        out["actual_after"] = fraction_text(actual[1])
+    out["satisfied"] = all(a == expected for a in actual)
+    return out
+
+
+def _piecewise_conditions(parsed: ParsedRequest, y: str) -> list[dict[str, Any]]:
+    """Initial, final, continuity, waypoint, via and bound conditions of a piecewise output, evaluated exactly."""
+    spec = parsed.outputs[y]
+    segs = spec.segments or []
+    pc = output_curve(spec, parsed.horizon)
+    ends = pc.breakpoints
+    out: list[dict[str, Any]] = []
+
+    def at(s: int, k: int, t: Fraction) -> Fraction:
+        return pc.segments[s].derivative(k).evaluate(t - pc.starts[s]).constant_value()
+
+    for i, v in enumerate(spec.initial):
+        out.append(_value_entry(y, "initial", v.constant_value(), [at(0, i, Fraction(0))], order=i))
+    for i, v in enumerate(spec.final):
+        out.append(_value_entry(y, "final", v.constant_value(), [at(len(segs) - 1, i, ends[-1])], order=i))
+    for s in range(len(segs) - 1):
+        t = ends[s + 1]
+        for q in range(spec.continuity + 1):
+            before, after = at(s, q, t), at(s + 1, q, t)
+            out.append({"output": y, "kind": "continuity", "junction": s + 1, "t": fraction_text(t), "order": q,
+                        "before": fraction_text(before), "after": fraction_text(after),
+                        "satisfied": before == after})
+        for q, v in enumerate(spec.waypoints[s] if s < len(spec.waypoints) else []):
+            out.append(_value_entry(y, "waypoint", v.constant_value(), [at(s, q, t), at(s + 1, q, t)],
+                                    junction=s + 1, t=fraction_text(t), order=q))
+    for t_i, k, value in spec.via:
+        vals = [at(s, k, t_i) for s in pc.segments_at(t_i)]
+        out.append(_value_entry(y, "via", value.constant_value(), vals, t=fraction_text(t_i), order=k))
+    for (s_i, j), (lo, hi) in sorted(spec.segment_bounds.items()):
+        c = segs[s_i].control_points[j].constant_value()
+        ok = (lo is None or lo.constant_value() <= c) and (hi is None or c <= hi.constant_value())
+        out.append({"output": y, "kind": "bound", "segment": s_i, "index": j, "name": segs[s_i].names[j],
+                    "lower": None if lo is None else fraction_text(lo.constant_value()),
+                    "upper": None if hi is None else fraction_text(hi.constant_value()),
+                    "actual": fraction_text(c), "satisfied": ok})
+    # no residual conditions here: with every parameter numeric, the exact solve of the conditions
+    # (parse_request) leaves none, it refuses a contradictory set instead
     return out
 
 
 def _conditions(parsed: ParsedRequest, curves: Mapping[str, BezierCurve]) -> list[dict[str, Any]]:
     out: list[dict[str, Any]] = []
     for y, spec in parsed.outputs.items():
+        if spec.piecewise:
+            out += _piecewise_conditions(parsed, y)
+            continue
         curve = curves[y]
         for kind, values in (("initial", spec.initial), ("final", spec.final)):
             for i, v in enumerate(values):
@@ -136,8 +209,9 @@ def _conditions(parsed: ParsedRequest, curves: Mapping[str, BezierCurve]) -> lis
     return out
 
 
-def _polygon_holds(c: ConstraintSpec, num: BezierCurve, den: BezierCurve | None) -> bool:
-    # the sufficient condition the builder imposes on the (elevated) control points
+def _polygon_holds(c: ConstraintSpec, num: BezierCurve, den: BezierCurve | None,
+                   start: Fraction = Fraction(0)) -> bool:
+    # the sufficient condition the builder imposes on the (elevated) control points of a piece from ``start``
     r = c.elevate
     if c.varies_with_time:
         den_c = den if den is not None else BezierCurve.constant(1, num.horizon)
@@ -146,7 +220,7 @@ def _polygon_holds(c: ConstraintSpec, num: BezierCurve, den: BezierCurve | None)
         for bound, sign in ((c.lower, 1), (c.upper, -1)):
             if bound is None:
                 continue
-            diff = _elevated(num - den_c * bound_curve(bound, num.horizon), r)
+            diff = _elevated(num - den_c * bound_curve(bound, num.horizon, start), r)
             if not all(sign * v > 0 or (not c.strict and v == 0) for v in diff):
                 return False
         return True
@@ -175,47 +249,54 @@ def _elevated(curve: BezierCurve, r: int) -> list[Fraction]:
     return curve.elevate_degree(r).numeric_control_points()
 
 
-def _check_constraint(parsed: ParsedRequest, c: ConstraintSpec) -> dict[str, Any]:
-    num_c, den_c = signal_curves(parsed, c.expr)
-    T = parsed.horizon
-    num = _time_poly(num_c)
-    den = _time_poly(den_c) if den_c is not None else fmpq_poly([1])
+def _piece_polys(piece: SignalPiece) -> tuple[fmpq_poly, fmpq_poly]:
+    """Numerator and denominator of a piece as polynomials in the global time t (the piece is in t - start)."""
+    num = _time_poly(piece.num)
+    den = _time_poly(piece.den) if piece.den is not None else fmpq_poly([1])
+    if piece.start:
+        shift = fmpq_poly([to_fmpq(-piece.start), 1])
+        num, den = num(shift), den(shift)
+    return num, den
+
+
+def _check_piece(c: ConstraintSpec, piece: SignalPiece) -> dict[str, Any]:
+    """The exact check of one constraint on one piece [start, end] (times are global)."""
+    num, den = _piece_polys(piece)
+    a, T = piece.start, piece.end
     out: dict[str, Any] = {
-        "index": c.index,
-        "signal": c.signal,
-        "lower": None if c.lower is None else _bound_text(c.lower),
-        "upper": None if c.upper is None else _bound_text(c.upper),
-        "strict": c.strict,
         "satisfied": True,
         "min": None,
         "max": None,
         "first_violation": None,
-        "control_polygon_satisfied": _polygon_holds(c, num_c, den_c),
+        "control_polygon_satisfied": _polygon_holds(c, piece.num, piece.den, a),
         # a polynomial signal's Nairn-Peters-Lutterkort envelope (rational signals have none)
-        "envelope": None if den_c is not None else bezier_envelope(num_c).to_dict(),
+        "envelope": None if piece.den is not None else bezier_envelope(piece.num).to_dict(),
+        "_range": None,
     }
-    if den_c is not None:
-        if den(fmpq(0)) < 0:
+    if piece.den is not None:
+        if den(to_fmpq(a)) < 0:
             # the signal is the same function with both signs flipped; only a root of den matters
             num, den = -num, -den
-        bad = first_violation(den, T, strict=True)
+        bad = first_violation(den, T, strict=True, start=a)
         if bad is not None:
             # the signal is undefined (or changes sign through infinity) inside the horizon
             out["satisfied"] = False
             out["first_violation"] = {"bound": "denominator", "t": number_dict(bad[0], "t"), "attained": bad[1]}
+            out["_violation"] = (bad[0], bad[1])
             return out
-    (vmin, tmin), (vmax, tmax) = signal_range(num, den, T)
+    (vmin, tmin), (vmax, tmax) = signal_range(num, den, T, a)
+    out["_range"] = ((vmin, tmin), (vmax, tmax))
     out["min"] = _extremum(vmin, tmin)
     out["max"] = _extremum(vmax, tmax)
     found: list[tuple[str, Coordinate, bool]] = []
     if c.lower is not None:
         lo = _bound_in_time(c.lower)
-        v = first_violation(num - den * lo, T, c.strict)
+        v = first_violation(num - den * lo, T, c.strict, a)
         if v is not None:
             found.append(("lower", v[0], v[1]))
     if c.upper is not None:
         hi = _bound_in_time(c.upper)
-        v = first_violation(den * hi - num, T, c.strict)
+        v = first_violation(den * hi - num, T, c.strict, a)
         if v is not None:
             found.append(("upper", v[0], v[1]))
     if found:
@@ -226,6 +307,54 @@ def _check_constraint(parsed: ParsedRequest, c: ConstraintSpec) -> dict[str, Any
                 best = item
         out["satisfied"] = False
         out["first_violation"] = {"bound": best[0], "t": number_dict(best[1], "t"), "attained": best[2]}
+        out["_violation"] = (best[1], best[2])
+    return out
+
+
+def _check_constraint(parsed: ParsedRequest, c: ConstraintSpec) -> dict[str, Any]:
+    pieces = signal_pieces(parsed, c.expr)
+    head: dict[str, Any] = {
+        "index": c.index,
+        "signal": c.signal,
+        "lower": None if c.lower is None else _bound_text(c.lower),
+        "upper": None if c.upper is None else _bound_text(c.upper),
+        "strict": c.strict,
+    }
+    results = [_check_piece(c, p) for p in pieces]
+    if len(pieces) == 1:
+        one = results[0]
+        one.pop("_range")
+        one.pop("_violation", None)
+        return {**head, **one}
+    # a piecewise signal: overall extremes and first violation from its pieces (in time order, so the
+    # earliest time wins ties), and every piece's own check with its envelope
+    out: dict[str, Any] = {**head, "satisfied": all(r["satisfied"] for r in results), "min": None, "max": None,
+                           "first_violation": None,
+                           "control_polygon_satisfied": all(r["control_polygon_satisfied"] for r in results),
+                           "envelope": None}
+    ranges = [r["_range"] for r in results]
+    if all(rg is not None for rg in ranges):
+        lo, hi = ranges[0][0], ranges[0][1]
+        for rg in ranges[1:]:
+            if compare(rg[0][0], lo[0]) < 0:
+                lo = rg[0]
+            if compare(rg[1][0], hi[0]) > 0:
+                hi = rg[1]
+        out["min"], out["max"] = _extremum(*lo), _extremum(*hi)
+    for r in results:
+        if r["first_violation"] is not None:
+            out["first_violation"] = r["first_violation"]
+            break
+    segments = []
+    for p, r in zip(pieces, results, strict=True):
+        r.pop("_range")
+        r.pop("_violation", None)
+        env = r.get("envelope")
+        if env is not None:  # abscissae in the global time, like every other time of the answer
+            env["start"] = fraction_text(p.start)
+            env["abscissae"] = [fraction_text(Fraction(x) + p.start) for x in env["abscissae"]]
+        segments.append({"start": fraction_text(p.start), "end": fraction_text(p.end), **r})
+    out["segments"] = segments
     return out
 
 
@@ -253,18 +382,18 @@ def _samples(parsed: ParsedRequest, curves: Mapping[str, BezierCurve], count: in
     series: dict[str, list[float | None]] = {}
 
     def add(name: str, expr: Expr) -> None:
-        if name in series or not set(parsed.context.outputs_of(expr)) <= set(curves):
+        if name in series or not set(parsed.context.outputs_of(expr)) <= set(parsed.outputs):
             return
-        num_c, den_c = signal_curves(parsed, expr)
-        num = _time_poly(num_c)
-        den = _time_poly(den_c) if den_c is not None else fmpq_poly([1])
+        pieces = [(p.start, p.end, *_piece_polys(p)) for p in signal_pieces(parsed, expr)]
         vals: list[float | None] = []
-        for t in ft:
-            d = den(t)
-            vals.append(None if d == 0 else approx_float(fraction(num(t) / d)))
+        for t, tq in zip(times, ft, strict=True):
+            # at a junction the piece that starts there (the right-hand value, like every t after it)
+            _, _, num, den = next((p for p in reversed(pieces) if p[0] <= t), pieces[0])
+            d = den(tq)
+            vals.append(None if d == 0 else approx_float(fraction(num(tq) / d)))
         series[name] = vals
 
-    for y in curves:
+    for y in parsed.outputs:
         add(y, Expr.of(Poly.var(derivative_name(y, 0))))
     for name in parsed.context.signals:
         add(name, parsed.context.signal(name))
@@ -291,12 +420,24 @@ def check_trajectory(request: Mapping[str, Any]) -> dict[str, Any]:
     if not isinstance(request, Mapping):
         raise InvalidProblemError("the request must be an object", None, request)
     given = _numeric_control_points(request)
-    parsed = parse_request(request, numeric=True, degrees={y: len(v) - 1 for y, v in given.items()})
-    for y in parsed.outputs:
+    degrees: dict[str, int | list[int]] = {}
+    for y, v in given.items():
+        degrees[y] = [len(seg) - 1 for seg in v] if isinstance(v[0], list) else len(v) - 1
+    parsed = parse_request(request, numeric=True, degrees=degrees)
+    curves: dict[str, BezierCurve] = {}
+    for y, spec in parsed.outputs.items():
         if y not in given:
             raise InvalidProblemError(f"no control points for the flat output {y!r}", f"control_points.{y}", None)
-    curves = {y: BezierCurve(given[y], parsed.horizon) for y in parsed.outputs}
-    for y, spec in parsed.outputs.items():
+        pts = given[y]
+        if spec.segments is not None and not isinstance(pts[0], list):
+            raise InvalidProblemError(f"{y} is piecewise: give its control points as one list per segment",
+                                      f"control_points.{y}", None)
+        if spec.segments is not None:
+            for seg, numbers in zip(spec.segments, cast(list[list[Fraction]], pts), strict=True):
+                seg.control_points = [Poly.const(x) for x in numbers]
+            spec.free = []
+            continue
+        curves[y] = BezierCurve(cast(list[Fraction], pts), parsed.horizon)
         spec.control_points = list(curves[y].control_points)
         spec.free = []
     count = _sample_count(request)
