@@ -83,8 +83,9 @@ class LinearSolution:
 def solve_conditions(unknowns: Sequence[str], conditions: Iterable[LinearCondition]) -> LinearSolution:
     """Gauss-Jordan elimination over Q: each condition determines the earliest unknown (in ``unknowns``) it still has.
 
-    Its earliest ``prefer`` unknown comes first, when it still has one. ``unknowns`` is thus the order of preference for being determined; the unknowns no condition
-    determines are free. A condition that reduces to ``0 = c`` with a nonzero number c raises
+    Its earliest ``prefer`` unknown comes first, when it still has one. ``unknowns`` is thus the
+    order of preference for being determined; the unknowns no condition determines are free. A
+    condition that reduces to ``0 = c`` with a nonzero number c raises
     :class:`InconsistentConditionsError` naming it; one that reduces to ``0 = p`` with p a
     non-constant polynomial (in parameters) is returned in ``residual``.
     """

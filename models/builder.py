@@ -402,7 +402,7 @@ def _piecewise_spec(name: str, d: dict[str, Any], fld: str, values: Mapping[str,
     waypoints: list[list[Poly]] = []
     for i, w in enumerate(raw_wp):
         wf = f"{fld}.waypoints.{i}"
-        vals = _values_list([] if w is None else w, wf, values, symbolic)
+        vals = _values_list(w, wf, values, symbolic)
         top = min(segments[i].degree, segments[i + 1].degree)
         if len(vals) > top + 1:
             raise InvalidProblemError(f"a waypoint gives y, y', ... up to the degree of its segments ({top})", wf,

@@ -402,6 +402,33 @@ def _approx(entry: Any) -> float | None:
     return None
 
 
+def _control_polygons(request: Mapping[str, Any], horizon: float
+                      ) -> dict[str, list[tuple[list[float], list[float]]]]:
+    """Each output's control polygon(s) at the Greville abscissae (floats, for drawing only): one per segment of a
+    piecewise output, placed at its start time."""
+    out: dict[str, list[tuple[list[float], list[float]]]] = {}
+    for y, pts in (request.get("control_points") or {}).items():
+        if pts and all(isinstance(p, list) for p in pts):
+            raw = (((request.get("flat_outputs") or {}).get(y) or {}).get("segments")) or []
+            durations = [exact_number(g.get("duration"), f"flat_outputs.{y}.segments.{s}.duration")
+                         for s, g in enumerate(raw) if isinstance(g, Mapping)]
+            if len(durations) != len(pts):
+                raise InvalidInputError(f"{y}: one list of control points per segment of flat_outputs.{y}.segments",
+                                        f"control_points.{y}")
+            segs = [(float(d), seg) for d, seg in zip(durations, pts, strict=True)]
+        else:
+            segs = [(horizon, pts)]
+        start = 0.0
+        pieces = []
+        for s, (d, cps) in enumerate(segs):
+            n = len(cps) - 1
+            greville = [start + d * j / n for j in range(n + 1)] if n else [start]
+            pieces.append((greville, [float(exact_number(v, f"control_points.{y}.{s}")) for v in cps]))
+            start += d
+        out[y] = pieces
+    return out
+
+
 def trajectory_figure(request: Mapping[str, Any], report: Mapping[str, Any] | None = None, *,
                       size: tuple[float, float] | None = None, title: str | None = None) -> Figure:
     """A trajectory (a check request) against its constraints; ``report`` is its check (computed if absent)."""
@@ -409,23 +436,21 @@ def trajectory_figure(request: Mapping[str, Any], report: Mapping[str, Any] | No
         report = check_trajectory(request)
     samples = report.get("samples") or {}
     ts = np.array(samples.get("t") or [], dtype=float)
-    outputs = {y: [float(exact_number(v, f"control_points.{y}")) for v in pts]
-               for y, pts in (request.get("control_points") or {}).items()}
     constraints = list(report.get("constraints") or [])
     rows = 1 + len(constraints)
     fig = Figure(figsize=size or (9.6, 2.6 * rows))
     axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
     horizon = _float(request.get("horizon", 1))
     horizon = horizon if horizon is not None else (float(ts[-1]) if len(ts) else 1.0)
+    polygons = _control_polygons(request, horizon)
     ax = axes[0]
-    for y, cps in outputs.items():
-        n = len(cps) - 1
+    for y, pieces in polygons.items():
         line = None
         if y in samples:
             (line,) = ax.plot(ts, np.array(samples[y], dtype=float), lw=2, label=y)
-        greville = [horizon * j / n for j in range(n + 1)] if n else [0.0]
-        ax.plot(greville, cps, "o--", lw=0.8, ms=4, color=line.get_color() if line is not None else None,
-                alpha=0.8, label=f"{y} control polygon")
+        for i, (greville, cps) in enumerate(pieces):
+            ax.plot(greville, cps, "o--", lw=0.8, ms=4, color=line.get_color() if line is not None else None,
+                    alpha=0.8, label=f"{y} control polygon" if i == 0 else None)
     ax.set_ylabel("flat outputs")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     ax.grid(True, alpha=0.3)
@@ -438,22 +463,27 @@ def trajectory_figure(request: Mapping[str, Any], report: Mapping[str, Any] | No
         if values is not None:
             ys = np.array([np.nan if v is None else v for v in values], dtype=float)
             ax.plot(ts, ys, lw=2, color="#1c7ed6", label=name)
-        env = c.get("envelope")
-        if isinstance(env, Mapping) and env.get("abscissae"):
+        # a piecewise signal has an envelope per piece (abscissae in the global time)
+        envs = [c.get("envelope")] if c.get("envelope") else [p.get("envelope") for p in c.get("segments") or []]
+        for k, env in enumerate(envs):
+            if not (isinstance(env, Mapping) and env.get("abscissae")):
+                continue
+            first = k == 0
             abscissae = np.array([float(Fraction(a)) for a in env["abscissae"]])
             coefficients = [Fraction(v) for v in env["control_points"]]
             ax.fill_between(abscissae, [float(Fraction(v)) for v in env["lower"]],
                             [float(Fraction(v)) for v in env["upper"]], color="#74c0fc", alpha=0.25, lw=0,
-                            label="envelope (Nairn-Peters-Lutterkort)")
+                            label="envelope (Nairn-Peters-Lutterkort)" if first else None)
             ax.plot(abscissae, [float(v) for v in coefficients], "s--", color="#495057", lw=0.8, ms=3,
-                    label="control polygon")
+                    label="control polygon" if first else None)
             j = int(c.get("index", i))
             e = elevations[j] if 0 <= j < len(elevations) else 0
             if e > 0:
                 up = [float(p.constant_value()) for p in elevate_degree(coefficients, e)]
                 m = len(up) - 1
-                ax.plot([horizon * j / m for j in range(m + 1)], up, ".:", color="#f08c00", lw=0.9, ms=3,
-                        label=f"elevated polygon (+{e})")
+                a, b = float(abscissae[0]), float(abscissae[-1])
+                ax.plot([a + (b - a) * q / m for q in range(m + 1)], up, ".:", color="#f08c00", lw=0.9, ms=3,
+                        label=f"elevated polygon (+{e})" if first else None)
         for key in ("lower", "upper"):
             vals = _bound_values(c.get(key), ts) if len(ts) else None
             if vals is not None:

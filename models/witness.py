@@ -20,8 +20,11 @@ from .errors import InvalidProblemError
 
 
 def control_points_at(problem: Mapping[str, Any], point: Mapping[str, Fraction],
-                      time_budget: float | None = None) -> dict[str, list[str]]:
-    """Exact control points of every flat output at ``point`` (a value for each kept control point)."""
+                      time_budget: float | None = None) -> dict[str, list[Any]]:
+    """Exact control points of every flat output at ``point`` (a value for each kept control point).
+
+    A piecewise output's control points are one list per segment, as the builder gives them.
+    """
     values = dict(point)
     f = parse_formula(problem["formula"])
     quantified = list(problem.get("quantified") or [])
@@ -34,9 +37,12 @@ def control_points_at(problem: Mapping[str, Any], point: Mapping[str, Fraction],
             raise InvalidProblemError("no trajectory of the set has these kept control points", "point",
                                       {k: str(v) for k, v in values.items()})
         values.update({v: Fraction(x) for v, x in found[0]["point"].items()})
-    out: dict[str, list[str]] = {}
+    def value(c: str) -> str:
+        return str(parse_polynomial(c).evaluate(values))
+
+    out: dict[str, list[Any]] = {}
     for y, cps in problem["control_points"].items():
-        out[y] = [str(parse_polynomial(c).evaluate(values)) for c in cps]
+        out[y] = [[value(c) for c in seg] if isinstance(seg, list) else value(seg) for seg in cps]
     return out
 
 

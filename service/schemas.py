@@ -4,10 +4,19 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StringConstraints, WrapValidator, create_model, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StringConstraints,
+    WrapValidator,
+    create_model,
+    field_validator,
+    model_validator,
+)
 
 from cad.options import option_fields
-from models.builder import MAX_DEGREE, MAX_ELEVATION
+from models.builder import MAX_DEGREE, MAX_ELEVATION, MAX_SEGMENTS
 from models.check import MAX_SAMPLES
 from service import examples as ex
 from service.exact import ExactNumber, NumberText
@@ -243,8 +252,9 @@ class FlyingPoint(BaseModel):
     margin: str | None = Field(None, description="Half-width r of a box [x - r, x + r] certified inside the set "
                                "(exact Bernstein enclosure); null on a lower-dimensional set.")
     margin_approx: float | None = Field(None, description="A float approximation of margin.")
-    control_points: dict[str, list[str]] | None = Field(
-        None, description="Feasible-set points: exact control points of every flat output, ready for "
+    control_points: dict[str, list[str] | list[list[str]]] | None = Field(
+        None, description="Feasible-set points: exact control points of every flat output (one list per segment "
+        "for a piecewise output), ready for "
         "/v1/trajectories/check (eliminated ones from an exact witness).")
 
 
@@ -370,18 +380,50 @@ class ViaCondition(BaseModel):
     derivative: int = Field(0, ge=0, le=64, description="0 for the position, 1 for the velocity, ...")
 
 
-class FlatOutputSpec(BaseModel):
-    """One flat output's Bézier curve on [0, T]: its degree and the conditions fixing some control points."""
+class SegmentSpec(BaseModel):
+    """One Bézier segment of a piecewise flat output."""
 
-    model_config = ConfigDict(extra="forbid",
-                              json_schema_extra={"examples": [ex.TRAJECTORY_REQUEST["flat_outputs"]["V"]]})
-    degree: int = Field(ge=1, le=MAX_DEGREE, description="Degree N of the Bézier curve (N+1 control points).")
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{"duration": "1", "degree": 4}]})
+    duration: NumberOrText = Field(description="Duration D_s in seconds; the durations add up to the horizon.")
+    degree: int = Field(ge=1, le=MAX_DEGREE, description="Degree of the segment (degree + 1 control points, named "
+                        "<output>_<s>_<j> for segment s, point j, both from 0).")
+
+
+class FlatOutputSpec(BaseModel):
+    """One flat output's curve on [0, T]: one Bézier curve (degree) or Bézier segments (segments, continuity),
+    and the conditions fixing some control points."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [
+        ex.TRAJECTORY_REQUEST["flat_outputs"]["V"],
+        {"segments": [{"duration": "1", "degree": 4}, {"duration": "1", "degree": 4}], "continuity": 2,
+         "initial": ["0", "0"], "final": ["1", "0"], "waypoints": [["1/2"]]}]})
+    degree: int | None = Field(None, ge=1, le=MAX_DEGREE, description="Degree N of the Bézier curve (N+1 control "
+                               "points y_0..y_N). Give degree or segments.")
+    segments: list[SegmentSpec] | None = Field(
+        None, min_length=1, max_length=MAX_SEGMENTS, description="A piecewise curve: Bézier segments in time order, "
+        "segment s on [t_s, t_s + duration]; control points <output>_<s>_<j>. Give degree or segments.")
+    continuity: int | None = Field(None, ge=0, le=MAX_DEGREE, description="Segments: the order k of the C^k "
+                                   "continuity at every junction (required with two segments or more; at most "
+                                   "the lowest segment degree).")
+    waypoints: list[list[NumberOrText]] | None = Field(
+        None, description="Segments: one entry per junction, in order, like initial: the values of y, y', ... at "
+        "that junction ([] for none). Orders above continuity hold from both sides.")
     initial: list[NumberOrText] = Field(default_factory=list, description="Values of y, y', y'', ... at t = 0.")
     final: list[NumberOrText] = Field(default_factory=list, description="Values of y, y', y'', ... at t = T.")
     bounds: dict[str, list[NumberOrText]] | None = Field(
-        None, description="Optional box {control point index: [lo, hi]} on interior control points.")
+        None, description="Optional box {control point: [lo, hi]} on free control points, keyed by index j or name "
+        "y_j (segments: s_j or y_s_j).")
     via: list[ViaCondition] = Field(default_factory=list, description="Waypoints: values of y or of a "
-                                    "derivative at interior times (linear equations on the control points).")
+                                    "derivative at interior times (linear equations on the control points; at a "
+                                    "junction of segments they hold from both sides).")
+
+    @model_validator(mode="after")
+    def _one_form(self) -> FlatOutputSpec:
+        if (self.degree is None) == (self.segments is None):
+            raise ValueError("give degree (one Bézier curve) or segments (a piecewise curve): exactly one of them")
+        if self.segments is None and (self.continuity is not None or self.waypoints is not None):
+            raise ValueError("continuity and waypoints belong to a piecewise output (segments)")
+        return self
 
 
 class ConstraintSpec(BaseModel):
@@ -476,7 +518,8 @@ class CheckRequest(TrajectoryBase):
     """A trajectory problem with numeric control points to check exactly."""
 
     model_config = ConfigDict(extra="forbid", populate_by_name=True, json_schema_extra={"examples": [ex.CHECK_REQUEST]})
-    control_points: dict[str, list[NumberOrText]] = Field(description="Numeric control points of each flat output.")
+    control_points: dict[str, list[NumberOrText] | list[list[NumberOrText]]] = Field(
+        description="Numeric control points of each flat output (a piecewise output: one list per segment).")
     sample_count: int | None = Field(None, ge=2, le=MAX_SAMPLES, description="Points of the sampled signals, times "
                                      "included (absent: the check's default, 101).")
     options: TimeOptions = Field(default_factory=TimeOptions, description="Time budget.")

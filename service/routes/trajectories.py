@@ -52,7 +52,9 @@ def _box_from(body: FeasibleSetRequest) -> dict[str, list[Fraction]]:
             except (TypeError, ValueError) as exc:
                 raise ServiceError(422, "invalid_input", f"bounds of {out}_{j} must be two numbers: {exc}",
                                    {"field": f"flat_outputs.{out}.bounds.{j}"}) from None
-            box[f"{out}_{j}"] = [lo, hi]
+            # a key is an index j ("2"; "1_2" for segment 1 of a piecewise output) or the full name
+            name = j if j.startswith(f"{out}_") else f"{out}_{j}"
+            box[name] = [lo, hi]
     for var, given in (body.box or {}).items():
         box[var] = list(given)
     return box

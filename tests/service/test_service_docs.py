@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from models.builder import MAX_DEGREE, MAX_ELEVATION
+from models.builder import MAX_DEGREE, MAX_ELEVATION, MAX_SEGMENTS
 from models.registry import list_models, validate_model
 from service.schemas import CustomModel, ErrorResponse
 
@@ -163,7 +163,11 @@ def test_error_examples_match_their_status(spec: dict[str, Any]) -> None:
 
 def test_schema_limits_match_the_engine(spec: dict[str, Any]) -> None:
     schemas = spec["components"]["schemas"]
-    assert schemas["FlatOutputSpec"]["properties"]["degree"]["maximum"] == MAX_DEGREE
+    degree = schemas["FlatOutputSpec"]["properties"]["degree"]  # optional: degree or segments
+    assert [b["maximum"] for b in degree["anyOf"] if b.get("type") == "integer"] == [MAX_DEGREE]
+    assert schemas["SegmentSpec"]["properties"]["degree"]["maximum"] == MAX_DEGREE
+    segments = schemas["FlatOutputSpec"]["properties"]["segments"]
+    assert [b["maxItems"] for b in segments["anyOf"] if b.get("type") == "array"] == [MAX_SEGMENTS]
     assert schemas["ConstraintSpec"]["properties"]["elevate"]["maximum"] == MAX_ELEVATION
 
 
