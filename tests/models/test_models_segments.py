@@ -187,14 +187,31 @@ MEMBERSHIP = {"model": "double_integrator", "horizon": "2", "semantics": "exact"
               "constraints": [{"signal": "d(y, 1)", "lower": "-1/10", "upper": "4/5"}]}
 
 
-@pytest.fixture(scope="module")
-def membership():
-    pr = build_problem(MEMBERSHIP)
+# (semantics, constraints, the verdict of the check the set must match): under exact semantics the set is the
+# trajectories whose bounds hold at every t, which the check finds from exact real roots (no code shared with the
+# quantified-time formula); under control_polygon semantics it is the trajectories whose polygons hold.
+MEMBERSHIP_CASES = {
+    "exact": ("exact", MEMBERSHIP["constraints"], "satisfied"),
+    "exact_time_varying": ("exact", [{"signal": "d(y, 1)", "lower": "-1/10", "upper": "1 - t/5"}], "satisfied"),
+    "polygon": ("control_polygon", [{"signal": "d(y, 1)", "lower": "-1/10", "upper": "4/5"},
+                                    {"signal": "u", "lower": "-3", "upper": "3"}], "control_polygon_satisfied"),
+    "polygon_time_varying": ("control_polygon", [{"signal": "d(y, 1)", "lower": "-1/10", "upper": "1 - t/5",
+                                                  "elevate": 1}], "control_polygon_satisfied"),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(MEMBERSHIP_CASES))
+def membership(request):
+    semantics, constraints, verdict = MEMBERSHIP_CASES[request.param]
+    req = {**MEMBERSHIP, "semantics": semantics, "constraints": constraints}
+    pr = build_problem(req)
     assert pr.free_variables == ["y_0_3"]
-    return pr, qe(pr.formula, variables=pr.free_variables)
+    res = qe(pr.formula, variables=pr.free_variables)
+    assert not res.empty
+    return req, pr, res, verdict
 
 
-# biased to the set's ends 5/12 and 7/12 (and just outside them)
+# biased to the first set's ends 5/12 and 7/12 (and just outside them)
 eps = Fraction(1, 10**6)
 coords = st.one_of(st.sampled_from([Fraction(5, 12), Fraction(7, 12), Fraction(5, 12) - eps, Fraction(7, 12) + eps,
                                     Fraction(1, 2), Fraction(0)]),
@@ -204,21 +221,34 @@ coords = st.one_of(st.sampled_from([Fraction(5, 12), Fraction(7, 12), Fraction(5
 @settings(max_examples=40)
 @given(coords)
 def test_membership_matches_the_exact_check(membership, a):
-    pr, res = membership
+    req, pr, res, verdict = membership
     point = {"y_0_3": a}
     cps = numeric_points(pr, point)["y"]
-    verdict = check_trajectory({**MEMBERSHIP, "control_points": {"y": [[str(c) for c in seg] for seg in cps]}})
-    assert res.contains([point]) == [verdict["satisfied"]], (point, verdict["constraints"])
+    out = check_trajectory({**req, "control_points": {"y": [[str(c) for c in seg] for seg in cps]}})
+    expected = all(c[verdict] for c in out["constraints"]) and all(c["satisfied"] for c in out["conditions"])
+    assert res.contains([point]) == [expected], (point, out["constraints"])
 
 
 def test_membership_points_fly(membership):
-    pr, res = membership
-    assert res.contains([{"y_0_3": Fraction(5, 12)}, {"y_0_3": Fraction(7, 12)}]) == [True, True]
+    req, pr, res, verdict = membership
     for item in points(res.cells, res.free_variables, 3, "random", seed=1):
         point = {v: Fraction(x) for v, x in item["point"].items()}
         cps = numeric_points(pr, point)["y"]
-        verdict = check_trajectory({**MEMBERSHIP, "control_points": {"y": [[str(c) for c in seg] for seg in cps]}})
-        assert verdict["satisfied"]
+        out = check_trajectory({**req, "control_points": {"y": [[str(c) for c in seg] for seg in cps]}})
+        assert out["satisfied"] and all(c[verdict] for c in out["constraints"])
+
+
+def test_the_exact_set_is_an_interval_with_rational_ends():
+    # at 5/12 and 7/12 the velocity's exact maximum (on segment 0 or 1) touches its bound 4/5
+    pr = build_problem(MEMBERSHIP)
+    res = qe(pr.formula, variables=pr.free_variables)
+    a, b = Fraction(5, 12), Fraction(7, 12)
+    pts = [a - eps, a, (a + b) / 2, b, b + eps]
+    assert res.contains([{"y_0_3": x} for x in pts]) == [False, True, True, True, False]
+    for x in (a, b):
+        cps = numeric_points(pr, {"y_0_3": x})["y"]
+        out = check_trajectory({**MEMBERSHIP, "control_points": {"y": [[str(c) for c in seg] for seg in cps]}})
+        assert out["constraints"][0]["max"]["exact"] == "4/5" and out["satisfied"]
 
 
 # ---------------------------------------------------------------------------- outputs with other breakpoints
