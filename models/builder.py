@@ -8,6 +8,11 @@ their derivatives, hence a Bézier curve whose control points are polynomials in
 ``y_j``; the bounds on those control points (optionally after degree elevation) form the
 system, and the interior points not kept are existentially quantified.
 
+A flat output may instead be piecewise (``"segments"``): Bézier segments joined with C^k
+continuity, with waypoints at the junctions; its control points are ``y_<s>_<j>``, every linear
+condition is solved exactly (:mod:`bezier.piecewise`), and each constraint holds on every
+segment (see :func:`_piecewise_spec` and :func:`signal_pieces`).
+
 >>> prob = build_problem({
 ...     "model": "double_integrator", "horizon": "1",
 ...     "flat_outputs": {"y": {"degree": 3, "initial": ["0", "0"], "final": ["1"]}},
@@ -502,7 +507,8 @@ def _solve_piecewise(spec: OutputSpec, starts: list[Fraction], via_at: list[tupl
 
 
 def _check_names(outputs: Mapping[str, OutputSpec], model: Mapping[str, Any], symbolic: list[str]) -> None:
-    """Control-point names must not be another name of the problem (a piecewise y_1_2 against a model's y_1's y_1_2)."""
+    """Control-point names must be no other name of the problem: y_1_2 (segment 1 of a piecewise y) is also point 2
+    of an output named y_1, and may be a parameter's name."""
     taken: dict[str, str] = {}
     for y in model["flat_outputs"]:
         taken[y] = f"the flat output {y!r}"
@@ -517,7 +523,7 @@ def _check_names(outputs: Mapping[str, OutputSpec], model: Mapping[str, Any], sy
                  else [f"{y}_{j}" for j in range(spec.degree + 1)])
         where = "segments" if spec.segments is not None else "degree"
         for x in names:
-            if x in taken and taken[x] != f"the flat output {y!r}":
+            if x in taken:
                 raise InvalidProblemError(f"control point {x} of {y} would have the name of {taken[x]}; rename it",
                                           f"flat_outputs.{y}.{where}", x)
         for x in names:

@@ -320,6 +320,15 @@ def test_bad_piecewise_requests_name_the_field(request_, field, match):
     assert err.value.field == field
 
 
+def test_control_point_names_never_clash():
+    model = {"name": "two", "flat_outputs": ["y", "y_0"], "parameters": [], "signals": {"u": "d(y, 2)"}}
+    req = {**BY_HAND, "model": model,
+           "flat_outputs": {**BY_HAND["flat_outputs"], "y_0": {"degree": 2, "initial": ["0"]}}}
+    with pytest.raises(InvalidProblemError, match="y_0_0") as err:
+        build_problem(req)
+    assert err.value.field == "flat_outputs.y_0.degree"
+
+
 def test_check_needs_a_list_per_segment():
     with pytest.raises(InvalidProblemError, match="one list per segment") as err:
         check_trajectory({**BY_HAND, "control_points": {"y": ["0", "0", "1/3"]}})
