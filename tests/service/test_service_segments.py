@@ -113,3 +113,12 @@ def test_malformed_piecewise_bodies_are_validation_errors(client: TestClient, bo
     err = error_of(r)
     assert err["code"] == "validation_error"
     assert any(e["loc"][-1] == loc_end for e in err["detail"]["errors"]), err
+
+
+def test_a_piecewise_trajectory_plots(client: TestClient) -> None:
+    body = {**BY_HAND, "control_points": {"y": [["0", "0", "1/3"], ["1/3", "2/3", "1"]]}}
+    r = client.post("/v1/trajectories/plot", json=body)
+    assert r.status_code == 200, r.text
+    assert r.headers["content-type"].startswith("image/svg+xml") and b"<svg" in r.content
+    # one polygon and one envelope per segment, each labelled once
+    assert r.content.count(b"y control polygon") == 1 and b"envelope (Nairn-Peters-Lutterkort)" in r.content
