@@ -14,6 +14,7 @@ from fastapi_offline import FastAPIOffline
 from service.compute import CancelOnDisconnectMiddleware, Computations
 from service.errors import BodySizeLimitMiddleware, CatchAllMiddleware, install_handlers
 from service.exact import ParseLimitsMiddleware
+from service.fastpath import FastPathMiddleware
 from service.routes import approximate, health, jobs, models, page, plots, qe, trajectories
 from service.settings import Settings, get_settings
 from service.store import SqliteStore
@@ -117,6 +118,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(ParseLimitsMiddleware, limits=settings.parse_limits())
     # a client that disconnects cancels its computation (inside the body limit: the body is read)
     app.add_middleware(CancelOnDisconnectMiddleware)
+    # cached qe answers from memory, before routing and validation (inside the body limit and the catch-all)
+    app.add_middleware(FastPathMiddleware)
     app.add_middleware(BodySizeLimitMiddleware, max_bytes=settings.max_request_bytes)
     # added last, so outermost: it also sees failures of the middleware above
     app.add_middleware(CatchAllMiddleware)

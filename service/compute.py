@@ -28,6 +28,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service.engine import ProgressSink
 from service.errors import describe, not_found
+from service.fastpath import ResponseMemory, cached_body
 from service.settings import Settings
 from service.store import STORAGE_ERRORS, SqliteStore, StoredResult
 from service.workers import WorkerPool
@@ -123,6 +124,7 @@ class Computations:
         self._jobs: dict[str, Job] = {}
         self._tasks: set[asyncio.Task[None]] = set()
         self._bodies: OrderedDict[bytes, str] = OrderedDict()
+        self.memory = ResponseMemory(store, settings.response_memory_bytes)
         try:
             n = store.interrupted_jobs()
         except STORAGE_ERRORS as exc:
@@ -134,13 +136,20 @@ class Computations:
 
     # -- store access (off the event loop: a busy SQLite lock may wait)
     async def get(self, id: str) -> StoredResult | None:
-        """The stored result; a failure of the store raises (503 storage_unavailable)."""
+        """The stored result; a failure of the store raises (503 storage_unavailable).
+
+        A qe result read (and so checksum-verified) here is kept in :attr:`memory` as the bytes of its
+        cached answer, for the fast path (service.fastpath).
+        """
+        read_at = self.memory.version()
         try:
             stored = await anyio.to_thread.run_sync(self.store.get, id)
         except STORAGE_ERRORS as exc:
             self.store.status.failure("read", exc)
             raise
         self.store.status.success("read")
+        if stored is not None and stored.kind == "qe" and read_at is not None:
+            self.memory.put(id, stored.kind, cached_body(id, stored.result_json), read_at)
         return stored
 
     async def lookup(self, id: str) -> StoredResult | None:
@@ -170,20 +179,22 @@ class Computations:
 
     # -- the fast path of repeated bodies
     @staticmethod
-    def _body_key(route: str, raw: bytes) -> bytes:
-        return hashlib.sha256(route.encode() + b"\0" + raw).digest()
+    def _body_key(route: str, raw: bytes, content_type: bytes) -> bytes:
+        return hashlib.sha256(route.encode() + b"\0" + content_type + b"\0" + raw).digest()
 
-    def body_id(self, route: str, raw: bytes) -> str | None:
-        """The result id a request body of ``route`` mapped to before (the same bytes are the same
-        request), so that a repeat is answered from the store without parsing it again."""
-        key = self._body_key(route, raw)
+    def body_id(self, route: str, raw: bytes, content_type: bytes) -> str | None:
+        """The result id a request body of ``route`` mapped to before (the same bytes with the same
+        ``Content-Type`` header are the same valid request), so that a repeat is answered without
+        parsing it again."""
+        key = self._body_key(route, raw, content_type)
         id = self._bodies.get(key)
         if id is not None:
             self._bodies.move_to_end(key)
         return id
 
-    def remember_body(self, route: str, raw: bytes, id: str) -> None:
-        self._bodies[self._body_key(route, raw)] = id
+    def remember_body(self, route: str, raw: bytes, content_type: bytes, id: str) -> None:
+        """Only for a body that passed the route's validation (and is not an async request)."""
+        self._bodies[self._body_key(route, raw, content_type)] = id
         while len(self._bodies) > BODY_MEMORY_ITEMS:
             self._bodies.popitem(last=False)
 

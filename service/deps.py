@@ -1,4 +1,9 @@
-"""Dependencies of the routes, as ``Annotated`` aliases."""
+"""Dependencies of the routes, as ``Annotated`` aliases.
+
+They are ``async def`` on purpose: FastAPI runs a plain ``def`` dependency in its thread pool, and a
+hop to a thread and back (with the GIL handed over twice) for reading an attribute cost more than
+the rest of a cached GET (see benchmarks/results_service.md).
+"""
 
 from __future__ import annotations
 
@@ -13,17 +18,17 @@ from service.settings import Settings
 from service.store import SqliteStore
 
 
-def _settings(request: Request) -> Settings:
+async def _settings(request: Request) -> Settings:
     settings: Settings = request.app.state.settings
     return settings
 
 
-def _compute(request: Request) -> Computations:
+async def _compute(request: Request) -> Computations:
     compute: Computations = request.state.compute
     return compute
 
 
-def _store(request: Request) -> SqliteStore:
+async def _store(request: Request) -> SqliteStore:
     store: SqliteStore = request.state.compute.store
     return store
 

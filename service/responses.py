@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import json
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from fastapi.responses import JSONResponse, Response
 
-from service.compute import Job
 from service.examples import ERROR_EXAMPLES
 from service.schemas import ErrorResponse
+
+if TYPE_CHECKING:
+    from service.compute import Job
 
 _DESCRIPTIONS: dict[int, str] = {
     404: "Unknown id, model or route (not_found, unknown_model)",

@@ -72,6 +72,11 @@ class Settings(BaseSettings):
         64, ge=0, description="Decoded results kept in memory per worker process for /contains and /instantiate."
     )
 
+    response_memory_bytes: int = Field(
+        32 * 1024 * 1024, ge=0,
+        description="Bytes of cached qe answers kept in memory per server process for GET /v1/qe/{id} and repeated "
+        "POST /v1/qe (checksum-verified when read, dropped whenever the cache file changes); 0: none.")
+
     def parse_limits(self) -> ParseLimits:
         """The parser's limits for request text, from these settings."""
         return ParseLimits(max_number_digits=self.max_number_digits, max_decimal_exponent=self.max_decimal_exponent,

@@ -248,6 +248,26 @@ class SqliteStore:
                 self._all.append(conn)
         return conn
 
+    def data_version(self) -> int | None:
+        """SQLite's ``PRAGMA data_version`` of the file, on a connection of this thread that never writes:
+        it changes whenever any other connection (of this process or another) commits to the file.
+
+        None when it cannot tell: no file (an empty read-only store) or a file opened immutable (SQLite
+        then assumes nobody changes it). The connection does not wait for locks (a busy file raises
+        sqlite3.OperationalError at once), so the event loop's thread may call it.
+        """
+        if self._empty or (self._uri is not None and "immutable=1" in self._uri):
+            return None
+        probe: sqlite3.Connection | None = getattr(self._local, "probe", None)
+        if probe is None:
+            target = self._uri if self._uri is not None else self.path
+            probe = sqlite3.connect(target, uri=self._uri is not None, timeout=0, isolation_level=None,
+                                    check_same_thread=False)
+            self._local.probe = probe
+            with self._lock:
+                self._all.append(probe)
+        return int(probe.execute("PRAGMA data_version").fetchone()[0])
+
     @property
     def read_only(self) -> bool:
         return self.status.mode != "read_write"

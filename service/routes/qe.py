@@ -59,8 +59,9 @@ async def create_qe(
     # fast path: the same body bytes are the same canonical request, so a repeat of a cached
     # problem is answered without parsing its formula again
     raw = await request.body()
+    content_type = request.headers.get("content-type", "").encode("latin-1")
     if not body.async_:
-        known = compute.body_id("qe", raw)
+        known = compute.body_id("qe", raw, content_type)
         if known is not None:
             stored = await compute.lookup(known)
             if stored is not None:
@@ -68,7 +69,7 @@ async def create_qe(
     plan = await anyio.to_thread.run_sync(
         qe_plan, body.formula, body.variables, body.parameters, body.options.model_dump(), settings)
     if not body.async_:
-        compute.remember_body("qe", raw, plan.id)
+        compute.remember_body("qe", raw, content_type, plan.id)
     if body.async_:
         async def work(progress: ProgressSink) -> tuple[str, str]:
             await compute.result(plan, progress)
