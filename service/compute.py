@@ -125,6 +125,7 @@ class Computations:
         self._tasks: set[asyncio.Task[None]] = set()
         self._bodies: OrderedDict[bytes, str] = OrderedDict()
         self.memory = ResponseMemory(store, settings.response_memory_bytes)
+        self._count: tuple[int, int] | None = None  # (data version, results) of the last count
         try:
             n = store.interrupted_jobs()
         except STORAGE_ERRORS as exc:
@@ -165,6 +166,24 @@ class Computations:
         if stored is None or stored.kind != kind:
             raise not_found(what, id)
         return stored
+
+    async def result_count(self) -> int:
+        """How many results the store holds; a failure of the store raises.
+
+        Counted in a thread, unless SQLite's data version of the file is the one of the last count:
+        then nothing was committed to the file since, and the last count is still the count (so a
+        /healthz probe under load needs no thread and no table scan).
+        """
+        try:
+            version = self.store.data_version()
+        except STORAGE_ERRORS:
+            version = None
+        if version is not None and self._count is not None and self._count[0] == version:
+            return self._count[1]
+        n = await anyio.to_thread.run_sync(self.store.count)
+        self.store.status.success("read")
+        self._count = (version, n) if version is not None else None
+        return n
 
     async def put(self, plan_kind: str, id: str, canonical: str, text: str) -> bool:
         """Store a result; False if the store failed (the caller still has the result to return)."""

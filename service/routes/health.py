@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import anyio.to_thread
 from fastapi import APIRouter
 
 from service.deps import ComputeDep, SettingsDep, StoreDep
@@ -20,12 +19,10 @@ router = APIRouter(tags=["health"], route_class=ExactRoute)
 async def healthz(compute: ComputeDep, store: StoreDep, settings: SettingsDep) -> dict[str, Any]:
     results: int | None
     try:
-        results = await anyio.to_thread.run_sync(store.count)
+        results = await compute.result_count()
     except STORAGE_ERRORS as exc:
         store.status.failure("read", exc)
         results = None
-    else:
-        store.status.success("read")
     status, reasons = compute.health()
     # status 200 either way: the service answers (a load balancer that wants full strength reads status)
     return {"status": status, "reasons": reasons, "version": VERSION, "workers": compute.pool.stats(),

@@ -1,0 +1,192 @@
+"""The fast path of cached qe answers (service.fastpath): the same bytes as the ordinary path, the store's
+checksum semantics kept (a changed or edited file drops the memory), bounded memory, and /healthz's count."""
+
+from __future__ import annotations
+
+import json
+import logging
+import sqlite3
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+
+from service.app import create_app
+from service.fastpath import ITEM_SHARE, ResponseMemory
+from service.store import SqliteStore, checksum
+from tests.service.helpers import QUADRATIC, error_of, make_settings
+
+BODY = {"formula": QUADRATIC, "variables": ["b", "c"]}
+RAW = json.dumps(BODY).encode()
+JSON = {"content-type": "application/json"}
+
+
+@pytest.fixture()
+def client(tmp_path: Path) -> Iterator[TestClient]:
+    with TestClient(create_app(make_settings(tmp_path, workers=1))) as c:
+        yield c
+
+
+def _memory(client: TestClient) -> ResponseMemory:
+    memory: ResponseMemory = client.app_state["compute"].memory
+    return memory
+
+
+def _answer(r: object) -> tuple[int, bytes, str | None, str | None]:
+    return (r.status_code, r.content, r.headers.get("content-type"), r.headers.get("content-length"))  # type: ignore[attr-defined]
+
+
+def test_answers_from_memory_are_the_ordinary_paths_bytes(client: TestClient) -> None:
+    memory = _memory(client)
+    first = client.post("/v1/qe", content=RAW, headers=JSON)
+    assert first.status_code == 200 and first.json()["cached"] is False
+    id = first.json()["id"]
+    # the first repeat goes the ordinary way (nothing in memory yet) and leaves its answer there
+    ordinary_post = client.post("/v1/qe", content=RAW, headers=JSON)
+    assert ordinary_post.json()["cached"] is True and memory.hits == 0 and len(memory) == 1
+    fast_post = client.post("/v1/qe", content=RAW, headers=JSON)
+    assert memory.hits == 1
+    assert _answer(fast_post) == _answer(ordinary_post)
+    fast_get = client.get(f"/v1/qe/{id}")
+    assert memory.hits == 2
+    memory.clear()
+    ordinary_get = client.get(f"/v1/qe/{id}")
+    assert memory.hits == 2  # not from memory
+    assert _answer(fast_get) == _answer(ordinary_get)
+    # a cached POST and a GET of the same result are the same answer
+    assert fast_get.content == fast_post.content
+    assert json.loads(fast_get.content) == {"id": id, "cached": True, **json.loads(_stored_text(client, id))}
+
+
+def _stored_text(client: TestClient, id: str) -> str:
+    stored = client.app_state["compute"].store.get(id)
+    assert stored is not None
+    text: str = stored.result_json
+    return text
+
+
+def test_a_repeated_body_is_recognised_with_its_media_type_only(client: TestClient) -> None:
+    memory = _memory(client)
+    client.post("/v1/qe", content=RAW, headers=JSON)
+    client.post("/v1/qe", content=RAW, headers=JSON)  # into memory
+    hits = memory.hits
+    # the same bytes sent as text are not JSON to the route: its answer, not the cached one
+    r = client.post("/v1/qe", content=RAW, headers={"content-type": "text/plain"})
+    assert r.status_code == 422 and error_of(r)["code"] == "validation_error"
+    assert memory.hits == hits
+    # other bytes for the same problem: parsed, then answered from the store (and the same id)
+    other = client.post("/v1/qe", json={**BODY, "variables": ["b", "c"], "options": {}})
+    assert other.status_code == 200 and other.json()["cached"] is True and memory.hits == hits
+    # an async request is never answered from memory: it is a job
+    job = client.post("/v1/qe", json={**BODY, "async": True})
+    assert job.status_code == 202 and memory.hits == hits
+
+
+def test_an_edited_result_is_not_served_from_memory(client: TestClient, tmp_path: Path,
+                                                    caplog: pytest.LogCaptureFixture) -> None:
+    memory = _memory(client)
+    id = client.post("/v1/qe", json=BODY).json()["id"]
+    client.get(f"/v1/qe/{id}")
+    assert client.get(f"/v1/qe/{id}").status_code == 200 and memory.hits == 1
+    # someone edits the stored answer behind the service's back: its checksum no longer matches
+    with sqlite3.connect(tmp_path / "cache.sqlite3") as db:
+        db.execute("UPDATE results SET result = replace(result, 'b^2 - 4*c < 0', 'b^2 - 4*c > 0') WHERE id = ?",
+                   (id,))
+    with caplog.at_level(logging.ERROR, logger="flatcad"):
+        assert client.get(f"/v1/qe/{id}").status_code == 404  # the memory copy was dropped, the store checked
+        assert client.post("/v1/qe", content=json.dumps(BODY).encode(), headers=JSON).json()["cached"] is False
+    assert any("checksum" in rec.getMessage() and id in rec.getMessage() for rec in caplog.records)
+    assert memory.hits == 1 and memory.drops >= 1
+    stored = client.get(f"/v1/qe/{id}")
+    assert stored.status_code == 200 and stored.json()["formula"] == "b^2 - 4*c < 0"
+
+
+def test_a_result_replaced_by_another_process_is_served_new(client: TestClient, tmp_path: Path) -> None:
+    """A valid change (text and checksum) committed by another connection: the memory copy is not served."""
+    memory = _memory(client)
+    id = client.post("/v1/qe", json=BODY).json()["id"]
+    client.get(f"/v1/qe/{id}")
+    assert client.get(f"/v1/qe/{id}").json()["formula"] == "b^2 - 4*c < 0" and memory.hits == 1
+    text = _stored_text(client, id).replace("b^2 - 4*c < 0", "replaced")
+    with sqlite3.connect(tmp_path / "cache.sqlite3") as db:
+        db.execute("UPDATE results SET result = ?, checksum = ? WHERE id = ?", (text, checksum(text), id))
+    assert client.get(f"/v1/qe/{id}").json()["formula"] == "replaced"
+    assert memory.hits == 1
+    assert client.get(f"/v1/qe/{id}").json()["formula"] == "replaced" and memory.hits == 2
+
+
+def test_no_memory_setting_keeps_the_ordinary_path(tmp_path: Path) -> None:
+    with TestClient(create_app(make_settings(tmp_path, workers=1, response_memory_bytes=0))) as c:
+        id = c.post("/v1/qe", json=BODY).json()["id"]
+        answers = [c.get(f"/v1/qe/{id}").content for _ in range(3)]
+        assert len(set(answers)) == 1 and c.post("/v1/qe", json=BODY).content == answers[0]
+        memory = _memory(c)
+        assert len(memory) == 0 and memory.hits == 0
+
+
+def test_healthz_counts_every_commit(client: TestClient, tmp_path: Path) -> None:
+    """The count is reused only while the file is unchanged: new results, ours or another process's, show."""
+    assert client.get("/healthz").json()["store"]["results"] == 0
+    client.post("/v1/qe", json=BODY)
+    assert client.get("/healthz").json()["store"]["results"] == 1
+    assert client.get("/healthz").json()["store"]["results"] == 1
+    with sqlite3.connect(tmp_path / "cache.sqlite3") as db:
+        db.execute("INSERT INTO results (id, kind, request, result, created, checksum) VALUES "
+                   "('x', 'qe', '{}', '{}', 0, ?)", (checksum("{}"),))
+    assert client.get("/healthz").json()["store"]["results"] == 2
+
+
+# -- ResponseMemory on its own, over a real store
+
+def _store(tmp_path: Path) -> SqliteStore:
+    return SqliteStore(tmp_path / "m.sqlite3")
+
+
+def test_memory_stays_within_its_bound_and_drops_least_recent_first(tmp_path: Path) -> None:
+    store = _store(tmp_path)
+    memory = ResponseMemory(store, max_bytes=8_000)
+    v = memory.version()
+    assert v is not None
+    for i in range(100):
+        assert memory.put(f"id{i}", "qe", bytes(600), v)
+        assert memory.size <= 8_000
+        if i == 5:
+            assert memory.get("id0", "qe") is not None  # id0 is now the most recent of the first ones
+    assert memory.size == sum(len(memory.get(k, "qe") or b"") for k in list(memory._entries))
+    assert len(memory) == 8_000 // 600
+    assert memory.get("id99", "qe") is not None and memory.get("id1", "qe") is None
+    assert memory.get("id0", "qe") is None  # used once, long ago: gone too
+    # an answer too large for its share is not kept, and a kind must match
+    assert not memory.put("big", "qe", bytes(8_000 // ITEM_SHARE + 1), v)
+    assert memory.get("id99", "feasible_set") is None
+    store.close()
+
+
+def test_memory_keeps_nothing_read_across_a_commit(tmp_path: Path) -> None:
+    store = _store(tmp_path)
+    memory = ResponseMemory(store, max_bytes=1_000_000)
+    before = memory.version()
+    store.put("a", "qe", "{}", '{"n":1}')  # a commit (from this thread's connection: another connection)
+    assert memory.version() != before
+    assert not memory.put("a", "qe", b"{}", before)  # read before the commit: maybe stale, not kept
+    now = memory.version()
+    assert memory.put("a", "qe", b"{}", now) and memory.get("a", "qe") == b"{}"
+    store.put("b", "qe", "{}", '{"n":2}')
+    assert memory.get("a", "qe") is None and len(memory) == 0  # any commit drops everything
+    store.close()
+
+
+def test_memory_is_not_used_when_the_file_cannot_tell_its_version(tmp_path: Path) -> None:
+    store = _store(tmp_path)
+    store.put("a", "qe", "{}", '{"n":1}')
+    store.close()
+    immutable = SqliteStore(tmp_path / "m.sqlite3")
+    immutable._uri = f"{(tmp_path / 'm.sqlite3').resolve().as_uri()}?mode=ro&immutable=1"
+    assert immutable.data_version() is None
+    memory = ResponseMemory(immutable, max_bytes=1_000_000)
+    assert memory.version() is None and not memory.put("a", "qe", b"{}", memory.version())
+    assert memory.get("a", "qe") is None
+    immutable.close()
+    off = ResponseMemory(_store(tmp_path), max_bytes=0)
+    assert not off.enabled and off.version() is None
