@@ -80,6 +80,18 @@ def own_cpu_seconds() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
+def commit() -> str:
+    """The checkout's commit (``+dirty`` with uncommitted changes), or "unknown"."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("+dirty" if dirty else "")
+
+
 def server_impl() -> dict[str, str]:
     """What uvicorn's "auto" picks in this interpreter: uvloop/httptools when installed."""
     out = {}
@@ -350,6 +362,14 @@ def warm(host: str, port: int) -> tuple[list[tuple[bytes, bytes]], list[tuple[by
             raise RuntimeError("GET and the cached POST answer differ")
         gets.append((get_bytes(host, f"/v1/qe/{id}"), stored))
         posts.append((post_bytes(host, "/v1/qe", raw), again))
+    # storing a new result is a commit, which empties the server's memory of cached answers: read each
+    # answer once more after the last one, as a steady state of cached reads would have, and /healthz
+    # once (its count is reused until the next commit)
+    for (data, expected), doc in zip(gets, WARM_BODIES):
+        status, stored = http(host, port, "GET", data.split(b" ", 2)[1].decode())
+        if status != 200 or stored != expected:
+            raise RuntimeError(f"warm-up GET of {doc} changed")
+    http(host, port, "GET", "/healthz")
     return gets, posts[:1]
 
 
@@ -373,7 +393,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     else:
         with server(args.server_arg or []) as (host, port, pid):
             go(host, port, pid)
-    return {"date": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()), "machine": before,
+    return {"date": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()), "commit": commit(), "machine": before,
             "load_average_after": [round(x, 2) for x in os.getloadavg()], "server": server_impl(),
             "server_args": args.server_arg or [], "concurrency": args.concurrency, "duration_s": args.duration,
             "health_hz": args.health_hz, "phases": [p.report() for p in phases],
@@ -383,7 +403,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 def print_report(rep: dict[str, Any]) -> None:
     m = rep["machine"]
-    print(f"{rep['date']}  {m['cpu_model']}, {m['logical_cpus']} logical CPUs, load average "
+    print(f"{rep['date']}  commit {rep['commit']}  {m['cpu_model']}, {m['logical_cpus']} logical CPUs, load average "
           f"{m['load_average']} before, {rep['load_average_after']} after; Python {m['python']}")
     print(f"server: uvicorn service.app:app {' '.join(rep['server_args'])} (uvloop {rep['server']['uvloop']}, "
           f"httptools {rep['server']['httptools']}); {rep['concurrency']} keep-alive connections, "
