@@ -365,7 +365,7 @@ def warm(host: str, port: int) -> tuple[list[tuple[bytes, bytes]], list[tuple[by
     # storing a new result is a commit, which empties the server's memory of cached answers: read each
     # answer once more after the last one, as a steady state of cached reads would have, and /healthz
     # once (its count is reused until the next commit)
-    for (data, expected), doc in zip(gets, WARM_BODIES):
+    for (data, expected), doc in zip(gets, WARM_BODIES, strict=True):
         status, stored = http(host, port, "GET", data.split(b" ", 2)[1].decode())
         if status != 200 or stored != expected:
             raise RuntimeError(f"warm-up GET of {doc} changed")
