@@ -42,6 +42,9 @@ JOB_SYNC_INTERVAL = 0.5
 # Key of the report a progress sink gets when a worker takes the task (a job is then "running").
 STARTED = "worker_started"
 
+# /healthz's result count, reused while the file is unchanged, is taken again in the background when older.
+COUNT_REFRESH_SECONDS = 1.0
+
 # Raw request bodies remembered with the id they map to (the fast path of repeated POSTs).
 BODY_MEMORY_ITEMS = 10_000
 
@@ -125,7 +128,8 @@ class Computations:
         self._tasks: set[asyncio.Task[None]] = set()
         self._bodies: OrderedDict[bytes, str] = OrderedDict()
         self.memory = ResponseMemory(store, settings.response_memory_bytes)
-        self._count: tuple[int, int] | None = None  # (data version, results) of the last count
+        self._count: tuple[int, int, float] | None = None  # (data version, results, monotonic time) of the last count
+        self._recount: asyncio.Task[None] | None = None
         try:
             n = store.interrupted_jobs()
         except STORAGE_ERRORS as exc:
@@ -168,22 +172,44 @@ class Computations:
         return stored
 
     async def result_count(self) -> int:
-        """How many results the store holds; a failure of the store raises.
+        """How many results the store holds (for /healthz); a failure of the store raises.
 
-        Counted in a thread, unless SQLite's data version of the file is the one of the last count:
-        then nothing was committed to the file since, and the last count is still the count (so a
-        /healthz probe under load needs no thread and no table scan).
+        Counted in a thread, unless SQLite's data version of the file is still the one of the last
+        count and no read has failed since: then nothing was committed to the file, the last count is
+        still the count, and the probe needs no thread (under load a thread hop costs a probe several
+        passes of the event loop). A count older than COUNT_REFRESH_SECONDS is then taken again in the
+        background, so that a file that became unreadable without a commit (a damaged page) is still
+        reported within about that time: its failure is recorded, and the next probe counts itself.
         """
         try:
             version = self.store.data_version()
         except STORAGE_ERRORS:
             version = None
-        if version is not None and self._count is not None and self._count[0] == version:
-            return self._count[1]
+        memo = self._count
+        if (version is not None and memo is not None and memo[0] == version
+                and not self.store.status.failed("read")):
+            if time.monotonic() - memo[2] > COUNT_REFRESH_SECONDS and (
+                    self._recount is None or self._recount.done()):
+                self._recount = asyncio.get_running_loop().create_task(self._refresh_count(version))
+                self._tasks.add(self._recount)
+                self._recount.add_done_callback(self._tasks.discard)
+            return memo[1]
+        return await self._count_now(version)
+
+    async def _count_now(self, version: int | None) -> int:
         n = await anyio.to_thread.run_sync(self.store.count)
         self.store.status.success("read")
-        self._count = (version, n) if version is not None else None
+        # the version read before counting: a commit during the count makes the next probe count again
+        self._count = (version, n, time.monotonic()) if version is not None else None
         return n
+
+    async def _refresh_count(self, version: int) -> None:
+        try:
+            await self._count_now(version)
+        except STORAGE_ERRORS as exc:
+            log.warning("store count failed (%s: %s)", type(exc).__name__, exc)
+            self.store.status.failure("read", exc)
+            self._count = None
 
     async def put(self, plan_kind: str, id: str, canonical: str, text: str) -> bool:
         """Store a result; False if the store failed (the caller still has the result to return)."""

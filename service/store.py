@@ -87,6 +87,10 @@ class StoreStatus:
             with self._lock:
                 self._errors.pop(operation, None)
 
+    def failed(self, operation: str) -> bool:
+        """Whether the last ``operation`` failed (and nothing has succeeded since)."""
+        return operation in self._errors
+
     @property
     def degraded(self) -> bool:
         return self.mode != "read_write" or bool(self._errors)

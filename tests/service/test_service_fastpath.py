@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
+from service import compute as compute_module
 from service.app import create_app
 from service.fastpath import ITEM_SHARE, ResponseMemory
 from service.store import SqliteStore, checksum
@@ -135,6 +136,28 @@ def test_healthz_counts_every_commit(client: TestClient, tmp_path: Path) -> None
         db.execute("INSERT INTO results (id, kind, request, result, created, checksum) VALUES "
                    "('x', 'qe', '{}', '{}', 0, ?)", (checksum("{}"),))
     assert client.get("/healthz").json()["store"]["results"] == 2
+
+
+def _malformed(self: SqliteStore) -> int:
+    raise sqlite3.DatabaseError("database disk image is malformed")
+
+
+def test_healthz_notices_an_unreadable_store_without_a_commit(client: TestClient,
+                                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """A reused count is taken again in the background when old (here: at once), so a file that fails
+    without any commit (a damaged page) is reported, and healthy again once it reads."""
+    assert client.get("/healthz").json()["status"] == "ok"
+    monkeypatch.setattr(compute_module, "COUNT_REFRESH_SECONDS", 0.0)
+    monkeypatch.setattr(SqliteStore, "count", _malformed)
+    for _ in range(500):  # a hang guard, not a timing: each probe lets the background count run
+        health = client.get("/healthz").json()
+        if health["status"] == "degraded":
+            break
+    assert health["status"] == "degraded", health
+    assert health["store"]["results"] is None and any("malformed" in r for r in health["reasons"])
+    monkeypatch.undo()
+    health = client.get("/healthz").json()
+    assert health["status"] == "ok" and health["store"]["results"] == 0
 
 
 # -- ResponseMemory on its own, over a real store
