@@ -28,6 +28,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service.engine import ProgressSink
 from service.errors import describe, not_found
+from service.fastpath import ResponseMemory, cached_body
 from service.settings import Settings
 from service.store import STORAGE_ERRORS, SqliteStore, StoredResult
 from service.workers import WorkerPool
@@ -40,6 +41,9 @@ JOB_SYNC_INTERVAL = 0.5
 
 # Key of the report a progress sink gets when a worker takes the task (a job is then "running").
 STARTED = "worker_started"
+
+# /healthz's result count, reused while the file is unchanged, is taken again in the background when older.
+COUNT_REFRESH_SECONDS = 1.0
 
 # Raw request bodies remembered with the id they map to (the fast path of repeated POSTs).
 BODY_MEMORY_ITEMS = 10_000
@@ -123,6 +127,9 @@ class Computations:
         self._jobs: dict[str, Job] = {}
         self._tasks: set[asyncio.Task[None]] = set()
         self._bodies: OrderedDict[bytes, str] = OrderedDict()
+        self.memory = ResponseMemory(store, settings.response_memory_bytes)
+        self._count: tuple[int, int, float] | None = None  # (data version, results, monotonic time) of the last count
+        self._recount: asyncio.Task[None] | None = None
         try:
             n = store.interrupted_jobs()
         except STORAGE_ERRORS as exc:
@@ -134,13 +141,20 @@ class Computations:
 
     # -- store access (off the event loop: a busy SQLite lock may wait)
     async def get(self, id: str) -> StoredResult | None:
-        """The stored result; a failure of the store raises (503 storage_unavailable)."""
+        """The stored result; a failure of the store raises (503 storage_unavailable).
+
+        A qe result read (and so checksum-verified) here is kept in :attr:`memory` as the bytes of its
+        cached answer, for the fast path (service.fastpath).
+        """
+        read_at = self.memory.version()
         try:
             stored = await anyio.to_thread.run_sync(self.store.get, id)
         except STORAGE_ERRORS as exc:
             self.store.status.failure("read", exc)
             raise
         self.store.status.success("read")
+        if stored is not None and stored.kind == "qe" and read_at is not None:
+            self.memory.put(id, stored.kind, cached_body(id, stored.result_json), read_at)
         return stored
 
     async def lookup(self, id: str) -> StoredResult | None:
@@ -157,6 +171,46 @@ class Computations:
             raise not_found(what, id)
         return stored
 
+    async def result_count(self) -> int:
+        """How many results the store holds (for /healthz); a failure of the store raises.
+
+        Counted in a thread, unless SQLite's data version of the file is still the one of the last
+        count and no read has failed since: then nothing was committed to the file, the last count is
+        still the count, and the probe needs no thread (under load a thread hop costs a probe several
+        passes of the event loop). A count older than COUNT_REFRESH_SECONDS is then taken again in the
+        background, so that a file that became unreadable without a commit (a damaged page) is still
+        reported within about that time: its failure is recorded, and the next probe counts itself.
+        """
+        try:
+            version = self.store.data_version()
+        except STORAGE_ERRORS:
+            version = None
+        memo = self._count
+        if (version is not None and memo is not None and memo[0] == version
+                and not self.store.status.failed("read")):
+            if time.monotonic() - memo[2] > COUNT_REFRESH_SECONDS and (
+                    self._recount is None or self._recount.done()):
+                self._recount = asyncio.get_running_loop().create_task(self._refresh_count(version))
+                self._tasks.add(self._recount)
+                self._recount.add_done_callback(self._tasks.discard)
+            return memo[1]
+        return await self._count_now(version)
+
+    async def _count_now(self, version: int | None) -> int:
+        n = await anyio.to_thread.run_sync(self.store.count)
+        self.store.status.success("read")
+        # the version read before counting: a commit during the count makes the next probe count again
+        self._count = (version, n, time.monotonic()) if version is not None else None
+        return n
+
+    async def _refresh_count(self, version: int) -> None:
+        try:
+            await self._count_now(version)
+        except STORAGE_ERRORS as exc:
+            log.warning("store count failed (%s: %s)", type(exc).__name__, exc)
+            self.store.status.failure("read", exc)
+            self._count = None
+
     async def put(self, plan_kind: str, id: str, canonical: str, text: str) -> bool:
         """Store a result; False if the store failed (the caller still has the result to return)."""
         try:
@@ -170,20 +224,22 @@ class Computations:
 
     # -- the fast path of repeated bodies
     @staticmethod
-    def _body_key(route: str, raw: bytes) -> bytes:
-        return hashlib.sha256(route.encode() + b"\0" + raw).digest()
+    def _body_key(route: str, raw: bytes, content_type: bytes) -> bytes:
+        return hashlib.sha256(route.encode() + b"\0" + content_type + b"\0" + raw).digest()
 
-    def body_id(self, route: str, raw: bytes) -> str | None:
-        """The result id a request body of ``route`` mapped to before (the same bytes are the same
-        request), so that a repeat is answered from the store without parsing it again."""
-        key = self._body_key(route, raw)
+    def body_id(self, route: str, raw: bytes, content_type: bytes) -> str | None:
+        """The result id a request body of ``route`` mapped to before (the same bytes with the same
+        ``Content-Type`` header are the same valid request), so that a repeat is answered without
+        parsing it again."""
+        key = self._body_key(route, raw, content_type)
         id = self._bodies.get(key)
         if id is not None:
             self._bodies.move_to_end(key)
         return id
 
-    def remember_body(self, route: str, raw: bytes, id: str) -> None:
-        self._bodies[self._body_key(route, raw)] = id
+    def remember_body(self, route: str, raw: bytes, content_type: bytes, id: str) -> None:
+        """Only for a body that passed the route's validation (and is not an async request)."""
+        self._bodies[self._body_key(route, raw, content_type)] = id
         while len(self._bodies) > BODY_MEMORY_ITEMS:
             self._bodies.popitem(last=False)
 
