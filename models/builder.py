@@ -25,6 +25,7 @@ segment (see :func:`_piecewise_spec` and :func:`signal_pieces`).
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any, Mapping
@@ -98,6 +99,21 @@ class Segment:
     degree: int
     names: list[str]
     control_points: list[Poly] = field(default_factory=list)
+
+
+_INDEX = re.compile(r"0|[1-9][0-9]*")  # ASCII digits, no leading zero: one spelling per index
+
+
+def bound_key_point(name: str, key: object, piecewise: bool) -> tuple[int, ...] | None:
+    """The control point a key of ``bounds`` names: (j,) for ``j`` or ``name_j``; on a piecewise output
+    (s, j) for ``s_j`` or ``name_s_j``; None when the key has neither form."""
+    text = str(key)
+    if text.startswith(f"{name}_"):
+        text = text[len(name) + 1:]
+    parts = text.split("_")
+    if len(parts) != (2 if piecewise else 1) or not all(_INDEX.fullmatch(part) for part in parts):
+        return None
+    return tuple(int(part) for part in parts)
 
 
 def output_curve(spec: OutputSpec, horizon: Fraction) -> PiecewiseCurve:
@@ -263,7 +279,8 @@ def _fix_control_points(spec: OutputSpec, horizon: Fraction | Poly, fld: str) ->
 def _output_spec(name: str, raw: object, fld: str, values: Mapping[str, Fraction], symbolic: list[str],
                  degree: int | list[int] | None, horizon: Fraction,
                  horizon_symbol: str | None = None) -> OutputSpec:
-    d = _require_dict(raw if raw is not None else {}, fld)
+    # an explicit null is an absent key, as in the service's schema (generated clients send them)
+    d = {key: v for key, v in _require_dict(raw if raw is not None else {}, fld).items() if v is not None}
     extra = set(d) - _REQUEST_OUTPUT_KEYS
     if extra:
         raise InvalidProblemError(f"unknown keys {sorted(extra)} (expected {sorted(_REQUEST_OUTPUT_KEYS)})",
@@ -289,18 +306,18 @@ def _output_spec(name: str, raw: object, fld: str, values: Mapping[str, Fraction
     bounds: dict[int, tuple[Poly | None, Poly | None]] = {}
     for key, box in _require_dict(d.get("bounds", {}), f"{fld}.bounds").items():
         bf = f"{fld}.bounds.{key}"
-        k = str(key)
-        if k.startswith(f"{name}_"):
-            k = k[len(name) + 1:]
-        if not k.isdigit() or int(k) > n:
+        point = bound_key_point(name, key, piecewise=False)
+        if point is None or point[0] > n:
             raise InvalidProblemError(f"a bound key must be a control point index 0..{n} or a name {name}_j",
                                       bf, key)
+        if point[0] in bounds:
+            raise InvalidProblemError(f"two bound keys name the control point {name}_{point[0]}", bf, key)
         pair = _require_list(box, bf)
         if len(pair) != 2:
             raise InvalidProblemError("a bound is a pair [lower, upper] (either may be null)", bf, box)
         lo = None if pair[0] is None else _bound_poly(pair[0], f"{bf}.0", values, symbolic)
         hi = None if pair[1] is None else _bound_poly(pair[1], f"{bf}.1", values, symbolic)
-        bounds[int(k)] = (lo, hi)
+        bounds[point[0]] = (lo, hi)
     via: list[tuple[Fraction, int, Poly]] = []
     for i, w in enumerate(_require_list(d.get("via", []), f"{fld}.via")):
         wf = f"{fld}.via.{i}"
@@ -390,7 +407,7 @@ def _piecewise_spec(name: str, d: dict[str, Any], fld: str, values: Mapping[str,
                                   "continuity at every junction (0: position only)", f"{fld}.continuity", None)
     k = _count(d.get("continuity", 0), f"{fld}.continuity", MAX_DEGREE)
     low = min(g.degree for g in segments)
-    if last and k > low:
+    if k > low:
         s_low = next(i for i, g in enumerate(segments) if g.degree == low)
         raise InvalidProblemError(f"C^{k} continuity needs every segment of degree at least {k}; segment {s_low} "
                                   f"has degree {low}", f"{fld}.continuity", k)
@@ -438,14 +455,13 @@ def _piecewise_spec(name: str, d: dict[str, Any], fld: str, values: Mapping[str,
     _solve_piecewise(spec, curve_starts, via_at, fld)
     for key, box in _require_dict(d.get("bounds", {}), f"{fld}.bounds").items():
         bf = f"{fld}.bounds.{key}"
-        text = str(key)
-        short = text[len(name) + 1:] if text.startswith(f"{name}_") else text
-        head, sep, tail = short.partition("_")
-        if not (sep and head.isdigit() and tail.isdigit() and int(head) <= last
-                and int(tail) <= segments[int(head)].degree):
+        point = bound_key_point(name, key, piecewise=True)
+        if point is None or point[0] > last or point[1] > segments[point[0]].degree:
             raise InvalidProblemError(f"a bound key of a piecewise output is a control point {name}_<s>_<j> (or "
                                       "<s>_<j>): segment s, index j", bf, key)
-        s_i, j = int(head), int(tail)
+        s_i, j = point
+        if (s_i, j) in spec.segment_bounds:
+            raise InvalidProblemError(f"two bound keys name the control point {name}_{s_i}_{j}", bf, key)
         pair = _require_list(box, bf)
         if len(pair) != 2:
             raise InvalidProblemError("a bound is a pair [lower, upper] (either may be null)", bf, box)

@@ -28,6 +28,7 @@ type validate the same way, so the fast path answers exactly what the ordinary p
 from __future__ import annotations
 
 import logging
+import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -64,7 +65,8 @@ class _Entry:
 
 class ResponseMemory:
     """Cached answers' bytes by result id, at most ``max_bytes`` of them, valid while the store's file
-    is unchanged (see the module's docstring). Used from the event loop's thread only."""
+    is unchanged (see the module's docstring). The first thread to use it owns it (the event loop's); others are
+    refused."""
 
     def __init__(self, store: SqliteStore, max_bytes: int):
         self.store = store
@@ -73,6 +75,9 @@ class ResponseMemory:
         self._entries: OrderedDict[str, _Entry] = OrderedDict()
         self._bytes = 0
         self._version: int | None = None  # the store's data_version the entries were read at
+        # data_version numbers are per connection, and the probe connection is per thread: numbers
+        # from two threads must never be compared, so the first thread to use the memory owns it
+        self._thread: int | None = None
         self.hits = 0
         self.drops = 0  # times the whole memory was dropped because the file changed
 
@@ -89,8 +94,15 @@ class ResponseMemory:
         return self._bytes
 
     def version(self) -> int | None:
-        """The store's current data version (None: unknown, the memory is not to be used)."""
+        """The store's current data version (None: unknown, the memory is not to be used; also on a
+        thread other than the memory's own)."""
         if not self.enabled:
+            return None
+        me = threading.get_ident()
+        if self._thread is None:
+            self._thread = me
+        elif me != self._thread:
+            log.warning("response memory used from a second thread: not used there")
             return None
         try:
             return self.store.data_version()
@@ -115,7 +127,10 @@ class ResponseMemory:
     def get(self, id: str, kind: str) -> bytes | None:
         if not self._entries:
             return None  # (nothing to serve: no need to ask for the version)
-        if not self._sync(self.version()):
+        version = self.version()
+        if version is None and threading.get_ident() != self._thread:
+            return None  # another thread: its version is no answer about this memory's entries
+        if not self._sync(version):
             return None
         entry = self._entries.get(id)
         if entry is None or entry.kind != kind:
@@ -129,7 +144,10 @@ class ResponseMemory:
         was taken; nothing is kept if the file changed since then, or the body is too large."""
         if read_at is None or len(body) > self.max_item_bytes:
             return False
-        if not self._sync(self.version()) or self._version != read_at:
+        version = self.version()
+        if version is None and threading.get_ident() != self._thread:
+            return False
+        if not self._sync(version) or self._version != read_at:
             return False  # a commit came in while it was read: it may already be stale
         old = self._entries.pop(id, None)
         if old is not None:

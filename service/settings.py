@@ -75,7 +75,8 @@ class Settings(BaseSettings):
     response_memory_bytes: int = Field(
         32 * 1024 * 1024, ge=0,
         description="Bytes of cached qe answers kept in memory per server process for GET /v1/qe/{id} and repeated "
-        "POST /v1/qe (checksum-verified when read, dropped whenever the cache file changes); 0: none.")
+        "POST /v1/qe (checked against their stored checksum when read, dropped whenever a connection commits to "
+        "the cache file); 0: none.")
 
     def parse_limits(self) -> ParseLimits:
         """The parser's limits for request text, from these settings."""

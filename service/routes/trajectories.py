@@ -11,6 +11,7 @@ from fastapi import APIRouter, Body, Path
 from fastapi.responses import Response
 
 from cad.rationals import fraction_text
+from models.builder import bound_key_point
 from service import examples as ex
 from service.compute import Computations
 from service.deps import ComputeDep, ExactJson, SettingsDep
@@ -52,9 +53,11 @@ def _box_from(body: FeasibleSetRequest) -> dict[str, list[Fraction]]:
             except (TypeError, ValueError) as exc:
                 raise ServiceError(422, "invalid_input", f"bounds of {out}_{j} must be two numbers: {exc}",
                                    {"field": f"flat_outputs.{out}.bounds.{j}"}) from None
-            # a key is an index j ("2"; "1_2" for segment 1 of a piecewise output) or the full name
-            name = j if j.startswith(f"{out}_") else f"{out}_{j}"
-            box[name] = [lo, hi]
+            # a key is an index j ("2"; "1_2" for segment 1 of a piecewise output) or the full name: the
+            # builder's reading names the point (a key it cannot read is its 422, not a box entry)
+            point = bound_key_point(out, j, piecewise=spec.segments is not None)
+            if point is not None:
+                box["_".join([out, *map(str, point)])] = [lo, hi]
     for var, given in (body.box or {}).items():
         box[var] = list(given)
     return box

@@ -309,6 +309,13 @@ def _with(**changes):
     (_with(via=[{"t": "5/2", "value": "0"}]), "flat_outputs.y.via.0.t", r"\[0, T\]"),
     (_with(bounds={"y_1_1": ["0", "1"]}), "flat_outputs.y.bounds.y_1_1", "determined"),
     (_with(bounds={"2": ["0", "1"]}), "flat_outputs.y.bounds.2", "<s>_<j>"),
+    # review finding: str.isdigit() accepted "²", which int() cannot read (a 500)
+    (_with(bounds={"0_\u00b2": ["0", "1"]}), "flat_outputs.y.bounds.0_\u00b2", "<s>_<j>"),
+    # one spelling per control point: no leading zeros, no two keys for one point
+    (_with(bounds={"00_2": ["0", "1"]}), "flat_outputs.y.bounds.00_2", "<s>_<j>"),
+    (_with(bounds={"0_2": ["0", "1"], "y_0_2": ["0", "1/2"]}), "flat_outputs.y.bounds.y_0_2", "two bound keys"),
+    (_with(segments=[{"duration": "2", "degree": 2}], continuity=3), "flat_outputs.y.continuity",
+     "degree at least 3"),
     ({**BY_HAND, "horizon": "T", "symbolic_parameters": ["T"]}, "flat_outputs.y.segments", "numeric horizon"),
     ({**BY_HAND, "symbolic_parameters": ["y_0_2"], "parameters": {}}, "flat_outputs.y.segments", "y_0_2"),
     ({**BY_HAND, "flat_outputs": {"y": {"degree": 2, "continuity": 1}}}, "flat_outputs.y.continuity",
@@ -336,3 +343,21 @@ def test_check_needs_a_list_per_segment():
     with pytest.raises(InvalidProblemError, match="degree 2 but 4 control points were given") as err:
         check_trajectory({**BY_HAND, "control_points": {"y": [["0", "0", "1/3"], ["1/3", "2/3", "1", "1"]]}})
     assert err.value.field == "flat_outputs.y.segments.1.degree"
+
+
+def test_explicit_nulls_are_absent_keys():
+    """Generated clients send null for unset optional fields; the schema reads them as absent, so does the builder."""
+    spec = {**BY_HAND["flat_outputs"]["y"], "degree": None, "waypoints": None, "via": None, "bounds": None}
+    a = build_problem({**BY_HAND, "flat_outputs": {"y": spec}})
+    b = build_problem(BY_HAND)
+    assert a.formula == b.formula and a.variables == b.variables
+
+
+@pytest.mark.parametrize("key", ["\u00b2", "02", "y_02", "3"])
+def test_single_curve_bound_keys_are_canonical_indices(key):
+    req = {"model": "double_integrator", "horizon": "1",
+           "flat_outputs": {"y": {"degree": 2, "initial": ["0"], "bounds": {key: ["0", "1"]}}},
+           "constraints": [{"signal": "u", "lower": "-1", "upper": "1"}]}
+    with pytest.raises(InvalidProblemError, match="index 0..2") as err:
+        build_problem(req)
+    assert err.value.field == f"flat_outputs.y.bounds.{key}"

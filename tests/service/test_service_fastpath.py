@@ -200,6 +200,30 @@ def test_memory_keeps_nothing_read_across_a_commit(tmp_path: Path) -> None:
     store.close()
 
 
+def test_memory_refuses_a_second_thread(tmp_path: Path) -> None:
+    """data_version numbers are per connection (per thread here): another thread's number must never be
+    compared with the memory's, so the memory is not used there, and what it holds stays."""
+    import threading
+
+    store = _store(tmp_path)
+    memory = ResponseMemory(store, max_bytes=1_000_000)
+    v = memory.version()
+    assert memory.put("a", "qe", b"{}", v)
+    seen: dict[str, object] = {}
+
+    def elsewhere() -> None:
+        seen["version"] = memory.version()
+        seen["get"] = memory.get("a", "qe")
+        seen["put"] = memory.put("b", "qe", b"{}", v)
+
+    t = threading.Thread(target=elsewhere)
+    t.start()
+    t.join()
+    assert seen == {"version": None, "get": None, "put": False}
+    assert memory.get("a", "qe") == b"{}" and len(memory) == 1
+    store.close()
+
+
 def test_memory_is_not_used_when_the_file_cannot_tell_its_version(tmp_path: Path) -> None:
     store = _store(tmp_path)
     store.put("a", "qe", "{}", '{"n":1}')
