@@ -291,14 +291,7 @@ def _output_spec(name: str, raw: object, fld: str, values: Mapping[str, Fraction
         if key in d:
             raise InvalidProblemError(f"{key} belongs to a piecewise output: give its segments "
                                       "[{\"duration\", \"degree\"}, ...] instead of one degree", f"{fld}.{key}", d[key])
-    if "degree" in d:
-        n = _count(d["degree"], f"{fld}.degree", MAX_DEGREE)
-        if degree is not None and degree != n:
-            raise InvalidProblemError(f"degree {n} but {degree + 1} control points were given", f"{fld}.degree", n)
-    elif degree is not None:
-        n = degree
-    else:
-        raise InvalidProblemError("the degree of the Bézier curve is required", f"{fld}.degree", None)
+    n = _degree_of(d, degree if isinstance(degree, int) else None, fld, "Bézier curve")
     initial = [_bound_poly(v, f"{fld}.initial.{i}", values, symbolic)
                for i, v in enumerate(_require_list(d.get("initial", []), f"{fld}.initial"))]
     final = [_bound_poly(v, f"{fld}.final.{i}", values, symbolic)
@@ -312,26 +305,13 @@ def _output_spec(name: str, raw: object, fld: str, values: Mapping[str, Fraction
                                       bf, key)
         if point[0] in bounds:
             raise InvalidProblemError(f"two bound keys name the control point {name}_{point[0]}", bf, key)
-        pair = _require_list(box, bf)
-        if len(pair) != 2:
-            raise InvalidProblemError("a bound is a pair [lower, upper] (either may be null)", bf, box)
-        lo = None if pair[0] is None else _bound_poly(pair[0], f"{bf}.0", values, symbolic)
-        hi = None if pair[1] is None else _bound_poly(pair[1], f"{bf}.1", values, symbolic)
-        bounds[point[0]] = (lo, hi)
+        bounds[point[0]] = _bound_pair(box, bf, values, symbolic)
     via: list[tuple[Fraction, int, Poly]] = []
     for i, w in enumerate(_require_list(d.get("via", []), f"{fld}.via")):
         wf = f"{fld}.via.{i}"
-        w = _require_dict(w, wf)
-        extra = set(w) - _VIA_KEYS
-        if extra or "t" not in w or "value" not in w:
-            raise InvalidProblemError(f"a via condition is {{\"t\", \"value\", \"derivative\"}} (unknown or "
-                                      f"missing keys: {sorted(extra) or sorted({'t', 'value'} - set(w))})", wf, w)
         if horizon_symbol is not None:
             raise InvalidProblemError("via conditions need a numeric horizon", wf, w)
-        t_i = exact_number(w["t"], f"{wf}.t")
-        if not 0 <= t_i <= horizon:
-            raise InvalidProblemError(f"the time of a via condition must lie in [0, T] = [0, {horizon}]",
-                                      f"{wf}.t", w["t"])
+        w, t_i = _via_time(w, wf, horizon)
         order = _count(w.get("derivative", 0), f"{wf}.derivative", n)
         via.append((t_i, order, _bound_poly(w["value"], f"{wf}.value", values, symbolic)))
     spec = OutputSpec(name, n, initial, final, bounds, via)
@@ -341,6 +321,43 @@ def _output_spec(name: str, raw: object, fld: str, values: Mapping[str, Fraction
             raise InvalidProblemError(f"control point {name}_{j} is fixed by the initial/final conditions; "
                                       "bound only free control points", f"{fld}.bounds.{j}", j)
     return spec
+
+
+def _degree_of(d: Mapping[str, Any], given: int | None, fld: str, what: str) -> int:
+    """The degree in ``d["degree"]``, which must agree with ``given`` (the count of control points given minus
+    one), or ``given`` alone."""
+    if "degree" in d:
+        n = _count(d["degree"], f"{fld}.degree", MAX_DEGREE)
+        if given is not None and given != n:
+            raise InvalidProblemError(f"degree {n} but {given + 1} control points were given", f"{fld}.degree", n)
+        return n
+    if given is not None:
+        return given
+    raise InvalidProblemError(f"the degree of the {what} is required", f"{fld}.degree", None)
+
+
+def _via_time(w: object, wf: str, horizon: Fraction) -> tuple[dict[str, Any], Fraction]:
+    """A via condition {"t", "value", "derivative"} read, and its time, in [0, horizon]."""
+    w = _require_dict(w, wf)
+    extra = set(w) - _VIA_KEYS
+    if extra or "t" not in w or "value" not in w:
+        raise InvalidProblemError(f"a via condition is {{\"t\", \"value\", \"derivative\"}} (unknown or "
+                                  f"missing keys: {sorted(extra) or sorted({'t', 'value'} - set(w))})", wf, w)
+    t_i = exact_number(w["t"], f"{wf}.t")
+    if not 0 <= t_i <= horizon:
+        raise InvalidProblemError(f"the time of a via condition must lie in [0, T] = [0, {horizon}]", f"{wf}.t", w["t"])
+    return w, t_i
+
+
+def _bound_pair(box: object, bf: str, values: Mapping[str, Fraction], symbolic: list[str]
+                ) -> tuple[Poly | None, Poly | None]:
+    """A bound [lower, upper] of a control point, either may be null."""
+    pair = _require_list(box, bf)
+    if len(pair) != 2:
+        raise InvalidProblemError("a bound is a pair [lower, upper] (either may be null)", bf, box)
+    lo = None if pair[0] is None else _bound_poly(pair[0], f"{bf}.0", values, symbolic)
+    hi = None if pair[1] is None else _bound_poly(pair[1], f"{bf}.1", values, symbolic)
+    return lo, hi
 
 
 def _values_list(raw: object, fld: str, values: Mapping[str, Fraction], symbolic: list[str]) -> list[Poly]:
@@ -387,15 +404,7 @@ def _piecewise_spec(name: str, d: dict[str, Any], fld: str, values: Mapping[str,
         duration = exact_number(seg["duration"], f"{f}.duration")
         if duration <= 0:
             raise InvalidProblemError("a duration must be positive", f"{f}.duration", seg["duration"])
-        given = degrees[s] if isinstance(degrees, list) else None
-        if "degree" in seg:
-            n = _count(seg["degree"], f"{f}.degree", MAX_DEGREE)
-            if given is not None and given != n:
-                raise InvalidProblemError(f"degree {n} but {given + 1} control points were given", f"{f}.degree", n)
-        elif given is not None:
-            n = given
-        else:
-            raise InvalidProblemError("the degree of the segment is required", f"{f}.degree", None)
+        n = _degree_of(seg, degrees[s] if isinstance(degrees, list) else None, f, "segment")
         segments.append(Segment(duration, n, [f"{name}_{s}_{j}" for j in range(n + 1)]))
     total = sum((g.duration for g in segments), Fraction(0))
     if total != horizon:
@@ -437,15 +446,7 @@ def _piecewise_spec(name: str, d: dict[str, Any], fld: str, values: Mapping[str,
     via_at: list[tuple[list[int], str]] = []
     for i, w in enumerate(_require_list(d.get("via", []), f"{fld}.via")):
         wf = f"{fld}.via.{i}"
-        w = _require_dict(w, wf)
-        extra = set(w) - _VIA_KEYS
-        if extra or "t" not in w or "value" not in w:
-            raise InvalidProblemError(f"a via condition is {{\"t\", \"value\", \"derivative\"}} (unknown or "
-                                      f"missing keys: {sorted(extra) or sorted({'t', 'value'} - set(w))})", wf, w)
-        t_i = exact_number(w["t"], f"{wf}.t")
-        if not 0 <= t_i <= horizon:
-            raise InvalidProblemError(f"the time of a via condition must lie in [0, T] = [0, {horizon}]",
-                                      f"{wf}.t", w["t"])
+        w, t_i = _via_time(w, wf, horizon)
         inside = [s for s in range(last + 1) if curve_starts[s] <= t_i <= curve_starts[s + 1]]
         order = _count(w.get("derivative", 0), f"{wf}.derivative", min(segments[s].degree for s in inside))
         via.append((t_i, order, _bound_poly(w["value"], f"{wf}.value", values, symbolic)))
@@ -462,15 +463,11 @@ def _piecewise_spec(name: str, d: dict[str, Any], fld: str, values: Mapping[str,
         s_i, j = point
         if (s_i, j) in spec.segment_bounds:
             raise InvalidProblemError(f"two bound keys name the control point {name}_{s_i}_{j}", bf, key)
-        pair = _require_list(box, bf)
-        if len(pair) != 2:
-            raise InvalidProblemError("a bound is a pair [lower, upper] (either may be null)", bf, box)
+        pair = _bound_pair(box, bf, values, symbolic)
         if segments[s_i].names[j] not in spec.free:
             raise InvalidProblemError(f"control point {segments[s_i].names[j]} is determined by the output's "
                                       "conditions; bound only free control points", bf, key)
-        lo = None if pair[0] is None else _bound_poly(pair[0], f"{bf}.0", values, symbolic)
-        hi = None if pair[1] is None else _bound_poly(pair[1], f"{bf}.1", values, symbolic)
-        spec.segment_bounds[(s_i, j)] = (lo, hi)
+        spec.segment_bounds[(s_i, j)] = pair
     return spec
 
 
