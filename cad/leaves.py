@@ -1,10 +1,11 @@
-"""Leaf stacks over sample points in a number field, without norms.
+"""Stacks over sample points in a number field whose sections need no exact coordinate, without norms.
 
-At the last level only the order of the roots and the signs between them matter. First the
+These are the leaf stacks, and the quantified stacks of an open set (whose sections are never
+lifted: sectors decide). There only the order of the roots and the signs between them matter. First the
 real roots of all residues R_f in K[x] are isolated from certified complex root balls
 (:func:`ball_roots`, Strzebonski's validated numerics), with exact arithmetic in K only for the
-gcd of two residues that share a root. When the balls fail (a multiple root), over a large
-K = Q(theta), where the norm Res_t(m, R_f) is expensive, the roots are isolated by Sturm
+gcd of two residues that share a root. When the balls fail (a multiple root), for a leaf stack over
+a large K = Q(theta), where the norm Res_t(m, R_f) is expensive, the roots are isolated by Sturm
 sequences over K (exact signs of elements of K) on rational intervals; roots of different
 factors are separated by bisection, and a shared root is recognised exactly through gcd over K.
 Only a true section cell needs its coordinate as a Q-algebraic number, which is then computed
