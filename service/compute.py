@@ -153,7 +153,9 @@ class Computations:
             self.store.status.failure("read", exc)
             raise
         self.store.status.success("read")
-        if stored is not None and stored.kind == "qe" and read_at is not None:
+        # (a result too large for its share of the memory is not even encoded)
+        if stored is not None and stored.kind == "qe" and read_at is not None \
+                and len(stored.result_json) < self.memory.max_item_bytes:
             self.memory.put(id, stored.kind, cached_body(id, stored.result_json), read_at)
         return stored
 
