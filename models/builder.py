@@ -50,11 +50,13 @@ from .registry import _NAME, RESERVED_NAMES, get_model, validate_model
 from .values import exact_number, read_polynomial
 
 __all__ = ["build_problem", "Problem", "parse_request", "ParsedRequest", "OutputSpec", "ConstraintSpec",
-           "Segment", "SignalPiece", "signal_pieces", "output_curve", "MAX_DEGREE", "MAX_ELEVATION", "MAX_SEGMENTS"]
+           "Segment", "SignalPiece", "signal_pieces", "output_curve", "MAX_DEGREE", "MAX_ELEVATION", "MAX_SEGMENTS",
+           "MAX_PIECEWISE_POINTS"]
 
 MAX_DEGREE = 64
 MAX_ELEVATION = 256
 MAX_SEGMENTS = 64
+MAX_PIECEWISE_POINTS = 256  # control points of all segments of one output: 64 cubics, or 16 of degree 15
 
 _REQUEST_OUTPUT_KEYS = {"degree", "initial", "final", "bounds", "via", "segments", "continuity", "waypoints"}
 _SEGMENT_KEYS = {"duration", "degree"}
@@ -323,17 +325,20 @@ def _output_spec(name: str, raw: object, fld: str, values: Mapping[str, Fraction
     return spec
 
 
-def _degree_of(d: Mapping[str, Any], given: int | None, fld: str, what: str) -> int:
-    """The degree in ``d["degree"]``, which must agree with ``given`` (the count of control points given minus
-    one), or ``given`` alone."""
+def _degree_of(d: Mapping[str, Any], given: int | None, fld: str, what: str, least: int = 0) -> int:
+    """The degree in ``d["degree"]``, in least..MAX_DEGREE, which must agree with ``given`` (the count of
+    control points given minus one), or ``given`` alone (in the same range)."""
     if "degree" in d:
         n = _count(d["degree"], f"{fld}.degree", MAX_DEGREE)
         if given is not None and given != n:
             raise InvalidProblemError(f"degree {n} but {given + 1} control points were given", f"{fld}.degree", n)
-        return n
-    if given is not None:
-        return given
-    raise InvalidProblemError(f"the degree of the {what} is required", f"{fld}.degree", None)
+    elif given is not None:
+        n = given
+    else:
+        raise InvalidProblemError(f"the degree of the {what} is required", f"{fld}.degree", None)
+    if not least <= n <= MAX_DEGREE:
+        raise InvalidProblemError(f"the degree of a {what} is {least}..{MAX_DEGREE}", f"{fld}.degree", n)
+    return n
 
 
 def _via_time(w: object, wf: str, horizon: Fraction) -> tuple[dict[str, Any], Fraction]:
@@ -376,7 +381,7 @@ def _piecewise_spec(name: str, d: dict[str, Any], fld: str, values: Mapping[str,
     the last points of the last segment (final), the last points of a segment before a waypoint,
     then, for a via condition, the first point of its segment no other condition determines.
     """
-    if not isinstance(degrees, list) and "degree" in d:
+    if "degree" in d:  # also when the degrees come from control points (a check): the same rule
         raise InvalidProblemError("give one degree (a single curve) or segments, not both", f"{fld}.degree",
                                   d["degree"])
     sf = f"{fld}.segments"
@@ -404,8 +409,12 @@ def _piecewise_spec(name: str, d: dict[str, Any], fld: str, values: Mapping[str,
         duration = exact_number(seg["duration"], f"{f}.duration")
         if duration <= 0:
             raise InvalidProblemError("a duration must be positive", f"{f}.duration", seg["duration"])
-        n = _degree_of(seg, degrees[s] if isinstance(degrees, list) else None, f, "segment")
+        n = _degree_of(seg, degrees[s] if isinstance(degrees, list) else None, f, "segment", least=1)
         segments.append(Segment(duration, n, [f"{name}_{s}_{j}" for j in range(n + 1)]))
+    points = sum(g.degree + 1 for g in segments)
+    if points > MAX_PIECEWISE_POINTS:
+        raise InvalidProblemError(f"{points} control points in the segments of one output; at most "
+                                  f"{MAX_PIECEWISE_POINTS} (building grows with segments times degree)", sf, points)
     total = sum((g.duration for g in segments), Fraction(0))
     if total != horizon:
         raise InvalidProblemError(f"the segments' durations sum to {fraction_text(total)} but the horizon is "

@@ -316,6 +316,11 @@ def _with(**changes):
     (_with(bounds={"0_2": ["0", "1"], "y_0_2": ["0", "1/2"]}), "flat_outputs.y.bounds.y_0_2", "two bound keys"),
     (_with(segments=[{"duration": "2", "degree": 2}], continuity=3), "flat_outputs.y.continuity",
      "degree at least 3"),
+    # the library keeps the service's limits: degree 1..64 per segment, 256 control points in all
+    (_with(segments=[{"duration": "1", "degree": 0}, {"duration": "1", "degree": 2}], continuity=0),
+     "flat_outputs.y.segments.0.degree", "1..64"),
+    (_with(segments=[{"duration": "1/32", "degree": 10}] * 64, continuity=1), "flat_outputs.y.segments",
+     "at most 256"),
     ({**BY_HAND, "horizon": "T", "symbolic_parameters": ["T"]}, "flat_outputs.y.segments", "numeric horizon"),
     ({**BY_HAND, "symbolic_parameters": ["y_0_2"], "parameters": {}}, "flat_outputs.y.segments", "y_0_2"),
     ({**BY_HAND, "flat_outputs": {"y": {"degree": 2, "continuity": 1}}}, "flat_outputs.y.continuity",
@@ -361,3 +366,18 @@ def test_single_curve_bound_keys_are_canonical_indices(key):
     with pytest.raises(InvalidProblemError, match="index 0..2") as err:
         build_problem(req)
     assert err.value.field == f"flat_outputs.y.bounds.{key}"
+
+
+def test_check_mode_refuses_a_degree_beside_segments_and_too_many_points():
+    from models.check import check_trajectory
+
+    base = {**BY_HAND, "flat_outputs": {"y": {**BY_HAND["flat_outputs"]["y"], "degree": 2}}}
+    cps = {"y": [["0", "0", "1/4"], ["1/4", "1/2", "1"]]}
+    with pytest.raises(InvalidProblemError, match="not both") as err:
+        check_trajectory({**base, "control_points": cps})
+    assert err.value.field == "flat_outputs.y.degree"
+    no_degrees = {**BY_HAND["flat_outputs"]["y"], "segments": [{"duration": "1"}, {"duration": "1"}]}
+    big = {"y": [["0"] * 66, ["0"] * 3]}  # degree 65, from the points given
+    with pytest.raises(InvalidProblemError, match="1..64") as err:
+        check_trajectory({**BY_HAND, "flat_outputs": {"y": no_degrees}, "control_points": big})
+    assert err.value.field == "flat_outputs.y.segments.0.degree"
