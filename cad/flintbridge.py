@@ -61,9 +61,8 @@ def fraction(c: fmpq | fmpz | int) -> Fraction:
 
 def to_fmpq(c: Fraction | int) -> fmpq:
     """The flint rational of c."""
-    if type(c) is Fraction:  # the common case: no normalising copy
-        return fmpq(c.numerator, c.denominator)
-    c = Fraction(c)
+    if type(c) is not Fraction:  # a Fraction, the common case, needs no normalising copy
+        c = Fraction(c)
     return fmpq(c.numerator, c.denominator)
 
 

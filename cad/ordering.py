@@ -59,21 +59,15 @@ def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | Non
         if deadline is not None and time.monotonic() > deadline:
             raise BudgetExceededError("time_budget", 0.0, "order candidate over its share of the time")
 
-    needless = BoxPruner.of(matrix, {})
-
     def level_done(info: dict) -> None:
-        # called as level k starts: pruned now (project's own pruning then finds nothing more to
-        # drop), levels k..n are final, so their sum is a lower bound of the whole
+        # called as level k starts, once it is pruned: levels k..n are final, so their sum is a
+        # lower bound of the whole
         k = info["level"]
-        if above is None:
-            return
-        if needless is not None:
-            pset.drop(k, needless)
-        if sum(int(f.poly.total_degree()) for level in pset.levels[k:] for f in level) > above:
+        if above is not None and sum(int(f.poly.total_degree()) for level in pset.levels[k:] for f in level) > above:
             raise _OverBound
 
     try:
-        project(pset, progress=level_done, check=check, needless=needless, operator=operator)
+        project(pset, progress=level_done, check=check, needless=BoxPruner.of(matrix, {}), operator=operator)
     except _OverBound:
         return None
     return None if above is not None and pset.sotd() > above else pset.sotd()

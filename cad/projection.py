@@ -291,10 +291,10 @@ def project(pset: ProjectionSet, deadline: float | None = None,
     if operator not in OPERATORS:
         raise ValueError(f"unknown projection operator {operator!r}")
     for k in range(pset.n, 1, -1):
-        if progress:
-            progress({"phase": "projection", "level": k, "factors": pset.count()})
         if needless is not None:
             pset.drop(k, needless)
+        if progress:  # levels k..n are final here: nothing is added to them or dropped from them again
+            progress({"phase": "projection", "level": k, "factors": pset.count()})
         polys = [f.poly for f in pset.levels[k]]
         for p, origin in lazard_projection(polys, k, check, pair_filter, discriminant_filter,
                                            trailing=operator == "lazard",

@@ -174,6 +174,14 @@ def _require_list(value: object, fld: str) -> list[Any]:
     return value
 
 
+def _known_keys(d: Mapping[str, Any], known: set[str] | frozenset[str], fld: str, expected: str | None = None) -> None:
+    """Refuse keys of ``d`` outside ``known``, naming the first of them."""
+    extra = set(d) - known
+    if extra:
+        raise InvalidProblemError(f"unknown keys {sorted(extra)} ({expected or f'expected {sorted(known)}'})",
+                                  f"{fld}.{sorted(extra)[0]}", None)
+
+
 def _count(value: object, fld: str, top: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= top:
         raise InvalidProblemError(f"expected an integer in 0..{top}", fld, value)
@@ -283,10 +291,7 @@ def _output_spec(name: str, raw: object, fld: str, values: Mapping[str, Fraction
                  horizon_symbol: str | None = None) -> OutputSpec:
     # an explicit null is an absent key, as in the service's schema (generated clients send them)
     d = {key: v for key, v in _require_dict(raw if raw is not None else {}, fld).items() if v is not None}
-    extra = set(d) - _REQUEST_OUTPUT_KEYS
-    if extra:
-        raise InvalidProblemError(f"unknown keys {sorted(extra)} (expected {sorted(_REQUEST_OUTPUT_KEYS)})",
-                                  f"{fld}.{sorted(extra)[0]}", None)
+    _known_keys(d, _REQUEST_OUTPUT_KEYS, fld)
     if "segments" in d or isinstance(degree, list):
         return _piecewise_spec(name, d, fld, values, symbolic, degree, horizon, horizon_symbol)
     for key in ("continuity", "waypoints"):
@@ -400,10 +405,7 @@ def _piecewise_spec(name: str, d: dict[str, Any], fld: str, values: Mapping[str,
     for s, raw in enumerate(raw_segments):
         f = f"{sf}.{s}"
         seg = _require_dict(raw, f)
-        extra = set(seg) - _SEGMENT_KEYS
-        if extra:
-            raise InvalidProblemError(f"unknown keys {sorted(extra)} (a segment is {{\"duration\", \"degree\"}})",
-                                      f"{f}.{sorted(extra)[0]}", None)
+        _known_keys(seg, _SEGMENT_KEYS, f, "a segment is {\"duration\", \"degree\"}")
         if "duration" not in seg:
             raise InvalidProblemError("a segment needs its duration", f"{f}.duration", None)
         duration = exact_number(seg["duration"], f"{f}.duration")
@@ -597,10 +599,7 @@ def parse_request(request: Mapping[str, Any], numeric: bool = False,
     for i, c in enumerate(raw_constraints):
         fld = f"constraints.{i}"
         c = _require_dict(c, fld)
-        extra = set(c) - _CONSTRAINT_KEYS
-        if extra:
-            raise InvalidProblemError(f"unknown keys {sorted(extra)} (expected {sorted(_CONSTRAINT_KEYS)})",
-                                      f"{fld}.{sorted(extra)[0]}", None)
+        _known_keys(c, _CONSTRAINT_KEYS, fld)
         text = c.get("signal")
         if not isinstance(text, str) or not text.strip():
             raise InvalidProblemError("signal must be a signal name or an expression", f"{fld}.signal", text)
