@@ -43,6 +43,10 @@ class QeOptions:
         "others (exact LP, Bernstein).", answer=True)
     solution_formula: bool = _option(True, "Construct an equivalent quantifier-free formula.", answer=True)
     merge: bool = _option(True, "Merge adjacent true cells into larger cylindrical cells.", answer=True)
+    monotone_split: bool = _option(
+        True, "When the leading variable occurs only in relations linear in it with constant coefficients, all "
+        "bounding it on one side (a symbolic bound such as u <= Umax), decompose only between the exact cuts where "
+        "the set is empty and where it stops changing.", answer=True)
     equational_constraints: bool = _option(
         True, "Use the reduced projection for an equation of the innermost exists block.", answer=True)
     projection: Projection = _option(

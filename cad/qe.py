@@ -46,6 +46,7 @@ from .formula import (
     to_text,
 )
 from .lifting import Cell, InvalidProjection, Lifter
+from .monotone import MonotoneSplit, cylinder_beyond, deadline_for_cuts, formula_beyond
 from .options import Projection, QeOptions
 from .ordering import brown_order, sotd_order
 from .output import Describer, output_cells, sample_entry, unbounded
@@ -220,6 +221,11 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     if lin is not None:
         return _polyhedral_result(lin, order, nfree, free_order, params, input_text, stats, t0,
                                   budget.checker("the polyhedral projection")), []
+    split = MonotoneSplit.of(matrix, blocks, free_order[0]) if opts.monotone_split and nfree >= 2 else None
+    if split is not None:
+        done = _split_solve(split, free_order, params, opts, progress, extra, input_text, stats, budget, t0)
+        if done is not None:
+            return done
 
     ctx = make_context(order)
     t_proj = time.monotonic()
@@ -309,6 +315,56 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         formula_text, status = "false", "exact"  # no cell is true: the set is empty
     free_factors = [(lvl, f.poly) for lvl in range(1, nfree + 1) for f in pset.levels[lvl]]
     return QeResult(free_order, params, truth, cells, formula_text, status, stats, input_text), free_factors
+
+
+def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str], opts: QeOptions,
+                 progress: Callable[[dict], None] | None, extra: tuple[Poly, ...], input_text: str, stats: dict,
+                 budget: Budget, t0: float) -> tuple[QeResult, list[tuple[int, Any]]] | None:
+    """The set of a formula monotone in its leading variable (:mod:`cad.monotone`): the decomposition
+    between the cuts, and the cylinder over the p-free part's beyond the upper cut; None when no
+    upper cut is found in time (the caller decomposes the whole set)."""
+    t_cut = time.monotonic()
+    sentences = 0
+
+    def decide(sentence: Formula, deadline: float | None) -> bool:
+        nonlocal sentences
+        sentences += 1
+        left = None if deadline is None else deadline - time.monotonic()
+        if left is not None and left <= 0:
+            raise BudgetExceededError("time_budget", left, "the cuts of a monotone parameter ran out of time")
+        return bool(qe(sentence, options={"time_budget": left, "solution_formula": False}).truth)
+
+    cuts = split.cuts(decide, deadline_for_cuts(budget.deadline))
+    var = split.var
+    info: dict[str, Any] = {"variable": var, "grows_with": "+" if split.direction > 0 else "-",
+                            "sentences": sentences, "seconds_cuts": round(time.monotonic() - t_cut, 6)}
+    if cuts is None:
+        stats["monotone_split"] = {**info, "used": False}
+        return None
+    lo, hi = cuts
+    info.update(used=True, empty_through=None if lo is None else str(lo), constant_from=str(hi))
+    sub = QeOptions(**asdict(opts))
+    if budget.deadline is not None:
+        sub.time_budget = budget.remaining()
+    between, factors = _solve(split.between(lo, hi), free_order[len(params):], params, sub, progress, extra)
+    rest_opts = QeOptions(**asdict(sub))
+    if budget.deadline is not None:
+        rest_opts.time_budget = budget.remaining()
+    built = int(between.stats.get("cells_built", 0))
+    if opts.cell_budget is not None:
+        rest_opts.cell_budget = max(1, opts.cell_budget - built)
+    rest, _ = _solve(split.rest_formula(), free_order[1:], [], rest_opts, progress, ())
+    info["cells_built_beyond"] = int(rest.stats.get("cells_built", 0))
+    cells = cylinder_beyond(var, hi, split.direction, rest.cells, opts.merge)
+    cells = between.cells + cells if split.direction > 0 else cells + between.cells
+    formula = formula_beyond(var, hi, split.direction, between.formula, rest.formula)
+    exact = between.formula_status == "exact" and rest.formula_status == "exact"
+    status = "exact" if exact else f"{between.formula_status}; beyond the cut: {rest.formula_status}"
+    out = {**between.stats, **stats, "monotone_split": info, "cells_built": built + info["cells_built_beyond"],
+           "cells_true": len(cells), "seconds_total": round(time.monotonic() - t0, 6)}
+    if not cells and not opts.full_dimensional_only:
+        formula, status = "false", "exact"
+    return QeResult(free_order, params, None, cells, formula, status, out, input_text), factors
 
 
 def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[str], ctx: Any,

@@ -65,7 +65,8 @@ def test_a_missed_waypoint_fails_the_check(client: TestClient) -> None:
 
 
 def test_single_curve_ids_are_unchanged(client: TestClient) -> None:
-    # the README's planner walk (step 1): its id was computed before piecewise outputs existed
+    # the README's planner walk (step 1): piecewise outputs left single-curve ids as they were (this
+    # one changed only when the engine's answer option monotone_split joined every id)
     body = {"model": "double_integrator", "horizon": "2",
             "flat_outputs": {"y": {"degree": 6, "initial": ["0", "0"], "final": ["1", "0"]}},
             "constraints": [{"signal": "u", "lower": "-3", "upper": "3", "elevate": 2},
@@ -73,7 +74,7 @@ def test_single_curve_ids_are_unchanged(client: TestClient) -> None:
             "keep": ["y_2", "y_3", "y_4"]}
     r = client.post("/v1/trajectories/feasible-set", json=body)
     assert r.status_code == 200, r.text
-    assert r.json()["id"] == "40c672d8f2fa4b5f794a8c54df6d39a8877e65bb952665aba92e91d505c57112"
+    assert r.json()["id"] == "75b20bd58e0b2eeebf9bdc0ce9e89f17d6037778ee93a043892871f9f8c49b38"
     assert r.json()["control_points"] == {"y": ["0", "0", "y_2", "y_3", "y_4", "1", "1"]}
 
 

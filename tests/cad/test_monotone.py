@@ -1,0 +1,129 @@
+"""The split of a set monotone in its leading variable (cad.monotone) against the whole decomposition
+and against direct evaluation of the input at exact points."""
+
+from __future__ import annotations
+
+import itertools
+import random
+from fractions import Fraction
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from cad.formula import evaluate_at, parse_formula
+from cad.monotone import MonotoneSplit, _threshold
+from cad.preprocess import prenex, to_nnf
+from cad.qe import qe
+
+BOX = "0 < x and x < 1 and 0 < y and y < 1"
+
+
+def _points(names: list[str], extra: dict[str, list[Fraction]], count: int, seed: int) -> list[dict]:
+    """Points biased to corners: small-denominator rationals, the given values, and random ones."""
+    rnd = random.Random(seed)
+    simple = [Fraction(k, 4) for k in range(-4, 13)] + [Fraction(1, 3), Fraction(2, 3)]
+    out = []
+    for _ in range(count):
+        p = {}
+        for v in names:
+            pool = simple + extra.get(v, [])
+            p[v] = rnd.choice(pool) if rnd.random() < 0.7 else Fraction(rnd.randint(-40, 130), rnd.randint(1, 37))
+        out.append(p)
+    return out
+
+
+def _agree(text: str, variables: list[str], cuts_at: list[Fraction], seed: int = 0) -> dict:
+    split = qe(text, variables=variables)
+    whole = qe(text, variables=variables, options={"monotone_split": False})
+    f = parse_formula(text)
+    pts = _points(variables, {variables[0]: cuts_at}, 300, seed)
+    assert split.contains(pts) == whole.contains(pts)
+    if not any(True for _ in _quantifiers(text)):
+        assert split.contains(pts) == [evaluate_at(f, p) for p in pts]
+    if split.formula is not None:
+        g = parse_formula(split.formula)
+        assert [evaluate_at(g, p) for p in pts] == whole.contains(pts)
+    return split.stats
+
+
+def _quantifiers(text: str):
+    return [w for w in ("exists", "forall") if w in text]
+
+
+def test_symbolic_upper_bound_matches_the_whole_decomposition():
+    text = f"{BOX} and x^2 + y < p and x - y^2 + 1/2 < p and 2*p - x*y - 1 > 0"
+    stats = _agree(text, ["p", "x", "y"], [Fraction(1, 2), Fraction(2), Fraction(3, 2)])
+    info = stats["monotone_split"]
+    assert info["used"] and info["grows_with"] == "+"
+    # the slice stops changing once p exceeds the largest of the three bounds on the box (2)
+    assert Fraction(info["constant_from"]) >= 2
+    assert Fraction(info["constant_from"]) - 2 <= Fraction(1, 100)
+
+
+def test_bound_from_below_grows_as_the_parameter_decreases():
+    text = f"{BOX} and p < 2 - x^2 - y and p + x*y < 1"
+    stats = _agree(text, ["p", "x", "y"], [Fraction(0), Fraction(-1), Fraction(1)], seed=1)
+    info = stats["monotone_split"]
+    assert info["used"] and info["grows_with"] == "-"
+    assert Fraction(info["empty_through"]) >= 1  # p < 2 - x^2 - y <= 2 and p < 1 - x*y <= 1
+
+
+def test_existential_block_keeps_the_split_exact():
+    text = f"exists z: {BOX} and 0 < z and z < 1 and x + z^2 < p and y - z < p"
+    stats = _agree(text, ["p", "x", "y"], [Fraction(0), Fraction(1), Fraction(2)], seed=2)
+    assert stats["monotone_split"]["used"]
+
+
+def test_empty_set_is_false():
+    text = f"{BOX} and x + y < p and p < -1/2 + 0*x"  # the second bound has the other side: no split
+    r = qe(f"{BOX} and x + y < p and x - y < p and x + y > 3", variables=["p", "x", "y"])
+    assert r.empty and r.formula == "false"
+    assert "monotone_split" not in qe(text, variables=["p", "x", "y"]).stats
+
+
+def test_shapes_that_are_not_split():
+    for text in (
+        f"{BOX} and x < p and p < y + 2",          # bounds on both sides
+        f"{BOX} and x*p < 1 and y < p",            # a coefficient that is not constant
+        f"{BOX} and x < p^2 and y < p",            # not linear in p
+        f"{BOX} and (x < p or y < p)",             # p under a disjunction
+        f"forall z: {BOX} and x + z < p and y < p",  # a universal block
+    ):
+        blocks, matrix = prenex(to_nnf(parse_formula(text)))
+        assert MonotoneSplit.of(matrix, blocks, "p") is None, text
+
+
+def test_instantiation_on_both_sides_of_the_cut():
+    text = f"{BOX} and x^2 + y < p and x - y^2 + 1/2 < p"
+    r = qe(text, variables=["p", "x", "y"])
+    hi = Fraction(r.stats["monotone_split"]["constant_from"])
+    for value in (Fraction(1, 2), Fraction(1), hi, hi + 5):
+        inst = r.instantiate({"p": value})
+        f = parse_formula(text)
+        pts = [{"x": Fraction(i, 7), "y": Fraction(j, 7)} for i, j in itertools.product(range(-1, 9), repeat=2)]
+        assert inst.contains(pts) == [evaluate_at(f, {"p": value, **q}) for q in pts]
+
+
+def test_threshold_brackets_a_monotone_predicate():
+    for t in (Fraction(0), Fraction(-7, 3), Fraction(1000), Fraction(1, 1024)):
+        a, b = _threshold(lambda c, t=t: c >= t)
+        assert a < t <= b and b - a <= max(1, abs(a), abs(b)) / 1024
+    assert _threshold(lambda c: True) is None and _threshold(lambda c: False) is None
+
+
+coeff = st.integers(-3, 3)
+
+
+@settings(max_examples=12, deadline=None)
+@given(st.lists(st.tuples(coeff, coeff, coeff, coeff, coeff), min_size=2, max_size=3), st.integers(0, 10**6))
+def test_random_bounds_against_direct_evaluation(rows, seed):
+    """Random quadratic bounds c_k(x, y) < p on the unit box: membership equals the input's truth."""
+    bounds = [f"{a}*x^2 + {b}*x*y + {c}*y + {d}*x + {e} < p" for a, b, c, d, e in rows]
+    text = " and ".join([BOX, *bounds])
+    r = qe(text, variables=["p", "x", "y"])
+    f = parse_formula(text)
+    pts = _points(["p", "x", "y"], {}, 150, seed)
+    assert r.contains(pts) == [evaluate_at(f, p) for p in pts]
+    if r.formula is not None:
+        g = parse_formula(r.formula)
+        assert [evaluate_at(g, p) for p in pts] == [evaluate_at(f, p) for p in pts]
