@@ -58,27 +58,23 @@ def solution_formula(root: Cell, pset: ProjectionSet, nfree: int,
                       "(the set is not defined by their signs)")
     true_matrix = np.array(cubes_t, dtype=np.uint8).reshape(len(cubes_t), m)
     false_rows = np.array(cubes_f, dtype=np.uint8).reshape(len(cubes_f), m)
-    false_matrix = np.asfortranarray(false_rows)  # columns, for _misses
-    false_packed = _pack(false_rows)  # rows, for _conflicts
+    false_matrix = np.asfortranarray(false_rows)  # columns, for _misses and _drop_factors
     # order positions: try to drop high-level factors first, then low-level ones
     positions = sorted(range(m), key=lambda i: -factors[i][0])
     implicants: list[np.ndarray] = []
     covered = np.zeros(len(cubes_t), dtype=bool)
-    widths = [-sum(bin(x).count("1") for x in c) for c in cubes_t]
+    widths = (-np.bitwise_count(true_matrix).sum(axis=1, dtype=np.int64)).tolist()  # signs allowed, negated
     for t in sorted(range(len(cubes_t)), key=lambda t: widths[t]):
         if covered[t]:
             continue
         if check:
             check()
         imp = true_matrix[t].copy()
-        conflicts = _conflicts(imp, false_packed, m)
-        for step, i in enumerate(positions):  # drop a factor entirely when possible
-            if check and step % 32 == 31:
-                check()
+        _drop_factors(imp, false_matrix, positions, check)
+        conflicts = np.zeros(len(cubes_f), dtype=np.int32)
+        for i in range(m):  # a padded position (7) meets every cube: only the kept ones count
             if imp[i] != 7:
-                trial = conflicts - _misses(false_matrix[:, i], imp[i])
-                if trial.all():
-                    imp[i], conflicts = 7, trial
+                conflicts += _misses(false_matrix[:, i], imp[i])
         for i in positions:  # then widen single signs to two
             old = int(imp[i])
             if old not in (1, 2, 4):
@@ -130,32 +126,52 @@ def _agree_somewhere(true: list[tuple[int, ...]], false: list[tuple[int, ...]],
     return False
 
 
+def _drop_factors(imp: np.ndarray, false_matrix: np.ndarray, positions: list[int],
+                  check: Callable[[], None] | None) -> None:
+    """Greedily widen ``imp`` to 7 (any sign) at each position in turn, unless that makes it meet a
+    false cube; in place.
+
+    Dropping position i is refused exactly when some false cube's only remaining conflict with
+    ``imp`` is at i: it has no conflict at a position already kept, and i is its last conflict in
+    the order. So each cube's last conflicting position is found once (walking the order
+    backwards over the cubes still without one, which are few once the level-1 factors are
+    passed), and a cube is marked settled when a position it
+    conflicts at is kept; the decisions are those of re-counting every cube's conflicts at every
+    step, at a cost proportional to the kept positions rather than to all of them.
+    """
+    rows = false_matrix.shape[0]
+    last = np.full(rows, -1, dtype=np.int64)
+    todo = np.arange(rows)
+    for k in range(len(positions) - 1, -1, -1):
+        i = positions[k]
+        if imp[i] == 7:
+            continue
+        hit = (false_matrix[todo, i] & imp[i]) == 0
+        if hit.any():
+            last[todo[hit]] = k
+            todo = todo[~hit]
+            if not len(todo):
+                break
+    if len(todo):
+        return  # a false cube meets imp already: no widening avoids it (the caller's conflicts say so)
+    by_last = np.argsort(last, kind="stable")
+    starts = np.searchsorted(last[by_last], np.arange(len(positions) + 1))
+    settled = np.zeros(rows, dtype=bool)
+    for k, i in enumerate(positions):
+        if check and k % 32 == 31:
+            check()
+        if imp[i] == 7:
+            continue
+        mine = by_last[starts[k]:starts[k + 1]]
+        if len(mine) and not settled[mine].all():
+            settled |= (false_matrix[:, i] & imp[i]) == 0  # kept: these cubes now conflict here
+        else:
+            imp[i] = 7
+
+
 def _misses(column: np.ndarray, signs: int) -> np.ndarray:
     """1 where a cube's sign set in this column is disjoint from ``signs``."""
     return ((column & np.uint8(signs)) == 0).astype(np.int32)
-
-
-_GROUPS = 21  # 3-bit sign sets per 64-bit word
-
-
-def _pack(cubes: np.ndarray) -> np.ndarray:
-    """Each row's sign sets, 3 bits per position, 21 positions per uint64 word."""
-    rows, m = cubes.shape
-    words = -(-m // _GROUPS)
-    out = np.zeros((rows, words), dtype=np.uint64)
-    for j in range(m):
-        out[:, j // _GROUPS] |= cubes[:, j].astype(np.uint64) << np.uint64(3 * (j % _GROUPS))
-    return out
-
-
-_LOW = np.uint64(sum(1 << (3 * k) for k in range(_GROUPS)))  # the lowest bit of every group
-
-
-def _conflicts(imp: np.ndarray, packed: np.ndarray, m: int) -> np.ndarray:
-    """Per cube (row), the number of positions where it is disjoint from the cube ``imp``."""
-    t = packed & _pack(imp.reshape(1, m))
-    meets = (t | (t >> np.uint64(1)) | (t >> np.uint64(2))) & _LOW  # a group's low bit: the sets meet
-    return (m - np.bitwise_count(meets).sum(axis=1, dtype=np.int32)).astype(np.int32)
 
 
 def _inside_rows(cubes: np.ndarray, imp: np.ndarray) -> np.ndarray:

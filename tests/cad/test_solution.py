@@ -15,7 +15,7 @@ from oracle import decide  # noqa: E402
 
 from cad.formula import evaluate_at, parse_formula  # noqa: E402
 from cad.qe import qe  # noqa: E402
-from cad.solution import _agree_somewhere, _conflicts, _pack  # noqa: E402
+from cad.solution import _agree_somewhere, _drop_factors  # noqa: E402
 
 F = Fraction
 
@@ -60,13 +60,36 @@ def test_derivative_augmentation_gives_an_equivalent_formula(text):
     assert decided >= 100
 
 
-@pytest.mark.parametrize("m", [1, 5, 20, 21, 22, 43, 73])
-def test_packed_conflicts_count_the_disjoint_positions(m):
-    # the packed (3 bits per position) count against the plain one on random sign sets
+def _drop_by_recounting(imp, cubes, positions):
+    """The greedy drop step written plainly: re-count every cube's conflicts at every position."""
+    import numpy as np
+
+    imp = imp.copy()
+    conflicts = ((cubes & imp) == 0).sum(axis=1)
+    for i in positions:
+        if imp[i] != 7:
+            trial = conflicts - ((cubes[:, i] & imp[i]) == 0)
+            if trial.all():
+                imp[i], conflicts = 7, trial
+    return imp
+
+
+@pytest.mark.parametrize("m", [1, 5, 20, 43, 73])
+def test_factor_dropping_matches_recounting(m):
+    # the last-conflict bookkeeping of _drop_factors against re-counting, on random sign cubes
+    # biased to few signs (so that cubes share signs and most drops are refused or allowed narrowly)
     import numpy as np
 
     rng = np.random.default_rng(m)
-    cubes = rng.integers(1, 8, size=(300, m)).astype(np.uint8)
-    for _ in range(20):
-        imp = rng.integers(1, 8, size=m).astype(np.uint8)
-        assert (_conflicts(imp, _pack(cubes), m) == ((cubes & imp) == 0).sum(axis=1)).all()
+    for trial in range(30):
+        choices = np.array([1, 2, 4, 7] if trial % 2 else [1, 2, 4, 3, 6, 5, 7], dtype=np.uint8)
+        imp = rng.choice(np.array([1, 2, 4], dtype=np.uint8), size=m)
+        cubes = rng.choice(choices, size=(int(rng.integers(1, 200)), m))
+        cubes = cubes[((cubes & imp) == 0).any(axis=1)]  # false cubes are disjoint from the true one
+        if not len(cubes):
+            continue
+        positions = list(rng.permutation(m))
+        got = imp.copy()
+        _drop_factors(got, np.asfortranarray(cubes), positions, None)
+        assert (got == _drop_by_recounting(imp, cubes, positions)).all()
+        assert ((cubes & got) == 0).any(axis=1).all()  # still meets no false cube
