@@ -62,7 +62,6 @@ def test_derivative_augmentation_gives_an_equivalent_formula(text):
 
 def _drop_by_recounting(imp, cubes, positions):
     """The greedy drop step written plainly: re-count every cube's conflicts at every position."""
-    import numpy as np
 
     imp = imp.copy()
     conflicts = ((cubes & imp) == 0).sum(axis=1)
