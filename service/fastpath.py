@@ -11,9 +11,12 @@ Why a memory copy never serves what the store would not (the checksum semantics 
 * an answer enters the memory only from a read of the store that passed its checksum;
 * every hit first asks SQLite for the file's ``PRAGMA data_version`` on a connection of its own,
   which changes whenever any connection (another thread, another server process, an editor)
-  commits anything to the file; on a change the whole memory is dropped, so the next request reads
-  the store again, and an edited or damaged result fails its checksum there as before (logged,
-  removed, never served, recomputed by the next POST);
+  commits anything to the file; after such a change it reads the results table's generation, a
+  counter that triggers raise in every transaction that inserts, updates or deletes a result
+  (:meth:`service.store.SqliteStore.results_version`). When that changed the whole memory is
+  dropped, so the next request reads the store again, and an edited or damaged result fails its
+  checksum there as before (logged, removed, never served, recomputed by the next POST); a commit
+  to the jobs table alone (a job's progress, twice a second while one runs) leaves the memory;
 * an answer read while a commit came in between is not kept (its version is checked again after the
   read);
 * when the version cannot be read (the store is empty, opened immutable, or SQLite fails) the memory
@@ -74,12 +77,12 @@ class ResponseMemory:
         self.max_item_bytes = max_bytes // ITEM_SHARE
         self._entries: OrderedDict[str, _Entry] = OrderedDict()
         self._bytes = 0
-        self._version: int | None = None  # the store's data_version the entries were read at
+        self._version: tuple[str, int] | None = None  # the store's results version the entries were read at
         # data_version numbers are per connection, and the probe connection is per thread: numbers
         # from two threads must never be compared, so the first thread to use the memory owns it
         self._thread: int | None = None
         self.hits = 0
-        self.drops = 0  # times the whole memory was dropped because the file changed
+        self.drops = 0  # times the whole memory was dropped because the results changed
 
     @property
     def enabled(self) -> bool:
@@ -93,8 +96,8 @@ class ResponseMemory:
         """Bytes of the answers held."""
         return self._bytes
 
-    def version(self) -> int | None:
-        """The store's current data version (None: unknown, the memory is not to be used; also on a
+    def version(self) -> tuple[str, int] | None:
+        """The store's current results version (None: unknown, the memory is not to be used; also on a
         thread other than the memory's own)."""
         if not self.enabled:
             return None
@@ -105,12 +108,12 @@ class ResponseMemory:
             log.warning("response memory used from a second thread: not used there")
             return None
         try:
-            return self.store.data_version()
+            return self.store.results_version()
         except STORAGE_ERRORS as exc:
             log.debug("data_version unavailable (%s): memory not used", exc)
             return None
 
-    def _sync(self, version: int | None) -> bool:
+    def _sync(self, version: tuple[str, int] | None) -> bool:
         """Drop everything if the file changed since the entries were read; False if the version is unknown."""
         if version is None:
             if self._entries:
@@ -139,7 +142,7 @@ class ResponseMemory:
         self.hits += 1
         return entry.body
 
-    def put(self, id: str, kind: str, body: bytes, read_at: int | None) -> bool:
+    def put(self, id: str, kind: str, body: bytes, read_at: tuple[str, int] | None) -> bool:
         """Keep ``body``, read (and checksum-verified) from the store after ``read_at`` = :meth:`version`
         was taken; nothing is kept if the file changed since then, or the body is too large."""
         if read_at is None or len(body) > self.max_item_bytes:

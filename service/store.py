@@ -127,6 +127,19 @@ CREATE TABLE IF NOT EXISTS meta (
     key TEXT PRIMARY KEY,
     value TEXT NOT NULL
 );
+-- A counter that every change of the results table raises in the same transaction (by whichever
+-- connection or tool makes it), so that readers can tell a change of results from one of jobs.
+CREATE TABLE IF NOT EXISTS results_generation (
+    id INTEGER PRIMARY KEY CHECK (id = 0),
+    value INTEGER NOT NULL
+);
+INSERT OR IGNORE INTO results_generation (id, value) VALUES (0, 0);
+CREATE TRIGGER IF NOT EXISTS results_inserted AFTER INSERT ON results
+    BEGIN UPDATE results_generation SET value = value + 1 WHERE id = 0; END;
+CREATE TRIGGER IF NOT EXISTS results_updated AFTER UPDATE ON results
+    BEGIN UPDATE results_generation SET value = value + 1 WHERE id = 0; END;
+CREATE TRIGGER IF NOT EXISTS results_deleted AFTER DELETE ON results
+    BEGIN UPDATE results_generation SET value = value + 1 WHERE id = 0; END;
 """
 
 # Columns added after the first release: (table, column, declaration).  Added when missing.
@@ -271,6 +284,27 @@ class SqliteStore:
             with self._lock:
                 self._all.append(probe)
         return int(probe.execute("PRAGMA data_version").fetchone()[0])
+
+    def results_version(self) -> tuple[str, int] | None:
+        """A token that changes whenever the results table does: its generation counter (raised by
+        triggers in the committing transaction), read again only when :meth:`data_version` says some
+        commit came in, so a write to jobs alone leaves it. A file without the counter (written by an
+        older release and opened read-only) falls back to the data version, which changes on any commit.
+        None when :meth:`data_version` is; per thread, like it."""
+        version = self.data_version()
+        if version is None:
+            return None
+        seen: tuple[int, tuple[str, int]] | None = getattr(self._local, "results_seen", None)
+        if seen is not None and seen[0] == version:
+            return seen[1]
+        probe: sqlite3.Connection = self._local.probe
+        try:
+            row = probe.execute("SELECT value FROM results_generation WHERE id = 0").fetchone()
+        except sqlite3.OperationalError:  # no such table
+            row = None
+        token = ("generation", int(row[0])) if row is not None else ("data_version", version)
+        self._local.results_seen = (version, token)
+        return token
 
     @property
     def read_only(self) -> bool:

@@ -196,7 +196,50 @@ def test_memory_keeps_nothing_read_across_a_commit(tmp_path: Path) -> None:
     now = memory.version()
     assert memory.put("a", "qe", b"{}", now) and memory.get("a", "qe") == b"{}"
     store.put("b", "qe", "{}", '{"n":2}')
-    assert memory.get("a", "qe") is None and len(memory) == 0  # any commit drops everything
+    assert memory.get("a", "qe") is None and len(memory) == 0  # a change of results drops everything
+    store.close()
+
+
+def test_a_commit_to_jobs_alone_keeps_the_memory(tmp_path: Path) -> None:
+    # regression: job progress (committed twice a second while a job runs) emptied the memory
+    store = _store(tmp_path)
+    store.put("a", "qe", "{}", '{"n":1}')
+    memory = ResponseMemory(store, max_bytes=1_000_000)
+    v = memory.version()
+    assert memory.put("a", "qe", b"{}", v)
+    dv = store.data_version()
+    for i in range(3):
+        store.put_job({"job_id": "j", "kind": "qe", "status": "running", "progress": {"cells": i}})
+    assert store.data_version() != dv  # the file did change
+    assert memory.get("a", "qe") == b"{}" and memory.drops == 0
+    other = sqlite3.connect(tmp_path / "m.sqlite3")
+    with other:  # a result edited by another program: the triggers raise the generation
+        other.execute("UPDATE results SET result = ? WHERE id = 'a'", ('{"n":2}',))
+    other.close()
+    assert memory.get("a", "qe") is None and memory.drops == 1
+    store.close()
+
+
+def test_the_results_generation_counts_every_change_of_results_only(tmp_path: Path) -> None:
+    store = _store(tmp_path)
+    seen = [store.results_version()]
+    conn = sqlite3.connect(tmp_path / "m.sqlite3")
+    for sql in ("INSERT INTO results (id, kind, request, result, created) VALUES ('x', 'qe', '{}', '{}', 0)",
+                "UPDATE results SET kind = 'qe' WHERE id = 'x'",
+                "DELETE FROM results WHERE id = 'x'",
+                "INSERT INTO jobs (id, record, updated) VALUES ('j', '{}', 0)"):
+        with conn:
+            conn.execute(sql)
+        seen.append(store.results_version())
+    assert [v[0] for v in seen if v] == ["generation"] * 5
+    counts = [v[1] for v in seen if v]
+    assert counts[1:4] == [counts[0] + 1, counts[0] + 2, counts[0] + 3] and counts[4] == counts[3]
+    # a file without the counter (an older release's, opened read-only) falls back to the data version
+    with conn:
+        conn.execute("DROP TABLE results_generation")
+    conn.close()
+    token = store.results_version()
+    assert token is not None and token[0] == "data_version"
     store.close()
 
 
