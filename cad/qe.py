@@ -381,8 +381,8 @@ def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[
     constraint = None
     pair_filter = None
     discriminant_filter = None
-    if opts.equational_constraints and len(order) > max(nfree, 1) and quant_kinds[-1] == "exists":
-        constraint = _equational_constraint(matrix, order, ctx, pset, budget.deadline)
+    if opts.equational_constraints and len(order) > max(nfree, 1):
+        constraint = _equational_constraint(matrix, order, ctx, pset, quant_kinds[-1], budget.deadline)
     if isinstance(constraint, str):
         stats["equational_constraint"] = constraint
         constraint = None
@@ -423,24 +423,38 @@ def _polyhedral_result(rels: list[Rel], order: list[str], nfree: int, free_order
     return QeResult(free_order, params, None, cells, to_text(P.formula()), "exact", stats, text)
 
 
-def _equational_constraint(matrix: Formula, order: list[str], ctx: Any, pset: ProjectionSet,
+def _equational_constraint(matrix: Formula, order: list[str], ctx: Any, pset: ProjectionSet, kind: str,
                            deadline: float | None = None) -> tuple[Rel, set[str], frozenset[int]] | str | None:
-    """An equation of the top-level conjunction in the last variable, all of whose irreducible
+    """An equational constraint of the innermost block in the last variable, all of whose irreducible
     factors contain it and have no curtain: (relation, factor texts, factor ids at the last level);
-    a reason when the only candidates have curtains."""
+    a reason when the only candidates have curtains.
+
+    For ``exists`` it is an equation of the top-level conjunction. For ``forall`` it is the dual
+    (forall y: phi is not exists y: not phi): a polynomial E such that every conjunct mentioning the
+    last variable is a disjunction with the disjunct E != 0 (an implication E = 0 implies psi).
+    Off the zeros of E those conjuncts hold, so the truth over a sector of E's stack is that of the
+    other conjuncts; on E's sections the signs of the other factors are invariant under McCallum's
+    reduced projection exactly as for the equation E = 0 of the negated matrix.
+    """
     n = len(order)
     last = order[-1]
-    rels = list(matrix.args) if isinstance(matrix, And) else [matrix]
-    cands = [r for r in rels if isinstance(r, Rel) and r.op == "=" and r.poly.degree(last) >= 1]
-    if not cands or len(rels) < 2:
-        return None
+    rels: list[Formula] = list(matrix.args) if isinstance(matrix, And) else [matrix]
+    context = [c for c in rels if not any(last in r.poly.variables() for r in _atoms(c))]
+    if kind == "exists":
+        cands = [r for r in rels if isinstance(r, Rel) and r.op == "=" and r.poly.degree(last) >= 1]
+        if not cands or len(rels) < 2:
+            return None
+    else:
+        cands = _dual_constraints(rels, last)
+        if not cands:
+            return None
     reason = None
     for r in sorted(cands, key=lambda r: (r.poly.degree(last), r.poly.degree(), len(r.poly.terms))):
         _, facs = to_flint(r.poly, ctx).factor()
         polys = [canonical(g) for g, _ in facs if not g.is_constant()]
         if not polys or any(main_level(g) != n for g in polys):
             continue
-        if any(_has_curtain(g, n, deadline) for g in polys):
+        if any(_has_curtain(g, n, deadline, context) for g in polys):
             reason = (f"not used: {to_text(r)} vanishes identically in {last} over some real point "
                       "(or that was not decided in time)")
             continue
@@ -453,17 +467,40 @@ def _equational_constraint(matrix: Formula, order: list[str], ctx: Any, pset: Pr
     return reason
 
 
-def _has_curtain(g: Any, n: int, deadline: float | None) -> bool:
-    """Whether g vanishes identically in x_n over some real point (all its coefficients in x_n
-    have a common real zero), decided by a small closed QE problem; True when undecided in time."""
-    coeffs = list(coefficients_in(g, n - 1).values())
+def _dual_constraints(conjuncts: list[Formula], last: str) -> list[Rel]:
+    """The relations E != 0 (E in ``last``) that are a disjunct of every conjunct mentioning ``last``."""
+    from .formula import atoms
+
+    common: dict[str, Rel] | None = None
+    for c in conjuncts:
+        if not any(last in r.poly.variables() for r in atoms(c)):
+            continue
+        args = c.args if isinstance(c, Or) else (c,)
+        mine = {str(a.poly): a for a in args
+                if isinstance(a, Rel) and a.op == "!=" and a.poly.degree(last) >= 1}
+        common = mine if common is None else {k: v for k, v in common.items() if k in mine}
+        if not common:
+            return []
+    return [Rel(r.poly, "=") for r in (common or {}).values()]
+
+
+def _has_curtain(g: Any, n: int, deadline: float | None, context: Sequence[Formula] = ()) -> bool:
+    """Whether g vanishes identically in x_n over some real point where the ``context`` holds (all
+    its coefficients in x_n have a common real zero there), decided by a small closed QE problem;
+    True when undecided in time.
+
+    The context is the conjuncts without x_n: where one of them fails the matrix is false and decided
+    below x_n, so that fibre is never lifted (the lifting still checks every fibre it lifts).
+    """
+    coeffs = [from_flint(c) for c in coefficients_in(g, n - 1).values()]
     if any(c.is_constant() for c in coeffs):
         return False
-    system = " and ".join(f"{from_flint(c)} = 0" for c in coeffs)
-    names = sorted({v for c in coeffs for v in from_flint(c).variables()})
+    system = conj([*(Rel(c, "=") for c in coeffs), *context])
+    names = sorted({v for c in coeffs for v in c.variables()} | free_variables(system))
     budget = 5.0 if deadline is None else min(5.0, max(0.0, (deadline - time.monotonic()) / 10))
     try:
-        sub = qe(f"exists {', '.join(names)}: {system}", options={"time_budget": budget, "solution_formula": False})
+        sub = qe(Quantified("exists", tuple(names), system) if names else system,
+                 options={"time_budget": budget, "solution_formula": False})
     except BudgetExceededError:
         return True
     return bool(sub.truth)

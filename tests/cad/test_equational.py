@@ -74,9 +74,32 @@ def test_nullified_constraint_falls_back_to_the_full_projection(monkeypatch):
     # the lifting's own check, behind the curtain test: with that test disabled it must still hold
     import cad.qe as engine
 
-    monkeypatch.setattr(engine, "_has_curtain", lambda g, n, deadline: False)
+    monkeypatch.setattr(engine, "_has_curtain", lambda *args: False)
     stats = _check("exists x: a*x^2 + b*x + c = 0 and x > 0", ["a", "b", "c"], 2)
     assert stats["equational_constraint"].startswith("not used: the equational constraint vanishes identically")
+
+
+def test_universal_implication_uses_the_dual_constraint():
+    # forall z: (f = 0 implies psi) is not exists z: (f = 0 and not psi): f is the constraint of both
+    stats = _check("forall z: x^2 + y^2 + z^2 - 1 = 0 implies x + y + z < 3/2 and x*z < y", ["x", "y"], 4)
+    assert stats["equational_constraint"] == "x^2 + y^2 + z^2 - 1 = 0"
+    stats = _check("forall z: x > y and (x*z^2 + y - 1 = 0 implies z > x or y > 0)", ["x", "y"], 5)
+    assert stats["equational_constraint"] == "x*z^2 + y - 1 = 0"
+
+
+def test_a_curtain_outside_the_other_conjuncts_does_not_block():
+    # a*x^2 + b*x + c vanishes identically only at a = b = c = 0, where a > 0 fails: that fibre is
+    # decided false below x and never lifted, so the constraint is used (for both quantifiers)
+    stats = _check("exists x: a > 0 and a*x^2 + b*x + c = 0 and x > 0", ["a", "b", "c"], 6)
+    assert stats["equational_constraint"] == "a*x^2 + b*x + c = 0"
+    stats = _check("forall x: a > 0 and (a*x^2 + b*x + c = 0 implies x > b)", ["a", "b", "c"], 7)
+    assert stats["equational_constraint"] == "a*x^2 + b*x + c = 0"
+
+
+def test_a_universal_block_without_the_shape_has_no_constraint():
+    for text in ("forall z: x^2 + z^2 - 1 = 0 or z > x",          # an equation, not its negation
+                 "forall z: (x*z - 1 = 0 implies z > 0) and z^2 > x"):  # a conjunct without f != 0
+        assert "equational_constraint" not in qe(text, variables=["x"]).stats, text
 
 
 def test_two_quantified_variables():
@@ -102,6 +125,19 @@ def _poly(draw, need_z: bool) -> str:
                              min_size=1, max_size=2), st.integers(0, 10**6))
 def test_random_constraints_agree(eq, rels, seed):
     text = f"exists z: {eq} = 0 and " + " and ".join(f"{p} {op} 0" for p, op in rels)
+    try:
+        stats = _check(text, ["x", "y"], seed, n=30, budget=RANDOM_BUDGET)
+    except BudgetExceededError:
+        reject()
+    event(str(stats.get("equational_constraint", "none"))[:8])
+
+
+@pytest.mark.slow  # about 25 s on 2 cores
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_poly(True), st.lists(st.tuples(_poly(False), st.sampled_from(["<", "<=", ">", ">=", "!="])),
+                             min_size=1, max_size=2), st.sampled_from([" and ", " or "]), st.integers(0, 10**6))
+def test_random_universal_constraints_agree(eq, rels, joint, seed):
+    text = f"forall z: {eq} = 0 implies (" + joint.join(f"{p} {op} 0" for p, op in rels) + ")"
     try:
         stats = _check(text, ["x", "y"], seed, n=30, budget=RANDOM_BUDGET)
     except BudgetExceededError:
