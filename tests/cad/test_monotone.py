@@ -127,3 +127,30 @@ def test_random_bounds_against_direct_evaluation(rows, seed):
     if r.formula is not None:
         g = parse_formula(r.formula)
         assert [evaluate_at(g, p) for p in pts] == [evaluate_at(f, p) for p in pts]
+
+
+def test_planner_speed_limit_is_split_and_exact():
+    """benchmarks/planner.json's symbolic speed limit: cut where the set is empty (Vmax below 1, the
+    final speed) and where it stops changing (Vmax = 2 bounds V_1 < 2 from above); cells and formula
+    against the builder's formula at points biased to the cuts."""
+    import json
+    from pathlib import Path
+
+    from models.builder import build_problem
+
+    planner = json.loads((Path(__file__).resolve().parents[2] / "benchmarks" / "planner.json").read_text())
+    request = next(p["request"] for p in planner if p["name"] == "vehicle_deg3_symbolic_vmax")
+    prob = build_problem(request)
+    r = qe(prob.formula, parameters=list(prob.parameters))
+    info = r.stats["monotone_split"]
+    assert info["used"] and Fraction(info["empty_through"]) < 1 <= Fraction(info["constant_from"]) <= 2
+    f = parse_formula(str(prob.formula))
+    g = parse_formula(r.formula)
+    rnd = random.Random(9)
+    near = [Fraction(1), Fraction(2), Fraction(4, 3), Fraction(1023, 1024), Fraction(2049, 1024)]
+    pts = [{"Vmax": rnd.choice(near) if rnd.random() < 0.5 else Fraction(rnd.randint(0, 40), 16),
+            "V_1": Fraction(rnd.randint(-4, 36), 16), "V_2": Fraction(rnd.randint(-20, 30), 16)} for _ in range(400)]
+    want = [evaluate_at(f, p) for p in pts]
+    assert any(want) and not all(want)
+    assert r.contains(pts) == want
+    assert [evaluate_at(g, p) for p in pts] == want
