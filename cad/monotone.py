@@ -22,13 +22,14 @@ reference chapter's symbolic bounds have (a torque bound Umax above every coeffi
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any, Callable
 
 from .errors import BudgetExceededError
-from .formula import NEGATED, And, Formula, Quantified, Rel, conj, disj
+from .formula import NEGATED, And, Formula, Quantified, Rel, conj, disj, free_variables
 from .poly import Poly
 
 # Bisection stops once the bracket is this fraction of the cut's size (and at most MAX_STEPS
@@ -61,7 +62,7 @@ class MonotoneSplit:
         bounds: list[Rel] = []
         directions = set()
         for a in args:
-            if not _mentions(a, var):
+            if var not in free_variables(a):  # the matrix is quantifier-free: its variables are free
                 rest.append(a)
                 continue
             if not isinstance(a, Rel) or a.op not in ("<", "<=", ">", ">=") or a.poly.degree(var) != 1:
@@ -81,7 +82,7 @@ class MonotoneSplit:
         """Every variable but ``var`` (free or bound): the sentences quantify them all."""
         names: set[str] = set()
         for f in (*self.rest, *self.bounds):
-            names |= _variables(f)
+            names |= free_variables(f)
         for _, vs in self.blocks:
             names |= set(vs)
         return sorted(names - {self.var})
@@ -147,7 +148,7 @@ def cylinder_beyond(var: str, cut: Fraction, direction: int, rest_cells: list[di
     one closed half-line each when merged, else the section at the cut and the open half-line."""
     poly = Poly.var(var) * cut.denominator - cut.numerator
     root: dict[str, Any] = {"poly": str(poly), "index": 1, "approx": float(cut)}
-    beyond = cut.__floor__() + 1 if direction > 0 else cut.__ceil__() - 1
+    beyond = math.floor(cut) + 1 if direction > 0 else math.ceil(cut) - 1
     side: list[tuple[dict[str, Any], Fraction, int]]
     if merge:
         side = [({"var": var, "lower": root, "upper": None, "lower_closed": True, "upper_closed": False}
@@ -219,19 +220,6 @@ def _threshold(pred: Callable[[Fraction], bool], start: Fraction = Fraction(0)
 
 def _closed(names: list[str], body: Formula) -> Formula:
     return Quantified("exists", tuple(names), body) if names else body
-
-
-def _variables(f: Formula) -> set[str]:
-    from .formula import atoms
-
-    out: set[str] = set()
-    for r in atoms(f):
-        out |= r.poly.variables()
-    return out
-
-
-def _mentions(f: Formula, var: str) -> bool:
-    return var in _variables(f)
 
 
 def deadline_for_cuts(deadline: float | None) -> float | None:

@@ -439,7 +439,7 @@ def _equational_constraint(matrix: Formula, order: list[str], ctx: Any, pset: Pr
     n = len(order)
     last = order[-1]
     rels: list[Formula] = list(matrix.args) if isinstance(matrix, And) else [matrix]
-    context = [c for c in rels if not any(last in r.poly.variables() for r in _atoms(c))]
+    context = [c for c in rels if last not in free_variables(c)]  # the matrix is quantifier-free
     if kind == "exists":
         cands = [r for r in rels if isinstance(r, Rel) and r.op == "=" and r.poly.degree(last) >= 1]
         if not cands or len(rels) < 2:
@@ -469,11 +469,9 @@ def _equational_constraint(matrix: Formula, order: list[str], ctx: Any, pset: Pr
 
 def _dual_constraints(conjuncts: list[Formula], last: str) -> list[Rel]:
     """The relations E != 0 (E in ``last``) that are a disjunct of every conjunct mentioning ``last``."""
-    from .formula import atoms
-
     common: dict[str, Rel] | None = None
     for c in conjuncts:
-        if not any(last in r.poly.variables() for r in atoms(c)):
+        if last not in free_variables(c):
             continue
         args = c.args if isinstance(c, Or) else (c,)
         mine = {str(a.poly): a for a in args

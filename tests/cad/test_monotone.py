@@ -38,16 +38,12 @@ def _agree(text: str, variables: list[str], cuts_at: list[Fraction], seed: int =
     f = parse_formula(text)
     pts = _points(variables, {variables[0]: cuts_at}, 300, seed)
     assert split.contains(pts) == whole.contains(pts)
-    if not any(True for _ in _quantifiers(text)):
+    if "exists" not in text:  # quantifier-free: the input itself decides each point
         assert split.contains(pts) == [evaluate_at(f, p) for p in pts]
     if split.formula is not None:
         g = parse_formula(split.formula)
         assert [evaluate_at(g, p) for p in pts] == whole.contains(pts)
     return split.stats
-
-
-def _quantifiers(text: str):
-    return [w for w in ("exists", "forall") if w in text]
 
 
 def test_symbolic_upper_bound_matches_the_whole_decomposition():

@@ -22,6 +22,7 @@ from cad.qe import qe
 from models.builder import build_problem
 from models.check import check_trajectory
 from models.errors import InvalidProblemError
+from tests.models.piecewise_cases import BY_HAND, with_output
 
 t = sympy.Symbol("t")
 
@@ -52,13 +53,7 @@ def numeric_points(problem, point):
 
 
 # ---------------------------------------------------------------------------- by hand
-# Two degree-2 segments of 1 s, C^1, from rest at 0 to y(2) = 1. Segment 0 is (0, 0, a); C^0 and C^1 give
-# segment 1 (a, 2a, 1). Then u = y'' is 2a on segment 0 and 2(a - 4a + 1) = 2 - 6a on segment 1, so |u| <= 1
-# holds exactly when -1/2 <= a <= 1/2 and 1/6 <= a <= 1/2: the feasible set is 1/6 <= y_0_2 <= 1/2.
-BY_HAND = {"model": "double_integrator", "horizon": "2",
-           "flat_outputs": {"y": {"segments": [{"duration": "1", "degree": 2}, {"duration": "1", "degree": 2}],
-                                  "continuity": 1, "initial": ["0", "0"], "final": ["1"]}},
-           "constraints": [{"signal": "u", "lower": "-1", "upper": "1"}]}
+# The feasible set of BY_HAND, worked by hand, is 1/6 <= y_0_2 <= 1/2 (tests/models/piecewise_cases.py).
 
 
 @pytest.mark.parametrize("semantics", ["control_polygon", "exact"])
@@ -284,42 +279,37 @@ def test_a_signal_of_two_piecewise_outputs_has_a_piece_per_interval_of_the_union
 
 
 # ---------------------------------------------------------------------------- bad inputs
-def _with(**changes):
-    spec = {**BY_HAND["flat_outputs"]["y"], **changes}
-    return {**BY_HAND, "flat_outputs": {"y": {k: v for k, v in spec.items() if v is not None}}}
-
-
 @pytest.mark.parametrize("request_, field, match", [
-    (_with(segments=[{"duration": "1", "degree": 2}, {"duration": "2", "degree": 2}]),
+    (with_output(segments=[{"duration": "1", "degree": 2}, {"duration": "2", "degree": 2}]),
      "flat_outputs.y.segments", "sum to 3 but the horizon is 2"),
-    (_with(continuity=3), "flat_outputs.y.continuity", "degree at least 3"),
-    (_with(continuity=None), "flat_outputs.y.continuity", "continuity is required"),
-    (_with(segments=[{"duration": "1", "degree": 2, "order": 1}, {"duration": "1", "degree": 2}]),
+    (with_output(continuity=3), "flat_outputs.y.continuity", "degree at least 3"),
+    (with_output(continuity=None), "flat_outputs.y.continuity", "continuity is required"),
+    (with_output(segments=[{"duration": "1", "degree": 2, "order": 1}, {"duration": "1", "degree": 2}]),
      "flat_outputs.y.segments.0.order", "unknown keys"),
-    (_with(segments=[{"duration": "0", "degree": 2}, {"duration": "2", "degree": 2}]),
+    (with_output(segments=[{"duration": "0", "degree": 2}, {"duration": "2", "degree": 2}]),
      "flat_outputs.y.segments.0.duration", "positive"),
-    (_with(segments=[{"duration": "1"}, {"duration": "1", "degree": 2}]),
+    (with_output(segments=[{"duration": "1"}, {"duration": "1", "degree": 2}]),
      "flat_outputs.y.segments.0.degree", "required"),
-    (_with(degree=2), "flat_outputs.y.degree", "not both"),
-    (_with(waypoints=[["1/2"], ["1"]]), "flat_outputs.y.waypoints", "one entry per junction"),
-    (_with(waypoints=[["0", "0", "0", "0"]]), "flat_outputs.y.waypoints.0", "up to the degree"),
-    (_with(waypoints=["1/2"]), "flat_outputs.y.waypoints.0", "expected a list"),
-    (_with(final=["1", "0", "5"]), "flat_outputs.y.final.2", "contradicts"),
-    (_with(via=[{"t": "1/2", "value": "0", "derivative": 3}]), "flat_outputs.y.via.0.derivative", "0..2"),
-    (_with(via=[{"t": "5/2", "value": "0"}]), "flat_outputs.y.via.0.t", r"\[0, T\]"),
-    (_with(bounds={"y_1_1": ["0", "1"]}), "flat_outputs.y.bounds.y_1_1", "determined"),
-    (_with(bounds={"2": ["0", "1"]}), "flat_outputs.y.bounds.2", "<s>_<j>"),
+    (with_output(degree=2), "flat_outputs.y.degree", "not both"),
+    (with_output(waypoints=[["1/2"], ["1"]]), "flat_outputs.y.waypoints", "one entry per junction"),
+    (with_output(waypoints=[["0", "0", "0", "0"]]), "flat_outputs.y.waypoints.0", "up to the degree"),
+    (with_output(waypoints=["1/2"]), "flat_outputs.y.waypoints.0", "expected a list"),
+    (with_output(final=["1", "0", "5"]), "flat_outputs.y.final.2", "contradicts"),
+    (with_output(via=[{"t": "1/2", "value": "0", "derivative": 3}]), "flat_outputs.y.via.0.derivative", "0..2"),
+    (with_output(via=[{"t": "5/2", "value": "0"}]), "flat_outputs.y.via.0.t", r"\[0, T\]"),
+    (with_output(bounds={"y_1_1": ["0", "1"]}), "flat_outputs.y.bounds.y_1_1", "determined"),
+    (with_output(bounds={"2": ["0", "1"]}), "flat_outputs.y.bounds.2", "<s>_<j>"),
     # review finding: str.isdigit() accepted "²", which int() cannot read (a 500)
-    (_with(bounds={"0_\u00b2": ["0", "1"]}), "flat_outputs.y.bounds.0_\u00b2", "<s>_<j>"),
+    (with_output(bounds={"0_\u00b2": ["0", "1"]}), "flat_outputs.y.bounds.0_\u00b2", "<s>_<j>"),
     # one spelling per control point: no leading zeros, no two keys for one point
-    (_with(bounds={"00_2": ["0", "1"]}), "flat_outputs.y.bounds.00_2", "<s>_<j>"),
-    (_with(bounds={"0_2": ["0", "1"], "y_0_2": ["0", "1/2"]}), "flat_outputs.y.bounds.y_0_2", "two bound keys"),
-    (_with(segments=[{"duration": "2", "degree": 2}], continuity=3), "flat_outputs.y.continuity",
+    (with_output(bounds={"00_2": ["0", "1"]}), "flat_outputs.y.bounds.00_2", "<s>_<j>"),
+    (with_output(bounds={"0_2": ["0", "1"], "y_0_2": ["0", "1/2"]}), "flat_outputs.y.bounds.y_0_2", "two bound keys"),
+    (with_output(segments=[{"duration": "2", "degree": 2}], continuity=3), "flat_outputs.y.continuity",
      "degree at least 3"),
     # the library keeps the service's limits: degree 1..64 per segment, 256 control points in all
-    (_with(segments=[{"duration": "1", "degree": 0}, {"duration": "1", "degree": 2}], continuity=0),
+    (with_output(segments=[{"duration": "1", "degree": 0}, {"duration": "1", "degree": 2}], continuity=0),
      "flat_outputs.y.segments.0.degree", "1..64"),
-    (_with(segments=[{"duration": "1/32", "degree": 10}] * 64, continuity=1), "flat_outputs.y.segments",
+    (with_output(segments=[{"duration": "1/32", "degree": 10}] * 64, continuity=1), "flat_outputs.y.segments",
      "at most 256"),
     ({**BY_HAND, "horizon": "T", "symbolic_parameters": ["T"]}, "flat_outputs.y.segments", "numeric horizon"),
     ({**BY_HAND, "symbolic_parameters": ["y_0_2"], "parameters": {}}, "flat_outputs.y.segments", "y_0_2"),

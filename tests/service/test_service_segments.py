@@ -8,14 +8,8 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
+from tests.models.piecewise_cases import BY_HAND, with_output
 from tests.service.helpers import error_of
-
-# The two-segment double integrator of tests/models/test_models_segments.py: by hand, 1/6 <= y_0_2 <= 1/2.
-BY_HAND: dict[str, Any] = {
-    "model": "double_integrator", "horizon": "2",
-    "flat_outputs": {"y": {"segments": [{"duration": "1", "degree": 2}, {"duration": "1", "degree": 2}],
-                           "continuity": 1, "initial": ["0", "0"], "final": ["1"]}},
-    "constraints": [{"signal": "u", "lower": "-1", "upper": "1"}]}
 
 
 def test_feasible_set_points_and_check_of_a_piecewise_output(client: TestClient) -> None:
@@ -78,16 +72,11 @@ def test_single_curve_ids_are_unchanged(client: TestClient) -> None:
     assert r.json()["control_points"] == {"y": ["0", "0", "y_2", "y_3", "y_4", "1", "1"]}
 
 
-def _output(**changes: Any) -> dict[str, Any]:
-    spec = {**BY_HAND["flat_outputs"]["y"], **changes}
-    return {**BY_HAND, "flat_outputs": {"y": {k: v for k, v in spec.items() if v is not None}}}
-
-
 @pytest.mark.parametrize("body, field, match", [
-    (_output(segments=[{"duration": "1", "degree": 2}, {"duration": "3/2", "degree": 2}]),
+    (with_output(segments=[{"duration": "1", "degree": 2}, {"duration": "3/2", "degree": 2}]),
      "flat_outputs.y.segments", "sum to 5/2 but the horizon is 2"),
-    (_output(continuity=3), "flat_outputs.y.continuity", "degree at least 3"),
-    (_output(final=["1", "0", "2"]), "flat_outputs.y.final.2", "contradicts"),
+    (with_output(continuity=3), "flat_outputs.y.continuity", "degree at least 3"),
+    (with_output(final=["1", "0", "2"]), "flat_outputs.y.final.2", "contradicts"),
 ])
 def test_bad_piecewise_requests_are_422_naming_the_field(client: TestClient, body: dict[str, Any], field: str,
                                                          match: str) -> None:
@@ -101,10 +90,10 @@ def test_bad_piecewise_requests_are_422_naming_the_field(client: TestClient, bod
 
 
 @pytest.mark.parametrize("body, loc_end", [
-    (_output(segments=[{"duration": "1", "degree": 2, "order": 2}, {"duration": "1", "degree": 2}]), "order"),
-    (_output(degree=2), "y"),
-    (_output(segments=[{"duration": "1", "degree": 0}, {"duration": "1", "degree": 2}]), "degree"),
-    (_output(continuity=-1), "continuity"),
+    (with_output(segments=[{"duration": "1", "degree": 2, "order": 2}, {"duration": "1", "degree": 2}]), "order"),
+    (with_output(degree=2), "y"),
+    (with_output(segments=[{"duration": "1", "degree": 0}, {"duration": "1", "degree": 2}]), "degree"),
+    (with_output(continuity=-1), "continuity"),
     ({**BY_HAND, "flat_outputs": {"y": {"degree": 2, "waypoints": [["1"]]}}}, "y"),
 ])
 def test_malformed_piecewise_bodies_are_validation_errors(client: TestClient, body: dict[str, Any],
