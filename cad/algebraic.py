@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from fractions import Fraction
 from functools import lru_cache
-from typing import Sequence, Union
+from typing import Callable, Sequence, Union
 
 from flint import arb, arb_poly, fmpq, fmpq_mat, fmpq_poly, fmpz_poly
 
@@ -305,6 +305,29 @@ def between(a: Coordinate | None, b: Coordinate | None) -> Fraction:
 
 
 # ---------------------------------------------------------------------------- number fields
+# a guard against a runaway loop, far above any precision a sign has needed (about 2^13 bits)
+MAX_SIGN_BITS = 2**22
+
+
+def certified_sign(ball: Callable[[], arb], refine: Callable[[int], None], what: Callable[[], str]) -> int:
+    """The sign of a quantity known to be nonzero, from balls ``ball()`` at growing precision, the
+    exact inputs' intervals halved ``refine(k)`` times between rounds (so the loop ends).
+
+    Steps of 16 bits (8 halvings) first, as most signs need a few more bits than the first try, then
+    a quarter more each round, so that a sign needing thousands of bits takes tens of rounds.
+    """
+    bits = 64
+    while bits <= MAX_SIGN_BITS:
+        with working_precision(bits):
+            s = arb_sign(ball())
+        if s is not None:
+            return s
+        step = max(16, bits // 4)
+        refine(step // 2)
+        bits += step
+    raise CannotDecideError(f"{what()} not certified with {MAX_SIGN_BITS} bits")
+
+
 class NumberField:
     """Q(theta) = Q[t]/(m(t)) with theta a real root of the irreducible m; elements are fmpq_poly."""
 
@@ -326,19 +349,20 @@ class NumberField:
         return s / g.coeffs()[0] if g.degree() == 0 else (s * (1 / g)) % self.m
 
     def sign(self, a: fmpq_poly) -> int:
-        """Exact sign of a(theta)."""
+        """Exact sign of a(theta).
+
+        Reduced modulo the irreducible m, a is zero or has no zero at theta, so balls of growing
+        precision (theta's interval refined with them) certify the sign of a nonzero value in
+        finitely many rounds, however large its coefficients and their cancellation.
+        """
+        a = self.reduce(a)
         if a.is_zero():
             return 0
         if a.degree() <= 0:
             c = a.coeffs()[0]
             return (c > 0) - (c < 0)
-        for it in range(200):
-            with working_precision(64 + 16 * it):
-                s = arb_sign(eval_fmpq_poly_arb(a, self.theta.ball()))
-            if s is not None:
-                return s
-            self.theta.refine(8)
-        raise CannotDecideError(f"sign of {a} at {self.theta} not certified")
+        return certified_sign(lambda: eval_fmpq_poly_arb(a, self.theta.ball()), self.theta.refine,
+                              lambda: f"sign of {a} at {self.theta}")
 
     def ball(self, a: fmpq_poly) -> arb:
         return eval_fmpq_poly_arb(a, self.theta.ball())

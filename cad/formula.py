@@ -858,25 +858,34 @@ def parse_number_text(text: str, limits: ParseLimits | None = None) -> Fraction:
     return p.constant_value()
 
 
-def normalize_atoms(f: Formula) -> Formula:
-    """Scale every relation to a primitive integer polynomial with positive leading coefficient."""
+def map_relations(f: Formula, fn: Callable[[Rel], Formula]) -> Formula:
+    """f with every relation r replaced by fn(r) (inside quantifiers too)."""
     if isinstance(f, Rel):
-        if f.poly.is_constant():
-            return Const(sign_satisfies(f.poly.constant_value(), f.op))
-        c, p = f.poly.primitive_integer()
-        return Rel(p, f.op if c > 0 else FLIPPED[f.op])
+        return fn(f)
     if isinstance(f, Const):
         return f
     if isinstance(f, Not):
-        return Not(normalize_atoms(f.arg))
+        return Not(map_relations(f.arg, fn))
     if isinstance(f, And):
-        return And(tuple(normalize_atoms(a) for a in f.args))
+        return And(tuple(map_relations(a, fn) for a in f.args))
     if isinstance(f, Or):
-        return Or(tuple(normalize_atoms(a) for a in f.args))
+        return Or(tuple(map_relations(a, fn) for a in f.args))
     if isinstance(f, Implies):
-        return Implies(normalize_atoms(f.lhs), normalize_atoms(f.rhs))
+        return Implies(map_relations(f.lhs, fn), map_relations(f.rhs, fn))
     if isinstance(f, Iff):
-        return Iff(normalize_atoms(f.lhs), normalize_atoms(f.rhs))
+        return Iff(map_relations(f.lhs, fn), map_relations(f.rhs, fn))
     if isinstance(f, Quantified):
-        return Quantified(f.kind, f.variables, normalize_atoms(f.body))
+        return Quantified(f.kind, f.variables, map_relations(f.body, fn))
     raise TypeError(f)
+
+
+def _normalized(r: Rel) -> Formula:
+    if r.poly.is_constant():
+        return Const(sign_satisfies(r.poly.constant_value(), r.op))
+    c, p = r.poly.primitive_integer()
+    return Rel(p, r.op if c > 0 else FLIPPED[r.op])
+
+
+def normalize_atoms(f: Formula) -> Formula:
+    """Scale every relation to a primitive integer polynomial with positive leading coefficient."""
+    return map_relations(f, _normalized)

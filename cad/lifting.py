@@ -24,6 +24,7 @@ from .algebraic import (
     RealAlgebraic,
     Rep,
     between,
+    certified_sign,
     compare,
     extend_field,
     is_root_exact,
@@ -34,7 +35,6 @@ from .algebraic import (
     real_roots,
 )
 from .budget import Budget
-from .errors import CannotDecideError
 from .flintbridge import (
     arb_sign,
     coefficients_in,
@@ -296,14 +296,13 @@ def _norm_by_resultant(K: NumberField, R: KPoly) -> fmpq_poly:
 def _sign_kpoly_at(K: NumberField, p: KPoly, x: Coordinate) -> int:
     if isinstance(x, Fraction):
         return K.sign(kpoly_eval_rational(K, p, x))
-    for it in range(300):
-        with working_precision(64 + 16 * it):
-            s = arb_sign(kpoly_ball(K, p, x.ball()))
-        if s is not None:
-            return s
-        x.refine(8)
-        K.theta.refine(8)
-    raise CannotDecideError(f"sign of a polynomial at {x} not certified")
+
+    def refine(times: int) -> None:
+        x.refine(times)
+        K.theta.refine(times)
+
+    # the callers ask only off the roots of p (sector samples, sections of other factors): p(x) != 0
+    return certified_sign(lambda: kpoly_ball(K, p, x.ball()), refine, lambda: f"sign of a polynomial at {x}")
 
 
 def _roots_among(K: NumberField, R: KPoly, cands: list[Coordinate]) -> list[Coordinate]:

@@ -39,8 +39,9 @@ class QeOptions:
         False, "Return only full-dimensional cells (sectors, no lower-dimensional cells); formulas of strict "
         "inequalities (<, >, !=) only.", answer=True)
     simplify: bool = _option(
-        True, "Preprocess the input: merge relations on the same polynomial and drop relations implied by the "
-        "others (exact LP, Bernstein).", answer=True)
+        True, "Preprocess the input: eliminate innermost quantified variables by equations linear in them "
+        "(Gauss elimination), merge relations on the same polynomial and drop relations implied by the others "
+        "(exact LP, Bernstein).", answer=True)
     solution_formula: bool = _option(True, "Construct an equivalent quantifier-free formula.", answer=True)
     merge: bool = _option(True, "Merge adjacent true cells into larger cylindrical cells.", answer=True)
     monotone_split: bool = _option(

@@ -17,6 +17,7 @@ from typing import Any, Sequence
 from .errors import BudgetExceededError
 from .flintbridge import make_context
 from .formula import Formula, Rel, atoms
+from .onesided import OneSidedBounds
 from .projection import BoxPruner, ProjectionSet, project
 
 MAX_PERMUTED = 3
@@ -49,11 +50,18 @@ class _OverBound(Exception):
 
 
 def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | None,
-                    operator: str = "mccallum", above: int | None = None) -> int | None:
+                    operator: str = "mccallum", above: int | None = None, innermost: str | None = None
+                    ) -> int | None:
     """The sum of total degrees of the (box-pruned) projection set in this order, under ``operator``
     (McCallum's by default: the smaller and cheaper one on most inputs, and the default's choice);
-    None as soon as the levels already final exceed ``above``."""
-    pset, _ = ProjectionSet.of_atoms(matrix, make_context(list(order)), len(order))
+    None as soon as the levels already final exceed ``above``. ``innermost`` is the kind of the
+    last variable's quantifier (None when it is free): under ``exists`` the one-sided bounds'
+    pairs are left out, as in the decomposition."""
+    ctx = make_context(list(order))
+    pset, _ = ProjectionSet.of_atoms(matrix, ctx, len(order))
+    box = BoxPruner.of(matrix, {})
+    pairs = OneSidedBounds.of(matrix, ctx, box.box if box is not None else None).keeps \
+        if innermost == "exists" else None
 
     def check() -> None:
         if deadline is not None and time.monotonic() > deadline:
@@ -67,15 +75,16 @@ def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | Non
             raise _OverBound
 
     try:
-        project(pset, progress=level_done, check=check, needless=BoxPruner.of(matrix, {}), operator=operator)
+        project(pset, progress=level_done, check=check, needless=box, operator=operator, pair_filter=pairs)
     except _OverBound:
         return None
     return None if above is not None and pset.sotd() > above else pset.sotd()
 
 
 def sotd_order(matrix: Formula, params: Sequence[str], brown: Sequence[str], bound: Sequence[str],
-               deadline: float | None) -> tuple[list[str], str, dict[str, Any]]:
-    """(order of the free non-parameter variables, heuristic name, sotd per candidate tried)."""
+               deadline: float | None, innermost: str | None = None) -> tuple[list[str], str, dict[str, Any]]:
+    """(order of the free non-parameter variables, heuristic name, sotd per candidate tried);
+    ``innermost`` is the kind of the last quantifier block (None without one)."""
     if len(brown) > MAX_PERMUTED:
         return list(brown), "brown", {}
     candidates = [list(brown)] + [list(p) for p in permutations(brown) if list(p) != list(brown)]
@@ -89,7 +98,7 @@ def sotd_order(matrix: Formula, params: Sequence[str], brown: Sequence[str], bou
             cap = deadline if cap is None else min(cap, deadline)
         try:
             score = projection_sotd(matrix, list(params) + cand + list(bound), cap,
-                                    above=None if best is None else best[0])
+                                    above=None if best is None else best[0], innermost=innermost)
         except BudgetExceededError:
             if best is None:  # the budget ran out on Brown's own order: keep it, the CAD reports the budget
                 return list(brown), "brown", {",".join(cand): "over the time budget"}

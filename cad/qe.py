@@ -45,8 +45,10 @@ from .formula import (
     parse_formula,
     to_text,
 )
+from .gauss import eliminate_linear
 from .lifting import Cell, InvalidProjection, Lifter
 from .monotone import MonotoneSplit, cylinder_beyond, deadline_for_cuts, formula_beyond
+from .onesided import OneSidedBounds
 from .options import Projection, QeOptions
 from .ordering import brown_order, sotd_order
 from .output import Describer, output_cells, sample_entry, unbounded
@@ -189,7 +191,10 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
                                     missing)
         rest = order_given
     t_pre = time.monotonic()
+    eliminated: list[str] = []
     if opts.simplify:
+        blocks, matrix, eliminated = eliminate_linear(blocks, matrix)
+        bound = [v for _, vs in blocks for v in vs]
         matrix = simplify(matrix, set(params) | free | set(bound), deadline)
     seconds_pre = round(time.monotonic() - t_pre, 6)
     heuristic: str | None = None
@@ -200,9 +205,12 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         quant_kinds_ = [kind for kind, vs in blocks for _ in vs]
         if opts.simplify and 1 < len(names) and not isinstance(matrix, Const) \
                 and linear_conjunction(matrix, quant_kinds_) is None:
-            rest, heuristic, candidates = sotd_order(matrix, params, rest, bound, deadline)
+            rest, heuristic, candidates = sotd_order(matrix, params, rest, bound, deadline,
+                                                     blocks[-1][0] if blocks else None)
     free_order = params + rest
     stats: dict[str, Any] = {"variable_order": free_order + bound, "heuristic": heuristic}
+    if eliminated:
+        stats["eliminated_by_equations"] = eliminated
     if candidates:
         stats["order_candidates_sotd"] = candidates
     stats["seconds_preprocessing"] = seconds_pre
@@ -374,13 +382,20 @@ def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[
     """The projection set of the matrix's factors under ``operator``, the atoms' factor ids, and
     the equational constraint used (None when none is)."""
     pset, atom_data = ProjectionSet.of_atoms(matrix, ctx, len(order))
+    added: set[str] = set()
     for p in extra:  # derivatives from an earlier round: projection factors, not atoms
         for g, _ in to_flint(p, ctx).factor()[1]:
             if not g.is_constant():
                 pset.add(canonical(g), "derivative")
+                added.add(str(canonical(g)))
     constraint = None
-    pair_filter = None
+    pair_filter: Callable[[int, Any, Any], bool] | None = None
     discriminant_filter = None
+    if len(order) > nfree and quant_kinds[-1] == "exists":
+        one_sided = OneSidedBounds.of(matrix, ctx, needless.box if needless is not None else None, added)
+        if len(one_sided):
+            stats["one_sided_bounds"] = len(one_sided)
+            pair_filter = one_sided.keeps
     if opts.equational_constraints and len(order) > max(nfree, 1):
         constraint = _equational_constraint(matrix, order, ctx, pset, quant_kinds[-1], budget.deadline)
     if isinstance(constraint, str):
@@ -391,9 +406,13 @@ def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[
         stats["equational_constraint"] = to_text(rel)
         n_top = len(order)
 
+        sided = pair_filter
+
         def pair_filter(level: int, f: Any, g: Any) -> bool:
             # McCallum's reduced projection, Lazard-style (Nair, Davenport, Sankaran): at the level
             # of the constraint only resultants with it; the lifting checks it is never nullified
+            if sided is not None and not sided(level, f, g):
+                return False
             return level != n_top or str(f) in keys or str(g) in keys
 
         def discriminant_filter(level: int, f: Any) -> bool:

@@ -91,6 +91,10 @@ class ResponseMemory:
     def __len__(self) -> int:
         return len(self._entries)
 
+    def ids(self) -> list[str]:
+        """The ids of the answers held, least recently used first."""
+        return list(self._entries)
+
     @property
     def size(self) -> int:
         """Bytes of the answers held."""

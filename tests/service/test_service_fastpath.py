@@ -176,7 +176,7 @@ def test_memory_stays_within_its_bound_and_drops_least_recent_first(tmp_path: Pa
         assert memory.size <= 8_000
         if i == 5:
             assert memory.get("id0", "qe") is not None  # id0 is now the most recent of the first ones
-    assert memory.size == sum(len(memory.get(k, "qe") or b"") for k in list(memory._entries))
+    assert memory.size == sum(len(memory.get(k, "qe") or b"") for k in memory.ids())
     assert len(memory) == 8_000 // 600
     assert memory.get("id99", "qe") is not None and memory.get("id1", "qe") is None
     assert memory.get("id0", "qe") is None  # used once, long ago: gone too

@@ -1,0 +1,110 @@
+"""Fourier-Motzkin's pairing rule in the projection of an innermost existential variable.
+
+Fourier-Motzkin elimination of x from a conjunction of linear bounds pairs each lower bound with
+each upper bound and never two bounds of the same side: max(lower) < min(upper) is all that
+exists x says. The same holds for the CAD projection of the last variable x_n when the innermost
+block is existential and the matrix is a conjunction.
+
+A conjunct c*f^e ~ 0 (~ one of <, <=, >, >=; c a rational; e odd; f irreducible, of degree 1 in
+x_n, whose leading coefficient has a fixed sign on the closed bounding box of the linear conjuncts)
+is a *one-sided* bound: its root is a lower end of every interval of x_n where it holds (side "L"),
+or an upper end of every one (side "R"). The resultant of two factors of the same side is left out
+of the projection.
+
+Why the truth of "exists x_n: matrix" stays invariant on a cell C of level n-1 (sign-invariant for
+every projection polynomial that is kept): take p0, p1 in C with the fibre T(p0) non-empty and
+T(p1) empty, and a path from p0 to p1 in C. The fibre is the intersection of the conjuncts' sets,
+a union of intervals whose ends are roots of factors of level n; an interval of T can only close
+where a lower end meets an upper end: two roots of one factor (its discriminant, kept), or a root
+of f that ends intervals from below with a root of g that ends them from above. Points of T lie in
+the box, so one-sided factors keep their side there, and a same-side pair never meets this way;
+every other pair has its resultant kept, so (McCallum, or Lazard, applied to the pair) f*g is
+delineable on C and the two roots that would meet coincide on all of C or nowhere on it, a
+contradiction either way. The stacks over C are built at its sample point exactly, so the lifting
+needs nothing else; the cells of levels below n are a complete decomposition of what is kept.
+
+Only the last level is pruned: below it the fibres are no longer cut out by the conjuncts alone.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from typing import Collection, Mapping
+
+from flint import fmpq_mpoly, fmpq_mpoly_ctx
+
+from .flintbridge import coefficients_in, degree_in, from_flint, main_level, signed_factorization, to_flint
+from .formula import And, Formula, Rel, atoms
+from .preprocess import holds_on_box
+
+Box = Mapping[str, tuple[Fraction, Fraction]]
+
+
+class OneSidedBounds:
+    """The sides ("L" or "R") of the one-sided bound factors of the last level; pairs of one side
+    need no resultant."""
+
+    def __init__(self, n: int, sides: Mapping[str, str]):
+        self.n = n
+        self.sides = dict(sides)
+
+    @staticmethod
+    def of(matrix: Formula, ctx: fmpq_mpoly_ctx, box: Box | None, exclude: Collection[str] = ()
+           ) -> OneSidedBounds:
+        """The one-sided factors of the last generator of ``ctx`` among the conjuncts of ``matrix``
+        (whose innermost block must be existential); factors in ``exclude`` (added to the projection
+        for another reason) have no side."""
+        n = len(ctx.names())
+        top = n - 1  # generator index of the last variable
+        seen: dict[str, int] = {}
+        for atom in atoms(matrix):
+            for g, _ in signed_factorization(to_flint(atom.poly, ctx))[1]:
+                if main_level(g) == n:
+                    seen[str(g)] = seen.get(str(g), 0) + 1
+        conjuncts = list(matrix.args) if isinstance(matrix, And) else [matrix]
+        sides: dict[str, str] = {}
+        for r in conjuncts:
+            if not isinstance(r, Rel) or r.op not in ("<", "<=", ">", ">="):
+                continue
+            sign, facs = signed_factorization(to_flint(r.poly, ctx))
+            if len(facs) != 1:
+                continue
+            g, e = facs[0]
+            key = str(g)
+            if main_level(g) != n or e % 2 == 0 or degree_in(g, top) != 1 or seen.get(key) != 1 or key in exclude:
+                continue
+            lc = _sign_on_box(coefficients_in(g, top)[1], box)
+            if lc == 0:
+                continue
+            above = sign * lc * (1 if r.op in (">", ">=") else -1)  # the sign of the atom above the root
+            sides[key] = "L" if above > 0 else "R"
+        return OneSidedBounds(n, sides)
+
+    def keeps(self, level: int, f: fmpq_mpoly, g: fmpq_mpoly) -> bool:
+        """Whether the resultant of f and g (of ``level``) is needed."""
+        if level != self.n:
+            return True
+        side = self.sides.get(str(f))
+        return side is None or side != self.sides.get(str(g))
+
+    def __len__(self) -> int:
+        return len(self.sides)
+
+
+def _sign_on_box(c: fmpq_mpoly, box: Box | None) -> int:
+    """+1 or -1 when c has that sign on the whole closed box (or is that constant), else 0."""
+    if c.is_constant():
+        d = c.to_dict()
+        v = next(iter(d.values())) if d else 0
+        return (v > 0) - (v < 0)
+    if box is None:
+        return 0
+    p = from_flint(c)
+    if holds_on_box(Rel(p, ">"), box):
+        return 1
+    if holds_on_box(Rel(p, "<"), box):
+        return -1
+    return 0
+
+
+__all__ = ["OneSidedBounds"]

@@ -1,0 +1,160 @@
+"""Gauss elimination by linear equations: exists v: (a*v + b = 0 and phi) is phi[v := -b/a] when a
+never vanishes (and dually under forall).
+
+The eliminated formula is compared with the quantified one at random rational points by z3 (no
+CAD involved), and the engine's sets with z3 as well.
+"""
+
+from __future__ import annotations
+
+import random
+import sys
+from fractions import Fraction
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, event, given, reject, settings
+from hypothesis import strategies as st
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from oracle import decide  # noqa: E402
+
+from cad.errors import BudgetExceededError  # noqa: E402
+from cad.formula import And, Rel, evaluate_at, parse_formula, parse_polynomial, to_text  # noqa: E402
+from cad.gauss import eliminate_linear  # noqa: E402
+from cad.preprocess import prenex, to_nnf  # noqa: E402
+from cad.qe import qe  # noqa: E402
+
+F = Fraction
+
+
+def _eliminate(text: str):
+    blocks, matrix = prenex(to_nnf(parse_formula(text)))
+    return eliminate_linear(blocks, matrix)
+
+
+def _points(names: list[str], n: int, seed: int) -> list[dict[str, Fraction]]:
+    rng = random.Random(seed)
+    pts = [{v: F(0) for v in names}, {v: F(1) for v in names}, {v: F(-1) for v in names}]
+    while len(pts) < n:
+        pts.append({v: F(rng.randint(-9, 9), rng.choice([1, 1, 2, 3, 4])) for v in names})
+    return pts
+
+
+def _agrees_with_z3(text: str, free: list[str], seed: int, n: int = 40) -> None:
+    """The eliminated sentence, evaluated exactly, against z3 on the quantified one."""
+    blocks, matrix, gone = _eliminate(text)
+    assert gone, text
+    f = parse_formula(text)
+    for pt in _points(free, n, seed):
+        want = decide(f, pt)
+        if want is None:
+            continue
+        if blocks:
+            got = decide(parse_formula(" ".join(f"{k} {', '.join(vs)}:" for k, vs in blocks) + " " +
+                                       to_text(matrix)), pt)
+        else:
+            got = evaluate_at(matrix, dict(pt))
+        assert got in (None, want), (text, pt, got, want)
+
+
+def test_an_equation_with_a_constant_coefficient():
+    blocks, matrix, gone = _eliminate("exists x: 2*x - y = 0 and x^2 < 1")
+    assert (blocks, gone) == ([], ["x"])
+    assert evaluate_at(matrix, {"y": F(1)}) and not evaluate_at(matrix, {"y": F(2)})
+
+
+def test_a_negative_coefficient_reverses_relations_of_odd_degree():
+    # the parser scales 3*x - y = 0 to a positive leading coefficient: build -3*x + y = 0 by hand.
+    # x = y/3: x^3 > 1 becomes (-3)^3 * ((y/3)^3 - 1) = 27 - y^3, reversed (a < 0, degree 3): 27 - y^3 < 0;
+    # x^2 < 4 becomes 9 * (y^2/9 - 4) = y^2 - 36 < 0, kept (degree 2)
+    equation = Rel(parse_polynomial("-3*x + y"), "=")
+    cubic, square = Rel(parse_polynomial("x^3 - 1"), ">"), Rel(parse_polynomial("x^2 - 4"), "<")
+    blocks, matrix, gone = eliminate_linear([("exists", ["x"])], And((equation, cubic, square)))
+    assert (blocks, gone) == ([], ["x"])
+    assert [evaluate_at(matrix, {"y": F(k)}) for k in range(-7, 8)] == [3 < k < 6 for k in range(-7, 8)]
+
+
+def test_a_coefficient_that_never_vanishes():
+    # the complex product of the chapter-free benchmark edge_square_product: x1^2 + 1 > 0 everywhere
+    text = "exists x1, x2: y = x1*(x1*x2 - x) + x2 and 0 <= x1 <= 2 and 2 <= x2 <= 4 and -1 <= x1*x2 - x <= 1"
+    blocks, matrix, gone = _eliminate(text)
+    assert gone == ["x2"] and blocks == [("exists", ["x1"])]
+    _agrees_with_z3(text, ["x", "y"], 2, n=25)
+
+
+def test_a_coefficient_that_may_vanish_is_not_used():
+    for text in ("exists x: y*x - 1 = 0 and x > 0", "exists x: (y^2 - 1)*x + 1 = 0 and x > 0",
+                 "exists x: (y^2 - z^2 + 1)*x = 1 and x > 0", "exists x: x^2 - y = 0 and x > 0"):
+        blocks, matrix, gone = _eliminate(text)
+        assert gone == [], text
+
+
+def test_the_dual_under_forall():
+    text = "forall x: x - y != 0 or x^3 > 1"
+    blocks, matrix, gone = _eliminate(text)
+    assert (blocks, gone) == ([], ["x"])
+    _agrees_with_z3(text, ["y"], 3)
+    # an equation under forall is no pivot
+    assert _eliminate("forall x: x - y = 0 or x > 1")[2] == []
+
+
+def test_only_the_innermost_block_and_a_chain_of_equations():
+    text = "forall b: exists c, d: c - a - b = 0 and d - 2*c = 0 and d*b > a"
+    blocks, matrix, gone = _eliminate(text)
+    assert sorted(gone) == ["c", "d"] and blocks == [("forall", ["b"])]
+    # by hand: d = 2*(a + b), so 2*b^2 + 2*a*b - a > 0 for every b: discriminant 4*a^2 + 8*a < 0
+    res = qe(text, variables=["a"], options={"time_budget": 600})
+    assert res.stats["eliminated_by_equations"] == gone
+    pts = [{"a": F(k, 4)} for k in range(-12, 5)]
+    assert res.contains(pts) == [F(-2) < p["a"] < 0 for p in pts]
+
+
+def test_the_pivot_has_the_fewest_terms():
+    _, matrix, gone = _eliminate("exists x, y: x + y + z + w = 0 and y - 2*z = 0 and x*y > 1")
+    assert gone[0] == "y"
+
+
+def test_the_engine_reports_what_it_eliminated_and_agrees_with_z3():
+    text = "exists x1, x2: y = x1*(x1*x2 - x) + x2 and 0 <= x1 <= 2 and 2 <= x2 <= 4 and -1 <= x1*x2 - x <= 1"
+    res = qe(text, variables=["x", "y"], options={"time_budget": 600})
+    assert res.stats["eliminated_by_equations"] == ["x2"]
+    assert "x2" not in res.stats["variable_order"]
+    f = parse_formula(text)
+    pts = _points(["x", "y"], 30, 4) + [{"x": F(0), "y": F(3)}, {"x": F(-1), "y": F(5)}]
+    for pt, inside in zip(pts, res.contains(pts), strict=True):
+        want = decide(f, pt)
+        assert want in (None, inside), (pt, inside, want)
+
+
+_coefficient = st.sampled_from(["1", "-2", "1/3", "y^2 + 1", "-(z^2 + 2)", "y^2*z^2 + 3", "-1 - y^4"])
+_term = st.sampled_from(["y", "z", "y*z", "y^2 - z", "1", "-3", "z^3"])
+_relation = st.sampled_from(["x > {}", "x^2 < {}", "x*y >= {}", "x^3 - x <= {}", "x^2 - {} != 0", "x + z = {}"])
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_coefficient, _term, st.lists(st.tuples(_relation, _term), min_size=1, max_size=3), st.booleans(),
+       st.integers(0, 10**6))
+def test_random_eliminations_agree_with_z3(a, b, rels, universal, seed):
+    others = [r.format(f"({t})") for r, t in rels]
+    if universal:
+        text = f"forall x: ({a})*x + ({b}) != 0 or " + " or ".join(others)
+    else:
+        text = f"exists x: ({a})*x + ({b}) = 0 and " + " and ".join(others)
+    event("forall" if universal else "exists")
+    _agrees_with_z3(text, ["y", "z"], seed, n=10)
+    try:
+        res = qe(text, variables=["y", "z"], options={"time_budget": 5.0})
+    except BudgetExceededError:
+        reject()
+    pts = _points(["y", "z"], 10, seed)
+    f = parse_formula(text)
+    for pt, inside in zip(pts, res.contains(pts), strict=True):
+        assert decide(f, pt) in (None, inside), (text, pt, inside)
+
+
+@pytest.mark.parametrize("a, used", [("3", True), ("-1/2", True), ("y^2 + 1", True), ("-y^2*z^4 - 2", True),
+                                     ("y^2 - 1", False), ("y + 1", False), ("y^2", False), ("y^2 + z^2", False)])
+def test_a_coefficient_is_used_when_its_terms_fix_its_sign(a, used):
+    assert _eliminate(f"exists x: ({a})*x + 1 = 0 and x > 0")[2] == (["x"] if used else [])

@@ -1,0 +1,173 @@
+"""Fourier-Motzkin's pairing rule: the projection of an innermost exists leaves out the resultants of
+two one-sided bounds of the same side, and the set stays the same.
+
+The sides are checked on fixed conjunctions; the sets three ways at random rational points: with the
+rule, with every pair projected (the rule switched off) and with z3.
+"""
+
+from __future__ import annotations
+
+import random
+import sys
+from fractions import Fraction
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, event, given, reject, settings
+from hypothesis import strategies as st
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from oracle import decide  # noqa: E402
+
+from cad.errors import BudgetExceededError  # noqa: E402
+from cad.flintbridge import canonical, make_context, to_flint  # noqa: E402
+from cad.formula import parse_formula, parse_polynomial  # noqa: E402
+from cad.onesided import OneSidedBounds  # noqa: E402
+from cad.preprocess import prenex, simplify, to_nnf  # noqa: E402
+from cad.projection import BoxPruner  # noqa: E402
+from cad.qe import qe  # noqa: E402
+
+F = Fraction
+HANG_GUARD = 600.0
+RANDOM_BUDGET = 5.0
+
+
+def _sides(text: str, order: list[str], exclude: set[str] = frozenset()) -> dict[str, str]:
+    """The sides of the last variable's one-sided factors, keyed by the factor's text."""
+    _, matrix = prenex(to_nnf(parse_formula(text)))
+    box = BoxPruner.of(matrix, {})
+    return OneSidedBounds.of(matrix, make_context(order), box.box if box is not None else None, exclude).sides
+
+
+def _factor(text: str, order: list[str]) -> str:
+    return str(canonical(to_flint(parse_polynomial(text), make_context(order))))
+
+
+def test_sides_follow_the_relation_and_the_sign_of_the_coefficient():
+    order = ["x", "y", "z"]
+    sides = _sides("exists z: x < z and y + 1 < 2*z and 3 - z > 0 and -z <= x*y", order)
+    assert sides == {_factor("z - x", order): "L", _factor("2*z - y - 1", order): "L",
+                     _factor("z - 3", order): "R", _factor("z + x*y", order): "L"}
+
+
+def test_a_parametric_coefficient_needs_a_fixed_sign_on_the_box():
+    order = ["x", "y", "z"]
+    # x + 1 > 0 on the box 0 <= x <= 1: x*z + z > y bounds z from below
+    fixed = _sides("exists z: 0 <= x <= 1 and x*z + z > y and z < 5", order)
+    assert fixed[_factor("x*z + z - y", order)] == "L"
+    # x changes sign on -1 < x < 1: no side
+    assert _factor("x*z - y", order) not in _sides("exists z: -1 < x < 1 and x*z > y and z < 5", order)
+    # without a box only constant coefficients give a side
+    assert _sides("exists z: x*z + z > y and z < 5", order) == {_factor("z - 5", order): "R"}
+
+
+@pytest.mark.parametrize(("text", "factor"), [
+    ("exists z: z > x and z^2 < y and z < 1", "z^2 - y"),           # degree 2 in z
+    ("exists z: (z - x)*(z - y) > 0 and z < 1", "z - x"),           # a product of two factors in z
+    ("exists z: (z - x)^3*(y^2 + 1) > 0 and z < 1", "z - x"),       # a second factor, of lower level
+    ("exists z: (z - x)^2 > y and z < 1", "z - x"),                 # an even power
+    ("exists z: (z > x or z < y) and z < 1", "z - x"),              # inside a disjunction
+    ("exists z: z > x and z - x != 1 and z < 1", "z - x - 1"),      # != is no side
+    ("exists z: z > x and x - z < 0 and z < 1", "z - x"),           # the same factor in two atoms
+    ("exists z: z = x and z < 1", "z - x"),                         # an equation has both sides
+])
+def test_no_side_for_what_is_not_a_one_sided_bound(text: str, factor: str):
+    order = ["x", "y", "z"]
+    sides = _sides(text, order)
+    assert _factor(factor, order) not in sides
+    assert _factor("z - 1", order) in sides
+
+
+def test_excluded_factors_and_other_levels_keep_every_pair():
+    order = ["x", "y", "z"]
+    _, matrix = prenex(to_nnf(parse_formula("exists z: z > x and z > y and z < 1")))
+    ctx = make_context(order)
+    zx, zy, z1 = (canonical(to_flint(parse_polynomial(t), ctx)) for t in ("z - x", "z - y", "z - 1"))
+    rule = OneSidedBounds.of(matrix, ctx, None)
+    assert not rule.keeps(3, zx, zy) and rule.keeps(3, zx, z1) and rule.keeps(3, zy, z1)
+    assert rule.keeps(2, zx, zy)  # only the last level is pruned
+    assert OneSidedBounds.of(matrix, ctx, None, {str(canonical(zx))}).keeps(3, zx, zy)
+
+
+def _points(names: list[str], n: int, seed: int) -> list[dict[str, Fraction]]:
+    rng = random.Random(seed)
+    pts = [{v: F(0) for v in names}, {v: F(1) for v in names}, {v: F(-1) for v in names}]
+    while len(pts) < n:
+        pts.append({v: F(rng.randint(-9, 9), rng.choice([1, 1, 2, 3, 4])) for v in names})
+    return pts
+
+
+def _check(text: str, free: list[str], seed: int, monkeypatch, n: int = 60, budget: float = HANG_GUARD) -> dict:
+    pruned = qe(text, variables=free, options={"time_budget": budget})
+    with monkeypatch.context() as m:
+        m.setattr(OneSidedBounds, "keeps", lambda self, level, f, g: True)
+        full = qe(text, variables=free, options={"time_budget": budget})
+    f = parse_formula(text)
+    pts = _points(free, n, seed)
+    a, b = pruned.contains(pts), full.contains(pts)
+    for pt, x, y in zip(pts, a, b, strict=True):
+        assert x == y, (text, pt, x, y)
+        want = decide(f, pt)
+        if want is not None:
+            assert x == want, (text, pt, x, want)
+    return {"pruned": pruned.stats, "full": full.stats}
+
+
+def test_a_polygon_of_lower_and_upper_bounds(monkeypatch):
+    stats = _check("exists z: z > x and z > 2*y - 1 and z > x*y and z < 3 - x and 2*z < y + 4 and "
+                   "-2 < x < 2 and -2 < y < 2", ["x", "y"], 1, monkeypatch)
+    assert stats["pruned"]["one_sided_bounds"] == 5
+    pruned = stats["pruned"]["projection_factors_per_level"]
+    full = stats["full"]["projection_factors_per_level"]
+    assert pruned["y"] < full["y"]  # x - (2*y - 1), x - x*y, ... are never needed
+
+
+def test_a_parabola_among_the_bounds(monkeypatch):
+    # z^2 < x + 2 is not one-sided: every pair with it stays
+    _check("exists z: z^2 < x + 2 and z > y and z > x - 1 and z < 1 - y and -3 < x < 3 and -3 < y < 3",
+           ["x", "y"], 2, monkeypatch)
+
+
+def test_closed_bounds_and_a_parametric_slope(monkeypatch):
+    # (x^2 + 1)*z >= y and z <= x + y: the slope never vanishes; an equation of x and y touches the set
+    _check("exists z: (x^2 + 1)*z >= y and z <= x + y and z >= -1 and x - y <= 1", ["x", "y"], 3, monkeypatch)
+
+
+def test_a_universal_block_is_not_pruned():
+    res = qe("forall z: z > x or z < y or z = 0", variables=["x", "y"], options={"time_budget": HANG_GUARD})
+    assert "one_sided_bounds" not in res.stats
+
+
+def test_the_projected_vehicle_needs_fewer_factors(monkeypatch):
+    # the chapter's degree-4 vehicle with a3 eliminated: five one-sided bounds on a3
+    import json
+
+    problems = json.loads((Path(__file__).resolve().parents[2] / "benchmarks" / "problems.json").read_text())
+    p = next(p for p in problems if p["name"] == "vehicle_deg4_project")
+    from cad.ordering import projection_sotd
+
+    _, matrix = prenex(to_nnf(parse_formula(p["formula"])))
+    matrix = simplify(matrix, {"a1", "a2", "a3"})
+    order = [*p["variables"], "a3"]
+    assert projection_sotd(matrix, order, None, innermost="exists") < projection_sotd(matrix, order, None)
+
+
+_slope = st.sampled_from(["1", "2", "-1", "-3", "x^2 + 1", "-(y^2 + 2)", "x + 4", "1/2"])
+_offset = st.sampled_from(["x", "y", "x*y", "x - y", "x^2 - 1", "2*y + 1", "0", "-1", "y^2 - x"])
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(_slope, _offset, st.sampled_from([">", ">=", "<", "<="])), min_size=2, max_size=5),
+       st.booleans(), st.integers(0, 10**6))
+def test_random_bounds_agree_with_the_full_projection_and_z3(bounds, with_parabola, seed):
+    parts = [f"({a})*z - ({b}) {op} 0" for a, b, op in bounds]
+    if with_parabola:
+        parts.append("z^2 < x + 3")
+    text = "exists z: -4 < x < 4 and -4 < y < 4 and " + " and ".join(parts)
+    with pytest.MonkeyPatch.context() as m:
+        try:
+            stats = _check(text, ["x", "y"], seed, m, n=30, budget=RANDOM_BUDGET)
+        except BudgetExceededError:
+            reject()
+    event(f"one-sided bounds: {stats['pruned'].get('one_sided_bounds', 0)}")
