@@ -128,7 +128,7 @@ class Computations:
         self._tasks: set[asyncio.Task[None]] = set()
         self._bodies: OrderedDict[bytes, str] = OrderedDict()
         self.memory = ResponseMemory(store, settings.response_memory_bytes)
-        self._count: tuple[int, int, float] | None = None  # (data version, results, monotonic time) of the last count
+        self._count: tuple[tuple[str, int], int, float] | None = None  # (data version, results, monotonic time) of the last count
         self._recount: asyncio.Task[None] | None = None
         try:
             n = store.interrupted_jobs()
@@ -176,15 +176,16 @@ class Computations:
     async def result_count(self) -> int:
         """How many results the store holds (for /healthz); a failure of the store raises.
 
-        Counted in a thread, unless SQLite's data version of the file is still the one of the last
-        count and no read has failed since: then nothing was committed to the file, the last count is
-        still the count, and the probe needs no thread (under load a thread hop costs a probe several
-        passes of the event loop). A count older than COUNT_REFRESH_SECONDS is then taken again in the
-        background, so that a file that became unreadable without a commit (a damaged page) is still
-        reported within about that time: its failure is recorded, and the next probe counts itself.
+        Counted in a thread, unless the store's results version is still the one of the last count
+        and no read has failed since: then no result was written (a job's progress commits leave it),
+        the last count is still the count, and the probe needs no thread (under load a thread hop
+        costs a probe several passes of the event loop). A count older than COUNT_REFRESH_SECONDS is
+        then taken again in the background, so that a file that became unreadable without a commit (a
+        damaged page) is still reported within about that time: its failure is recorded, and the
+        next probe counts itself.
         """
         try:
-            version = self.store.data_version()
+            version = self.store.results_version()
         except STORAGE_ERRORS:
             version = None
         memo = self._count
@@ -198,14 +199,14 @@ class Computations:
             return memo[1]
         return await self._count_now(version)
 
-    async def _count_now(self, version: int | None) -> int:
+    async def _count_now(self, version: tuple[str, int] | None) -> int:
         n = await anyio.to_thread.run_sync(self.store.count)
         self.store.status.success("read")
         # the version read before counting: a commit during the count makes the next probe count again
         self._count = (version, n, time.monotonic()) if version is not None else None
         return n
 
-    async def _refresh_count(self, version: int) -> None:
+    async def _refresh_count(self, version: tuple[str, int]) -> None:
         try:
             await self._count_now(version)
         except STORAGE_ERRORS as exc:

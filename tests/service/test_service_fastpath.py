@@ -138,6 +138,28 @@ def test_healthz_counts_every_commit(client: TestClient, tmp_path: Path) -> None
     assert client.get("/healthz").json()["store"]["results"] == 2
 
 
+def test_healthz_does_not_count_again_after_a_commit_of_jobs_only(client: TestClient, tmp_path: Path,
+                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """A job's progress commits twice a second: the reused count survives them (no thread hop per probe)."""
+    client.post("/v1/qe", json=BODY)
+    assert client.get("/healthz").json()["store"]["results"] == 1
+    counted: list[int] = []
+    real = SqliteStore.count
+
+    def counting(self: SqliteStore) -> int:
+        counted.append(1)
+        return real(self)
+
+    monkeypatch.setattr(SqliteStore, "count", counting)
+    with sqlite3.connect(tmp_path / "cache.sqlite3") as db:
+        db.execute("INSERT INTO jobs (id, record, updated) VALUES ('j', '{}', 0)")  # touches no result
+    assert client.get("/healthz").json()["store"]["results"] == 1 and counted == []
+    with sqlite3.connect(tmp_path / "cache.sqlite3") as db:
+        db.execute("INSERT INTO results (id, kind, request, result, created, checksum) VALUES "
+                   "('x', 'qe', '{}', '{}', 0, ?)", (checksum("{}"),))
+    assert client.get("/healthz").json()["store"]["results"] == 2 and counted == [1]
+
+
 def _malformed(self: SqliteStore) -> int:
     raise sqlite3.DatabaseError("database disk image is malformed")
 
