@@ -16,7 +16,8 @@ Every problem runs, on the same machine in one run, one after the other, through
   ``--budget S`` passes ``time_budget=S`` instead of running with the defaults;
 * QEPCAD B: the same formula with integer coefficients (every relation scaled to a primitive integer
   polynomial) in QEPCAD's input syntax, with the variable order flatcad used (free variables first, in
-  flatcad's order; the quantified ones in prefix order), ``qepcad +N500000000``, ``finish`` at the first
+  flatcad's order; the quantified ones of each block in the order flatcad used, variables flatcad eliminated
+  in prefix order), ``qepcad +N500000000``, ``finish`` at the first
   prompt; the time is the wall time of the process (its start-up included), killed after ``--timeout`` s.
   The problems it solves are timed again with ``+N20000000`` (the 500M-cell space alone costs it about
   2 s); the ratio uses the faster of the two.
@@ -244,13 +245,22 @@ def _rename(text: str, mapping: dict[str, str]) -> str:
     return pat.sub(lambda m: mapping[m.group(1)], text)
 
 
-def qepcad_input(name: str, formula: str, free: list[str]) -> tuple[str, dict[str, str]]:
-    """QEPCAD B input for ``formula`` with the free variables in the order ``free`` (quantified variables in
-    prefix order), and the renaming of variables it uses."""
+def qepcad_input(name: str, formula: str, free: list[str], used: list[str] | None = None
+                 ) -> tuple[str, dict[str, str]]:
+    """QEPCAD B input for ``formula`` with the free variables in the order ``free``, the quantified
+    variables of each block in the order of ``used`` (flatcad's order; variables it eliminated, and all of
+    them without ``used``, in prefix order), and the renaming of variables it uses."""
     f = parse_formula(formula)
-    blocks = []
+    blocks: list[tuple[str, str]] = []
+    rank = {v: i for i, v in enumerate(used or [])}
     while isinstance(f, Quantified):
-        blocks += [("A" if f.kind == "forall" else "E", v) for v in f.variables]
+        q = "A" if f.kind == "forall" else "E"
+        here = list(f.variables)
+        while isinstance(f.body, Quantified) and f.body.kind == f.kind:  # one block, however it is written
+            f = f.body
+            here += list(f.variables)
+        ordered = sorted(here, key=lambda v: (v not in rank, rank.get(v, 0), here.index(v)))
+        blocks += [(q, v) for v in ordered]
         f = f.body
     names = list(free) + [v for _, v in blocks]
     ren = qepcad_names(names)
@@ -283,14 +293,15 @@ def parse_qepcad_formula(text: str) -> Formula:
     return parse_formula(" ".join(out))
 
 
-def run_qepcad(name: str, formula: str, free: list[str], timeout: float, cells: str = QEPCAD_CELLS) -> dict:
+def run_qepcad(name: str, formula: str, free: list[str], timeout: float, cells: str = QEPCAD_CELLS,
+               used: list[str] | None = None) -> dict:
     exe = shutil.which("qepcad")
     if exe is None:
         return {"status": "not installed", "seconds": None}
     env = dict(os.environ)
     if not env.get("qe"):
         env["qe"] = "/usr/lib/qepcad"
-    inp, ren = qepcad_input(name, formula, free)
+    inp, ren = qepcad_input(name, formula, free, used)
     back = {v: k for k, v in ren.items()}
     t0 = time.monotonic()
     try:
@@ -494,10 +505,11 @@ def run_one(p: dict, args: argparse.Namespace) -> dict:
     print(f"... [{p['set']}] {p['name']}: QEPCAD B", file=sys.stderr, flush=True)
     q_formula = preprocessed(p["formula"]) if args.preprocessed else p["formula"]
     try:
-        qp = run_qepcad(p["name"], q_formula, order[:nfree], args.timeout)
+        qp = run_qepcad(p["name"], q_formula, order[:nfree], args.timeout, used=order)
     except ValueError as err:
         qp = {"status": "failed", "message": f"no QEPCAD input: {err}", "seconds": None}
-    qs = run_qepcad(p["name"], q_formula, order[:nfree], args.timeout, QEPCAD_SMALL) if qp["status"] == "ok" \
+    qs = run_qepcad(p["name"], q_formula, order[:nfree], args.timeout, QEPCAD_SMALL, used=order) \
+        if qp["status"] == "ok" \
         else None
     row["qp"], row["qs"] = qp, qs
     q_times = [q["seconds"] for q in (qp, qs) if q is not None and q["status"] == "ok"]

@@ -45,6 +45,12 @@ def brown_order(formula: Formula, names: Sequence[str]) -> list[str]:
     return projected_first[::-1]
 
 
+def block_orders(formula: Formula, blocks: Sequence[tuple[str, Sequence[str]]]) -> list[tuple[str, list[str]]]:
+    """Each quantifier block in Brown's order (the variables of one block commute: exists x exists y
+    is exists y exists x), so the order the formula happens to list them in does not decide the cost."""
+    return [(kind, brown_order(formula, vs) if len(vs) > 1 else list(vs)) for kind, vs in blocks]
+
+
 class _OverBound(Exception):
     """A candidate's projection grew past the best sotd so far."""
 
@@ -114,4 +120,4 @@ def sotd_order(matrix: Formula, params: Sequence[str], brown: Sequence[str], bou
     return best[1], ("sotd" if best[1] != list(brown) else "brown (smallest sotd)"), tried
 
 
-__all__ = ["brown_order", "projection_sotd", "sotd_order", "MAX_PERMUTED"]
+__all__ = ["block_orders", "brown_order", "projection_sotd", "sotd_order", "MAX_PERMUTED"]

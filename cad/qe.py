@@ -50,7 +50,7 @@ from .lifting import Cell, InvalidProjection, Lifter
 from .monotone import MonotoneSplit, cylinder_beyond, deadline_for_cuts, formula_beyond
 from .onesided import OneSidedBounds
 from .options import Projection, QeOptions
-from .ordering import brown_order, sotd_order
+from .ordering import block_orders, brown_order, sotd_order
 from .output import Describer, output_cells, sample_entry, unbounded
 from .poly import Poly
 from .polyhedra import Polyhedron, linear_conjunction
@@ -196,6 +196,9 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         blocks, matrix, eliminated = eliminate_linear(blocks, matrix)
         bound = [v for _, vs in blocks for v in vs]
         matrix = simplify(matrix, set(params) | free | set(bound), deadline)
+    if any(len(vs) > 1 for _, vs in blocks):
+        blocks = block_orders(matrix, blocks)
+        bound = [v for _, vs in blocks for v in vs]
     seconds_pre = round(time.monotonic() - t_pre, 6)
     heuristic: str | None = None
     candidates: dict[str, int] = {}

@@ -124,3 +124,29 @@ def test_projection_sotd_stops_early_exactly_when_the_sum_exceeds_the_bound():
             assert projection_sotd(matrix, list(order), None, above=above) is None, (order, above)
         for above in (full, full + 1, 10 * full):
             assert projection_sotd(matrix, list(order), None, above=above) == full, (order, above)
+
+
+def test_quantifier_blocks_are_ordered_by_brown_and_the_answer_stays():
+    from cad.ordering import block_orders
+    from cad.preprocess import prenex, simplify, to_nnf
+
+    # the convexity of the unit square (classic.json): written with l last, projected best with l outermost
+    body = ("(0 < x1 < 1 and 0 < y1 < 1 and 0 < x2 < 1 and 0 < y2 < 1 and 0 < l and l < 1) implies "
+            "(0 < x1 + l*(-x1 + x2) < 1 and 0 < y1 + l*(-y1 + y2) < 1)")
+    text = "forall x1, y1, x2, y2, l: " + body
+    blocks, matrix = prenex(to_nnf(parse_formula(text)))
+    ordered = block_orders(simplify(matrix, {"x1", "y1", "x2", "y2", "l"}), blocks)
+    assert [k for k, _ in ordered] == ["forall"] and sorted(ordered[0][1]) == sorted(blocks[0][1])
+    assert ordered[0][1][0] == "l"  # l occurs in the most terms: projected last
+    res = qe_module.qe(text, options={"time_budget": 600})
+    assert res.truth is True and res.stats["variable_order"] == ordered[0][1]
+    # a false variant (l may reach 2) is still false in any written order
+    bad = body.replace("l < 1)", "l < 2)")
+    for prefix in ("forall x1, y1, x2, y2, l: ", "forall l, y2, x2, y1, x1: "):
+        assert qe_module.qe(prefix + bad, options={"time_budget": 600}).truth is False
+    # blocks of one variable and the kinds are untouched
+    two = [("exists", ["c"]), ("forall", ["b", "a"])]
+    davenport = "exists c: forall b, a: ((a = d and b = c) or (a = c and b = 1)) implies a^2 = b"
+    _, m = prenex(to_nnf(parse_formula(davenport)))
+    out = block_orders(m, two)
+    assert out[0] == ("exists", ["c"]) and out[1][0] == "forall" and sorted(out[1][1]) == ["a", "b"]
