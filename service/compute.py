@@ -128,7 +128,8 @@ class Computations:
         self._tasks: set[asyncio.Task[None]] = set()
         self._bodies: OrderedDict[bytes, str] = OrderedDict()
         self.memory = ResponseMemory(store, settings.response_memory_bytes)
-        self._count: tuple[tuple[str, int], int, float] | None = None  # (results version, results, monotonic time) of the last count
+        # (results version, results, monotonic time) of the last count
+        self._count: tuple[tuple[str, int], int, float] | None = None
         self._recount: asyncio.Task[None] | None = None
         try:
             n = store.interrupted_jobs()
