@@ -513,6 +513,23 @@ def run_one(p: dict, args: argparse.Namespace) -> dict:
         else None
     row["qp"], row["qs"] = qp, qs
     q_times = [q["seconds"] for q in (qp, qs) if q is not None and q["status"] == "ok"]
+    # flatcad may put a quantifier block in another order than the formula's (Brown's heuristic): QEPCAD B
+    # is then also run with the formula's own order, and the faster of all its runs is its time
+    row["q_written"] = None
+    try:
+        differs = qepcad_input(p["name"], q_formula, order[:nfree], order)[0] != \
+            qepcad_input(p["name"], q_formula, order[:nfree])[0]
+    except ValueError:
+        differs = False
+    if differs:
+        wp = run_qepcad(p["name"], q_formula, order[:nfree], args.timeout)
+        ws = run_qepcad(p["name"], q_formula, order[:nfree], args.timeout, QEPCAD_SMALL) \
+            if wp["status"] == "ok" else None
+        w_times = [q["seconds"] for q in (wp, ws) if q is not None and q["status"] == "ok"]
+        row["q_written"] = min(w_times) if w_times else wp["status"]
+        if qp["status"] != "ok" and wp["status"] == "ok":
+            row["qp"], row["qs"], qp = wp, ws, wp  # the written order is the one that answers
+        q_times += w_times
     row["q_best"] = min(q_times) if q_times else None
     row["agree"], row["agrees"] = "n/a", None
     if res is not None and qp["status"] == "ok":
@@ -547,6 +564,8 @@ def row_cells(r: dict) -> list[str]:
     if qs is not None:
         small = fmt_s(qs["seconds"]) if qs["status"] == "ok" else qs["status"]
     ratio = "-" if r["ratio"] is None else f"{r['ratio']:.3g}"
+    if isinstance(r.get("q_written"), float) and r["q_best"] == r["q_written"] and ratio != "-":
+        ratio += "‡"
     return [r["set"], r["name"], f"{r['nfree']}/{nbound}", fc_status, fmt_s(fc.get("seconds")),
             fmt_s(fc.get("process_seconds")), cells, method, q_status, fmt_s(qp.get("seconds")), small, ratio,
             r["agree"]]
@@ -635,8 +654,10 @@ def main(argv: list[str] | None = None) -> int:
         "`method`: `res.stats['method']` (`polyhedral` is the exact polyhedral route), `cad` when unset. "
         f"QEPCAD B: `qepcad {QEPCAD_CELLS}`, `finish` at the first prompt (wall time of the process, start-up "
         f"included), and the problems it solves again with `{QEPCAD_SMALL}`; it gets the same formula, with "
-        "integer coefficients, and the variable order flatcad used. `flatcad / best QEPCAD`: flatcad's engine "
-        "time over the faster QEPCAD time (below 1: flatcad faster). Agreement: flatcad's exact membership "
+        "integer coefficients, and the variable order flatcad used; where flatcad put a quantifier block in "
+        "another order than the formula's, QEPCAD B also runs with the formula's own order (both cell spaces), "
+        "and ‡ marks a ratio whose best QEPCAD time came from that order. `flatcad / best QEPCAD`: flatcad's "
+        "engine time over the fastest QEPCAD time (below 1: flatcad faster). Agreement: flatcad's exact membership "
         f"against QEPCAD's solution formula evaluated exactly, at {args.points} rational points of each box "
         "(corners, zeros, small-denominator and random rationals; planner requests: a box around flatcad's "
         "cells) and at the rational sample points of flatcad's cells, or the truth value of a sentence."

@@ -389,8 +389,9 @@ def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[
     for p in extra:  # derivatives from an earlier round: projection factors, not atoms
         for g, _ in to_flint(p, ctx).factor()[1]:
             if not g.is_constant():
-                pset.add(canonical(g), "derivative")
-                added.add(str(canonical(g)))
+                c = canonical(g)
+                pset.add(c, "derivative")
+                added.add(str(c))  # a derivative's roots end no interval: it has no side
     constraint = None
     pair_filter: Callable[[int, Any, Any], bool] | None = None
     discriminant_filter = None

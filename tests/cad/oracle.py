@@ -171,6 +171,26 @@ def random_points(box: Mapping[str, tuple[Fraction, Fraction]], n: int, seed: in
     return pts[: max(n, len(extra))]
 
 
+def grid_points(names: Sequence[str], n: int, seed: int) -> list[dict[str, Fraction]]:
+    """``n`` points with coordinates k/d (|k| <= 9, d <= 4): the all-0, all-1 and all--1 points first."""
+    rng = random.Random(seed)
+    pts = [{v: Fraction(c) for v in names} for c in (0, 1, -1)]
+    while len(pts) < n:
+        pts.append({v: Fraction(rng.randint(-9, 9), rng.choice([1, 1, 2, 3, 4])) for v in names})
+    return pts
+
+
+def assert_same_set(f: Formula, results: Sequence[object], pts: Sequence[Mapping[str, Fraction]]) -> None:
+    """Every result (a cad.qe.QeResult) says the same at every point, and what z3 says where it decides."""
+    memberships = [r.contains(pts) for r in results]  # type: ignore[attr-defined]
+    for i, pt in enumerate(pts):
+        said = {m[i] for m in memberships}
+        assert len(said) == 1, (pt, [m[i] for m in memberships])
+        want = decide(f, pt)
+        if want is not None:
+            assert said == {want}, (pt, said, want)
+
+
 def _rational(c: Fraction) -> z3.ArithRef:
     c = Fraction(c)
     return z3.RealVal(f"{c.numerator}/{c.denominator}") if c.denominator != 1 else z3.RealVal(str(c.numerator))

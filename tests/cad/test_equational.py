@@ -8,7 +8,6 @@ the reduced projection, with the full one (``equational_constraints: False``) an
 
 from __future__ import annotations
 
-import random
 import sys
 from fractions import Fraction
 from pathlib import Path
@@ -19,21 +18,13 @@ from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from oracle import decide  # noqa: E402
+from oracle import assert_same_set, grid_points  # noqa: E402
 
 from cad.errors import BudgetExceededError  # noqa: E402
 from cad.formula import parse_formula  # noqa: E402
 from cad.qe import qe  # noqa: E402
 
 F = Fraction
-
-
-def _points(names: list[str], n: int, seed: int) -> list[dict[str, Fraction]]:
-    rng = random.Random(seed)
-    pts = [{v: F(0) for v in names}, {v: F(1) for v in names}, {v: F(-1) for v in names}]
-    while len(pts) < n:
-        pts.append({v: F(rng.randint(-9, 9), rng.choice([1, 1, 2, 3, 4])) for v in names})
-    return pts
 
 
 # A fixed problem must be solved, so its budget is only a hang guard (each takes seconds); the random
@@ -48,14 +39,7 @@ def _check(text: str, free: list[str], seed: int, n: int = 60, budget: float = H
     with_ec = qe(text, variables=free, options={"time_budget": budget})
     without = qe(text, variables=free, options={"time_budget": budget, "equational_constraints": False})
     assert "equational_constraint" not in without.stats
-    f = parse_formula(text)
-    pts = _points(free, n, seed)
-    a, b = with_ec.contains(pts), without.contains(pts)
-    for pt, x, y in zip(pts, a, b, strict=True):
-        assert x == y, (text, pt, x, y)
-        want = decide(f, pt)
-        if want is not None:
-            assert x == want, (text, pt, x, want)
+    assert_same_set(parse_formula(text), [with_ec, without], grid_points(free, n, seed))
     return with_ec.stats
 
 

@@ -7,7 +7,6 @@ CAD involved), and the engine's sets with z3 as well.
 
 from __future__ import annotations
 
-import random
 import sys
 from fractions import Fraction
 from pathlib import Path
@@ -18,7 +17,7 @@ from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from oracle import decide  # noqa: E402
+from oracle import assert_same_set, decide, grid_points  # noqa: E402
 
 from cad.errors import BudgetExceededError  # noqa: E402
 from cad.formula import And, Rel, evaluate_at, parse_formula, parse_polynomial, to_text  # noqa: E402
@@ -34,20 +33,12 @@ def _eliminate(text: str):
     return eliminate_linear(blocks, matrix)
 
 
-def _points(names: list[str], n: int, seed: int) -> list[dict[str, Fraction]]:
-    rng = random.Random(seed)
-    pts = [{v: F(0) for v in names}, {v: F(1) for v in names}, {v: F(-1) for v in names}]
-    while len(pts) < n:
-        pts.append({v: F(rng.randint(-9, 9), rng.choice([1, 1, 2, 3, 4])) for v in names})
-    return pts
-
-
 def _agrees_with_z3(text: str, free: list[str], seed: int, n: int = 40) -> None:
     """The eliminated sentence, evaluated exactly, against z3 on the quantified one."""
     blocks, matrix, gone = _eliminate(text)
     assert gone, text
     f = parse_formula(text)
-    for pt in _points(free, n, seed):
+    for pt in grid_points(free, n, seed):
         want = decide(f, pt)
         if want is None:
             continue
@@ -121,11 +112,8 @@ def test_the_engine_reports_what_it_eliminated_and_agrees_with_z3():
     res = qe(text, variables=["x", "y"], options={"time_budget": 600})
     assert res.stats["eliminated_by_equations"] == ["x2"]
     assert "x2" not in res.stats["variable_order"]
-    f = parse_formula(text)
-    pts = _points(["x", "y"], 30, 4) + [{"x": F(0), "y": F(3)}, {"x": F(-1), "y": F(5)}]
-    for pt, inside in zip(pts, res.contains(pts), strict=True):
-        want = decide(f, pt)
-        assert want in (None, inside), (pt, inside, want)
+    pts = grid_points(["x", "y"], 30, 4) + [{"x": F(0), "y": F(3)}, {"x": F(-1), "y": F(5)}]
+    assert_same_set(parse_formula(text), [res], pts)
 
 
 _coefficient = st.sampled_from(["1", "-2", "1/3", "y^2 + 1", "-(z^2 + 2)", "y^2*z^2 + 3", "-1 - y^4"])
@@ -148,10 +136,7 @@ def test_random_eliminations_agree_with_z3(a, b, rels, universal, seed):
         res = qe(text, variables=["y", "z"], options={"time_budget": 5.0})
     except BudgetExceededError:
         reject()
-    pts = _points(["y", "z"], 10, seed)
-    f = parse_formula(text)
-    for pt, inside in zip(pts, res.contains(pts), strict=True):
-        assert decide(f, pt) in (None, inside), (text, pt, inside)
+    assert_same_set(parse_formula(text), [res], grid_points(["y", "z"], 10, seed))
 
 
 @pytest.mark.parametrize("a, used", [("3", True), ("-1/2", True), ("y^2 + 1", True), ("-y^2*z^4 - 2", True),

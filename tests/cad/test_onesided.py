@@ -7,7 +7,6 @@ rule, with every pair projected (the rule switched off) and with z3.
 
 from __future__ import annotations
 
-import random
 import sys
 from fractions import Fraction
 from pathlib import Path
@@ -18,7 +17,7 @@ from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from oracle import decide  # noqa: E402
+from oracle import assert_same_set, grid_points  # noqa: E402
 
 from cad.errors import BudgetExceededError  # noqa: E402
 from cad.flintbridge import canonical, make_context, to_flint  # noqa: E402
@@ -90,27 +89,12 @@ def test_excluded_factors_and_other_levels_keep_every_pair():
     assert OneSidedBounds.of(matrix, ctx, None, {str(canonical(zx))}).keeps(3, zx, zy)
 
 
-def _points(names: list[str], n: int, seed: int) -> list[dict[str, Fraction]]:
-    rng = random.Random(seed)
-    pts = [{v: F(0) for v in names}, {v: F(1) for v in names}, {v: F(-1) for v in names}]
-    while len(pts) < n:
-        pts.append({v: F(rng.randint(-9, 9), rng.choice([1, 1, 2, 3, 4])) for v in names})
-    return pts
-
-
 def _check(text: str, free: list[str], seed: int, monkeypatch, n: int = 60, budget: float = HANG_GUARD) -> dict:
     pruned = qe(text, variables=free, options={"time_budget": budget})
     with monkeypatch.context() as m:
         m.setattr(OneSidedBounds, "keeps", lambda self, level, f, g: True)
         full = qe(text, variables=free, options={"time_budget": budget})
-    f = parse_formula(text)
-    pts = _points(free, n, seed)
-    a, b = pruned.contains(pts), full.contains(pts)
-    for pt, x, y in zip(pts, a, b, strict=True):
-        assert x == y, (text, pt, x, y)
-        want = decide(f, pt)
-        if want is not None:
-            assert x == want, (text, pt, x, want)
+    assert_same_set(parse_formula(text), [pruned, full], grid_points(free, n, seed))
     return {"pruned": pruned.stats, "full": full.stats}
 
 
