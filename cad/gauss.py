@@ -34,9 +34,7 @@ def eliminate_linear(blocks: Blocks, matrix: Formula) -> tuple[Blocks, Formula, 
         found = _pivot(matrix, vs, kind)
         if found is None:
             break
-        v, pivot = found
-        a, b = pivot.poly.coefficients(v)[1], pivot.poly.coefficients(v).get(0, Poly.const(0))
-        sign = _constant_sign(a)
+        v, pivot, a, b, sign = found
         rest = [c for c in _parts(matrix, kind) if c is not pivot]
         joined = conj(rest) if kind == "exists" else disj(rest)
         matrix = map_relations(joined, lambda r: _substituted(r, v, a, b, sign))
@@ -53,20 +51,22 @@ def _parts(matrix: Formula, kind: str) -> list[Formula]:
     return list(matrix.args) if isinstance(matrix, join) else [matrix]
 
 
-def _pivot(matrix: Formula, names: list[str], kind: str) -> tuple[str, Rel] | None:
-    """A variable of ``names`` and the relation that eliminates it: the one with the fewest terms."""
+def _pivot(matrix: Formula, names: list[str], kind: str) -> tuple[str, Rel, Poly, Poly, int] | None:
+    """A variable v of ``names`` and the relation a*v + b ~ 0 that eliminates it (the one with the
+    fewest terms), with a, b and the sign of a."""
     op = "=" if kind == "exists" else "!="
-    best: tuple[int, str, Rel] | None = None
+    best: tuple[int, tuple[str, Rel, Poly, Poly, int]] | None = None
     for r in _parts(matrix, kind):
         if not isinstance(r, Rel) or r.op != op:
             continue
         for v in names:
             if r.poly.degree(v) != 1:
                 continue
-            a = r.poly.coefficients(v)[1]
-            if _constant_sign(a) and (best is None or len(r.poly.terms) < best[0]):
-                best = (len(r.poly.terms), v, r)
-    return None if best is None else (best[1], best[2])
+            co = r.poly.coefficients(v)
+            sign = _constant_sign(co[1])
+            if sign and (best is None or len(r.poly.terms) < best[0]):
+                best = (len(r.poly.terms), (v, r, co[1], co.get(0, Poly.const(0)), sign))
+    return None if best is None else best[1]
 
 
 def _constant_sign(a: Poly) -> int:

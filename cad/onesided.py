@@ -28,16 +28,13 @@ Only the last level is pruned: below it the fibres are no longer cut out by the 
 
 from __future__ import annotations
 
-from fractions import Fraction
 from typing import Collection, Mapping
 
 from flint import fmpq_mpoly, fmpq_mpoly_ctx
 
-from .flintbridge import coefficients_in, degree_in, from_flint, main_level, signed_factorization, to_flint
+from .flintbridge import coefficients_in, degree_in, main_level, signed_factorization, to_flint
 from .formula import And, Formula, Rel, atoms
-from .preprocess import holds_on_box
-
-Box = Mapping[str, tuple[Fraction, Fraction]]
+from .projection import BoxPruner
 
 
 class OneSidedBounds:
@@ -49,7 +46,7 @@ class OneSidedBounds:
         self.sides = dict(sides)
 
     @staticmethod
-    def of(matrix: Formula, ctx: fmpq_mpoly_ctx, box: Box | None, exclude: Collection[str] = ()
+    def of(matrix: Formula, ctx: fmpq_mpoly_ctx, box: BoxPruner | None, exclude: Collection[str] = ()
            ) -> OneSidedBounds:
         """The one-sided factors of the last generator of ``ctx`` among the conjuncts of ``matrix``
         (whose innermost block must be existential); factors in ``exclude`` (added to the projection
@@ -73,7 +70,7 @@ class OneSidedBounds:
             key = str(g)
             if main_level(g) != n or e % 2 == 0 or degree_in(g, top) != 1 or seen.get(key) != 1 or key in exclude:
                 continue
-            lc = _sign_on_box(coefficients_in(g, top)[1], box)
+            lc = _sign(coefficients_in(g, top)[1], box)
             if lc == 0:
                 continue
             above = sign * lc * (1 if r.op in (">", ">=") else -1)  # the sign of the atom above the root
@@ -91,20 +88,12 @@ class OneSidedBounds:
         return len(self.sides)
 
 
-def _sign_on_box(c: fmpq_mpoly, box: Box | None) -> int:
+def _sign(c: fmpq_mpoly, box: BoxPruner | None) -> int:
     """+1 or -1 when c has that sign on the whole closed box (or is that constant), else 0."""
     if c.is_constant():
-        d = c.to_dict()
-        v = next(iter(d.values())) if d else 0
+        v = next(iter(c.to_dict().values()), 0)
         return (v > 0) - (v < 0)
-    if box is None:
-        return 0
-    p = from_flint(c)
-    if holds_on_box(Rel(p, ">"), box):
-        return 1
-    if holds_on_box(Rel(p, "<"), box):
-        return -1
-    return 0
+    return box.sign(c) if box is not None else 0
 
 
 __all__ = ["OneSidedBounds"]

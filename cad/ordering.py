@@ -66,7 +66,7 @@ def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | Non
     ctx = make_context(list(order))
     pset, _ = ProjectionSet.of_atoms(matrix, ctx, len(order))
     box = BoxPruner.of(matrix, {})
-    pairs = OneSidedBounds.of(matrix, ctx, box.box if box is not None else None).keeps \
+    pairs = OneSidedBounds.of(matrix, ctx, box).keeps \
         if innermost == "exists" else None
 
     def check() -> None:

@@ -146,7 +146,7 @@ class BoxPruner:
         self.box = box
         self.dropped = 0
         # the same coefficients and factors are tested by both projections and by the lifting
-        self._may_vanish: dict[str, bool] = {}
+        self._signs: dict[str, int] = {}
 
     @staticmethod
     def of(matrix: Formula, stats: dict) -> BoxPruner | None:
@@ -169,16 +169,21 @@ class BoxPruner:
 
     def may_vanish(self, poly: fmpq_mpoly) -> bool:
         """False when ``poly`` provably has no zero on the closed box."""
+        return self.sign(poly) == 0
+
+    def sign(self, poly: fmpq_mpoly) -> int:
+        """+1 or -1 when ``poly`` provably has that sign on the whole closed box, else 0."""
         from .preprocess import holds_on_box
 
         key = str(poly)
-        hit = self._may_vanish.get(key)
-        if hit is None:
+        s = self._signs.get(key)
+        if s is None:
             p = from_flint(poly)
-            hit = any(v not in self.box for v in p.variables()) or self._changes_sign(poly) or \
-                not (holds_on_box(Rel(p, ">"), self.box) or holds_on_box(Rel(p, "<"), self.box))
-            self._may_vanish[key] = hit
-        return hit
+            s = 0
+            if not (any(v not in self.box for v in p.variables()) or self._changes_sign(poly)):
+                s = 1 if holds_on_box(Rel(p, ">"), self.box) else -1 if holds_on_box(Rel(p, "<"), self.box) else 0
+            self._signs[key] = s
+        return s
 
     def _changes_sign(self, poly: fmpq_mpoly) -> bool:
         """Whether poly is zero or takes both signs at the box's corners and centre: then it vanishes

@@ -396,7 +396,7 @@ def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[
     pair_filter: Callable[[int, Any, Any], bool] | None = None
     discriminant_filter = None
     if len(order) > nfree and quant_kinds[-1] == "exists":
-        one_sided = OneSidedBounds.of(matrix, ctx, needless.box if needless is not None else None, added)
+        one_sided = OneSidedBounds.of(matrix, ctx, needless, added)
         if len(one_sided):
             stats["one_sided_bounds"] = len(one_sided)
             pair_filter = one_sided.keeps

@@ -36,7 +36,7 @@ def _sides(text: str, order: list[str], exclude: set[str] = frozenset()) -> dict
     """The sides of the last variable's one-sided factors, keyed by the factor's text."""
     _, matrix = prenex(to_nnf(parse_formula(text)))
     box = BoxPruner.of(matrix, {})
-    return OneSidedBounds.of(matrix, make_context(order), box.box if box is not None else None, exclude).sides
+    return OneSidedBounds.of(matrix, make_context(order), box, exclude).sides
 
 
 def _factor(text: str, order: list[str]) -> str:
