@@ -13,7 +13,7 @@ import time
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cmp_to_key
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 from flint import fmpq, fmpq_mat, fmpq_mpoly, fmpq_mpoly_ctx, fmpq_poly, fmpz_poly
 
@@ -54,6 +54,10 @@ class RootInfo:
     value: Coordinate
     describers: list[tuple[int, int]]  # (factor id of this level, 1-based index among its real roots)
     nullified_describers: list[tuple[int, int, tuple[int, ...]]]
+    # in an extreme stack (see _extreme_plan): the root is the largest of these lower bounds' roots
+    # (factor id, its root here) over the whole cell below, or the smallest of these upper bounds'
+    max_of: tuple[tuple[int, Coordinate], ...] | None = None
+    min_of: tuple[tuple[int, Coordinate], ...] | None = None
 
 
 class Cell:
@@ -410,6 +414,9 @@ class Lifter:
         self._root_cache: dict[tuple, Coordinate] = {}
         # (level, factor ids) of an equational constraint whose reduced projection was used
         self.constraint: tuple[int, frozenset[int]] | None = None
+        # the sides ("L", "R") of the top level's one-sided bounds of a free last variable whose
+        # same-side resultants were left out: its stacks are extreme stacks (see _extreme_plan)
+        self.extremes: dict[int, str] = {}
 
     def _guard(self, k: int, nullified: dict[int, tuple[int, ...]], cell: Cell | None = None,
                degrees: list[int] | None = None) -> None:
@@ -687,6 +694,8 @@ class Lifter:
         """The stack over ``cell`` from its plan: sectors and sections in ascending order. With
         ``keep``, cells it rejects are counted but not built, and their samples never computed
         unless the plan needs them for the signs."""
+        if self.extremes and k == self.pset.n:
+            plan = _extreme_plan(plan, self.extremes)
         stack: list[Cell] = []
         infos = plan.infos
         position = 0
@@ -799,6 +808,50 @@ class Lifter:
         plan = _StackPlan(infos, sample, sector_signs, section_signs, section_root, lambda i: None,
                           eager=not by_balls)
         return self._assemble(cell, k, plan, nullified, keep, stop_at_true, stop_at_false)
+
+
+def _extreme_plan(plan: _StackPlan, sides: Mapping[int, str]) -> _StackPlan:
+    """The extreme stack of a free last variable (cad.onesided): of the roots of the one-sided
+    bounds (factor id -> side) only the largest lower one (lambda, described as the max of them all)
+    and the smallest upper one (mu, the min) stay; the cells between the remaining roots take their
+    samples and signs from the full stack's cell just above their lower end."""
+    infos = plan.infos
+
+    def on(i: int, side: str) -> bool:
+        return any(sides.get(fid) == side for fid, _ in infos[i].describers)
+
+    lows = [i for i in range(len(infos)) if on(i, "L")]
+    highs = [i for i in range(len(infos)) if on(i, "R")]
+    lam = lows[-1] if lows else None
+    mu = highs[0] if highs else None
+
+    def extreme(side: str, at: list[int]) -> tuple[tuple[int, Coordinate], ...]:
+        return tuple(sorted((fid, infos[i].value) for i in at for fid, _ in infos[i].describers
+                            if sides.get(fid) == side))
+
+    kept = [i for i, info in enumerate(infos)
+            if i == lam or i == mu or info.nullified_describers or any(fid not in sides for fid, _ in info.describers)]
+    vinfos = [RootInfo(infos[i].value, [d for d in infos[i].describers if d[0] not in sides],
+                       infos[i].nullified_describers,
+                       max_of=extreme("L", lows) if i == lam else None,
+                       min_of=extreme("R", highs) if i == mu else None) for i in kept]
+
+    def full_sector(i: int) -> int:
+        return kept[i - 1] + 1 if i else 0
+
+    def section_signs(i: int, left: list[int]) -> list[int]:
+        j = kept[i]
+        if full_sector(i) != j:  # roots left out lie below: the signs just under root j
+            left = plan.sector_signs(j, plan.sample(j) if plan.eager else None)
+        return plan.section_signs(j, left)
+
+    def section_root(i: int) -> RootInfo:
+        v = vinfos[i]
+        return RootInfo(plan.section_root(kept[i]).value, v.describers, v.nullified_describers, v.max_of, v.min_of)
+
+    return _StackPlan(vinfos, lambda i: plan.sample(full_sector(i)),
+                      lambda i, x: plan.sector_signs(full_sector(i), x), section_signs, section_root,
+                      lambda i: plan.relative(kept[i]), plan.eager)
 
 
 LARGE_FIELD = 6  # from this degree of Q(theta) on, leaf stacks avoid norms

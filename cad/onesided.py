@@ -24,6 +24,19 @@ contradiction either way. The stacks over C are built at its sample point exactl
 needs nothing else; the cells of levels below n are a complete decomposition of what is kept.
 
 Only the last level is pruned: below it the fibres are no longer cut out by the conjuncts alone.
+
+The same rule serves a *free* last variable (a quantifier-free conjunction), whose cells must then
+describe the set rather than decide a sentence. Over a cell C of level n-1 the lower roots l_i are
+no longer ordered among themselves, but their maximum lambda = max l_i is a continuous function on
+C whose order against every other root (each root of a factor without a side, and each upper root
+u_j, with its minimum mu) is invariant: lambda < r iff every l_i < r, and lambda = r iff every
+l_i <= r and some l_i = r, each of them fixed on C by a resultant that is kept. So the roots of
+the factors without a side, lambda and mu make a stack of continuous functions over C (the
+*extreme stack*, see lifting), on whose cells every conjunct has a fixed truth, provided that the
+bounds of one side are all strict or all closed: then at v = lambda(x) the lower bounds that reach
+the maximum all say the same, whichever they are. So with ``uniform`` the minority strictness of a
+side gets no side (its factor is projected with every other). A cell bounded by lambda is written
+max(l_1, ..., l_m) < v (every entry with its closedness), one bounded by mu min(u_1, ..., u_k) > v.
 """
 
 from __future__ import annotations
@@ -39,18 +52,34 @@ from .projection import BoxPruner
 
 class OneSidedBounds:
     """The sides ("L" or "R") of the one-sided bound factors of the last level; pairs of one side
-    need no resultant."""
+    need no resultant. ``closed[key]`` says whether the bound holds at its root, ``conjuncts[key]``
+    is the bound itself."""
 
-    def __init__(self, n: int, sides: Mapping[str, str]):
+    def __init__(self, n: int, sides: Mapping[str, str], closed: Mapping[str, bool] | None = None,
+                 conjuncts: Mapping[str, Rel] | None = None, holds: Mapping[str, int] | None = None):
         self.n = n
         self.sides = dict(sides)
+        self.closed = dict(closed or {})
+        self.conjuncts = dict(conjuncts or {})
+        self.holds = dict(holds or {})  # the factor's sign where its bound holds, off the root
+
+    def paired(self) -> dict[str, str]:
+        """The sides that had pairs left out: those with two bounds or more."""
+        count = {side: sum(s == side for s in self.sides.values()) for side in ("L", "R")}
+        return {k: s for k, s in self.sides.items() if count[s] >= 2}
+
+    def allowed(self, key: str) -> int:
+        """The factor's signs (bit s + 1 for the sign s) at which its bound holds."""
+        return (1 << (self.holds[key] + 1)) | (2 if self.closed[key] else 0)
 
     @staticmethod
-    def of(matrix: Formula, ctx: fmpq_mpoly_ctx, box: BoxPruner | None, exclude: Collection[str] = ()
-           ) -> OneSidedBounds:
+    def of(matrix: Formula, ctx: fmpq_mpoly_ctx, box: BoxPruner | None, exclude: Collection[str] = (),
+           uniform: bool = False) -> OneSidedBounds:
         """The one-sided factors of the last generator of ``ctx`` among the conjuncts of ``matrix``
-        (whose innermost block must be existential); factors in ``exclude`` (added to the projection
-        for another reason) have no side."""
+        (whose innermost block must be existential, or, with ``uniform``, which must be free of
+        quantifiers); factors in ``exclude`` (added to the projection for another reason) have no
+        side. With ``uniform`` the bounds of one side are all strict or all closed: those of the
+        side's smaller kind (the closed ones on a tie) get no side."""
         n = len(ctx.names())
         top = n - 1  # generator index of the last variable
         seen: dict[str, int] = {}
@@ -60,6 +89,9 @@ class OneSidedBounds:
                     seen[str(g)] = seen.get(str(g), 0) + 1
         conjuncts = list(matrix.args) if isinstance(matrix, And) else [matrix]
         sides: dict[str, str] = {}
+        closed: dict[str, bool] = {}
+        bounds: dict[str, Rel] = {}
+        holds: dict[str, int] = {}
         for r in conjuncts:
             if not isinstance(r, Rel) or r.op not in ("<", "<=", ">", ">="):
                 continue
@@ -75,7 +107,19 @@ class OneSidedBounds:
                 continue
             above = sign * lc * (1 if r.op in (">", ">=") else -1)  # the sign of the atom above the root
             sides[key] = "L" if above > 0 else "R"
-        return OneSidedBounds(n, sides)
+            closed[key] = r.op in ("<=", ">=")
+            bounds[key] = r
+            holds[key] = lc if above > 0 else -lc
+        if uniform:
+            for side in ("L", "R"):
+                mine = [k for k, s in sides.items() if s == side]
+                strict = sum(not closed[k] for k in mine)
+                keep_closed = 2 * strict < len(mine)
+                for k in mine:
+                    if closed[k] != keep_closed:
+                        del sides[k]
+        return OneSidedBounds(n, sides, {k: closed[k] for k in sides}, {k: bounds[k] for k in sides},
+                              {k: holds[k] for k in sides})
 
     def keeps(self, level: int, f: fmpq_mpoly, g: fmpq_mpoly) -> bool:
         """Whether the resultant of f and g (of ``level``) is needed."""

@@ -16,7 +16,7 @@ from typing import Any, Sequence
 
 from .errors import BudgetExceededError
 from .flintbridge import make_context
-from .formula import Formula, Rel, atoms
+from .formula import And, Formula, Rel, atoms
 from .onesided import OneSidedBounds
 from .projection import BoxPruner, ProjectionSet, project
 
@@ -61,13 +61,16 @@ def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | Non
     """The sum of total degrees of the (box-pruned) projection set in this order, under ``operator``
     (McCallum's by default: the smaller and cheaper one on most inputs, and the default's choice);
     None as soon as the levels already final exceed ``above``. ``innermost`` is the kind of the
-    last variable's quantifier (None when it is free): under ``exists`` the one-sided bounds'
-    pairs are left out, as in the decomposition."""
+    last variable's quantifier (None when it is free): under ``exists``, and for a free last
+    variable, the one-sided bounds' same-side pairs are left out, as in the decomposition."""
     ctx = make_context(list(order))
     pset, _ = ProjectionSet.of_atoms(matrix, ctx, len(order))
     box = BoxPruner.of(matrix, {})
-    pairs = OneSidedBounds.of(matrix, ctx, box).keeps \
-        if innermost == "exists" else None
+    pairs = None
+    if innermost == "exists":
+        pairs = OneSidedBounds.of(matrix, ctx, box).keeps
+    elif innermost is None and isinstance(matrix, And):  # a free last variable: extreme stacks
+        pairs = OneSidedBounds.of(matrix, ctx, box, uniform=True).keeps
 
     def check() -> None:
         if deadline is not None and time.monotonic() > deadline:

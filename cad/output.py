@@ -20,6 +20,10 @@ def unbounded(v: str) -> dict:
     return {"var": v, "lower": None, "upper": None, "lower_closed": False, "upper_closed": False}
 
 
+# (candidate descriptions, approximate value; for a max / min also each entry's)
+Bound = tuple[frozenset, Any]
+
+
 class Describer:
     """Texts of projection factors (and of the derivatives used at nullified points)."""
 
@@ -39,11 +43,29 @@ class Describer:
             self._cache[key] = str(from_flint(p))
         return self._cache[key]
 
-    def bound(self, level: int, info: RootInfo) -> tuple[frozenset, float | None]:
-        cands = {(self.text(level, fid), idx) for fid, idx in info.describers}
+    def bound(self, level: int, info: RootInfo, end: str | None = None) -> Bound:
+        """The descriptions of a root as the ``end`` ("lower", "upper", None for a section) of a
+        cell: an indexed root of a factor; else, in an extreme stack, the max (or min) of the
+        one-sided bounds' roots, a single candidate ("max" or "min", their texts)."""
+        cands: set = {(self.text(level, fid), idx) for fid, idx in info.describers}
         if not cands:
+            extreme = info.max_of if end == "lower" else info.min_of if end == "upper" else \
+                info.max_of or info.min_of
+            if extreme is not None:
+                kind = "max" if extreme is info.max_of else "min"
+                entries = sorted((self.text(level, fid), approx_float(v)) for fid, v in extreme)
+                return (frozenset({(kind, tuple(t for t, _ in entries))}),
+                        (approx_float(info.value), tuple(a for _, a in entries)))
             cands = {(self.text(level, fid, nu), idx) for fid, idx, nu in info.nullified_describers}
         return frozenset(cands), approx_float(info.value)
+
+
+def _extreme(b: Bound | None) -> str | None:
+    """"max" or "min" when the bound is an extreme of one-sided bounds (see Describer.bound)."""
+    if b is None or len(b[0]) != 1:
+        return None
+    kind = next(iter(b[0]))[0]
+    return kind if kind in ("max", "min") else None
 
 
 def _pick(cands: frozenset) -> tuple[str, int]:
@@ -54,20 +76,21 @@ class _Piece:
     """A run of consecutive true cells of one stack with the same description above them."""
 
     __slots__ = ("kind", "lower", "upper", "lower_closed", "upper_closed", "equals", "sub", "sample_cell",
-                 "first", "last", "dimension")
+                 "first", "last", "dimension", "point")
 
     def __init__(self) -> None:
         self.kind = "interval"
-        self.lower: tuple[frozenset, float | None] | None = None
-        self.upper: tuple[frozenset, float | None] | None = None
+        self.lower: Bound | None = None
+        self.upper: Bound | None = None
         self.lower_closed = False
         self.upper_closed = False
-        self.equals: tuple[frozenset, float | None] | None = None
+        self.equals: Bound | None = None
         self.sub: list[_Piece] | None = None  # None: every value of the later variables
         self.sample_cell: Cell | None = None
         self.first = 0
         self.last = 0
         self.dimension = 0
+        self.point = False  # an interval whose ends meet: lambda = mu in an extreme stack
 
 
 def _pieces(cell: Cell, nfree: int, describe: Describer, merge: bool) -> list[_Piece] | None:
@@ -87,13 +110,22 @@ def _pieces(cell: Cell, nfree: int, describe: Describer, merge: bool) -> list[_P
         p.dimension = (1 if ch.kind == "sector" else 0) + _sub_dimension(sub, nfree - k)
         if ch.kind == "section":
             assert ch.root is not None
-            b = describe.bound(k, ch.root)
-            p.kind = "equals"
-            p.equals = b
+            r = ch.root
+            if not r.describers and r.max_of is not None and r.min_of is not None:
+                # lambda = mu on the whole cell below: both ends, closed (else it would be false)
+                p.kind, p.point = "interval", True
+                p.lower, p.upper = describe.bound(k, r, "lower"), describe.bound(k, r, "upper")
+                p.lower_closed = p.upper_closed = True
+            else:
+                p.kind = "equals"
+                p.equals = describe.bound(k, r)
         else:
-            p.lower = describe.bound(k, ch.lower) if ch.lower else None
-            p.upper = describe.bound(k, ch.upper) if ch.upper else None
-        if merge and out and out[-1].last + 1 == p.first:
+            p.lower = describe.bound(k, ch.lower, "lower") if ch.lower else None
+            p.upper = describe.bound(k, ch.upper, "upper") if ch.upper else None
+        # a section at an extreme alone is no cell of its own: it joins the sector it bounds (the
+        # one above lambda, below mu: the only true ones beside it)
+        if (merge or _extreme(p.equals) or (out and _extreme(out[-1].equals))) and out and \
+                out[-1].last + 1 == p.first:
             m = _merge(out[-1], p)
             if m is not None:
                 out[-1] = m
@@ -116,10 +148,11 @@ def _same_sub(a: list[_Piece] | None, b: list[_Piece] | None) -> list[_Piece] | 
         return False
     merged: list[_Piece] = []
     for x, y in zip(a, b):
-        if x.kind != y.kind or x.lower_closed != y.lower_closed or x.upper_closed != y.upper_closed:
+        if x.kind != y.kind or x.lower_closed != y.lower_closed or x.upper_closed != y.upper_closed or \
+                x.point != y.point:
             return False
         m = _Piece()
-        m.kind = x.kind
+        m.kind, m.point = x.kind, x.point
         m.lower_closed, m.upper_closed = x.lower_closed, x.upper_closed
         m.first, m.last = x.first, x.last
         m.dimension = max(x.dimension, y.dimension)
@@ -145,6 +178,8 @@ def _merge(a: _Piece, b: _Piece) -> _Piece | None:
     sub = _same_sub(a.sub, b.sub)
     if sub is False:
         return None
+    if _extreme(a.equals) == "min" or _extreme(b.equals) == "max" or a.point or b.point:
+        return None  # mu closes cells from above, lambda from below; lambda = mu stands alone
     m = _Piece()
     m.kind = "interval"
     # lower end from a, upper end from b
@@ -163,11 +198,18 @@ def _merge(a: _Piece, b: _Piece) -> _Piece | None:
     return m
 
 
-def _bound_json(b: tuple[frozenset, float | None] | None) -> dict | None:
+def _bound_json(b: Bound | None, closed: bool = False) -> tuple[dict | None, bool | None]:
+    """A bound as JSON and the condition's closedness (None for a max / min, whose entries carry it)."""
     if b is None:
-        return None
+        return None, closed
+    kind = _extreme(b)
+    if kind is not None:
+        texts = next(iter(b[0]))[1]
+        value, approxes = b[1]
+        return {kind: [{"poly": t, "index": 1, "closed": closed, "approx": a} for t, a in zip(texts, approxes)],
+                "approx": value}, None
     poly, idx = _pick(b[0])
-    return {"poly": poly, "index": idx, "approx": b[1]}
+    return {"poly": poly, "index": idx, "approx": b[1]}, closed
 
 
 def output_cells(root: Cell, nfree: int, describe: Describer, merge: bool, names: list[str]) -> list[dict]:
@@ -185,10 +227,15 @@ def output_cells(root: Cell, nfree: int, describe: Describer, merge: bool, names
             v = names[lvl]
             c: dict[str, Any]
             if p.kind == "equals":
-                c = {"var": v, "equals": _bound_json(p.equals)}
+                if _extreme(p.equals):
+                    raise AssertionError("a section at an extreme of one-sided bounds was left alone")
+                c = {"var": v, "equals": _bound_json(p.equals)[0]}
             else:
-                c = {"var": v, "lower": _bound_json(p.lower), "upper": _bound_json(p.upper),
-                     "lower_closed": p.lower_closed, "upper_closed": p.upper_closed}
+                lower, lower_closed = _bound_json(p.lower, p.lower_closed)
+                upper, upper_closed = _bound_json(p.upper, p.upper_closed)
+                c = {"var": v, "lower": lower, "upper": upper, "lower_closed": lower_closed,
+                     "upper_closed": upper_closed}
+
             here = conds + [c]
             if p.sub is None:
                 full = here + [unbounded(w) for w in names[lvl + 1:]]
@@ -196,7 +243,7 @@ def output_cells(root: Cell, nfree: int, describe: Describer, merge: bool, names
                 coords = p.sample_cell.coords()
                 sample = [sample_entry(names[i], coords[i]) for i in range(len(coords))]
                 sample += [{"var": w, "exact": "0", "approx": 0.0} for w in names[len(coords):]]
-                dim = sum(1 for c in full if c.get("equals") is None)
+                dim = sum(1 for c in full if c.get("equals") is None) - p.point
                 out.append({"dimension": dim, "conditions": full, "sample": sample})
             else:
                 walk(p.sub, here)

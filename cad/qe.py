@@ -242,7 +242,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     t_proj = time.monotonic()
     needless = BoxPruner.of(matrix, stats) if opts.simplify else None
     operators = ["mccallum", "lazard"] if opts.projection == "auto" else [opts.projection]
-    projections: list[tuple[ProjectionSet, dict, Any]] = []
+    projections: list[tuple[ProjectionSet, dict, Any, OneSidedBounds | None]] = []
     pruned_in_box = []
     for op in operators:
         if needless is not None:
@@ -256,7 +256,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         sotd = {op: p[0].sotd() for op, p in zip(operators, projections)}
         stats["projection_sotd"] = sotd
         chosen = min(range(len(operators)), key=lambda i: sotd[operators[i]])
-    pset, atom_data, constraint = projections[chosen]
+    pset, atom_data, constraint, extremes = projections[chosen]
     operator = operators[chosen]
     stats["projection"] = operator
     if needless is not None:
@@ -276,6 +276,14 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
                     well_oriented=operator == "mccallum", box=needless)
     if constraint is not None:
         lifter.constraint = (len(order), constraint[2])
+    bound_signs: tuple[dict[int, int], list[str]] | None = None
+    if extremes is not None:
+        paired = extremes.paired()
+        top = {f.id: str(f.poly) for f in pset.levels[len(order)] if str(f.poly) in paired}
+        lifter.extremes = {fid: paired[key] for fid, key in top.items()}
+        bound_signs = ({fid: extremes.allowed(key) for fid, key in top.items()},
+                       [to_text(extremes.conjuncts[key]) for key in sorted(top.values())])
+        stats["extreme_stacks"] = len(top)
     t_lift = time.monotonic()
     root = Cell(0, None, None, "root")
     try:
@@ -315,7 +323,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         if progress:
             progress({"phase": "formula", "level": nfree, "cells": lifter.cells})
         check = budget.checker("the solution formula")
-        formula_text, status = solution_formula(root, pset, nfree, describe.text, check)
+        formula_text, status = solution_formula(root, pset, nfree, describe.text, check, bound_signs)
         if opts.full_dimensional_only and formula_text is not None:
             status = "exact on the full-dimensional cells only (full_dimensional_only)"
         stats["seconds_formula"] = round(time.monotonic() - t_f, 6)
@@ -381,9 +389,10 @@ def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str],
 def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[str], ctx: Any,
                extra: tuple[Poly, ...], operator: str, opts: QeOptions, stats: dict, budget: Budget,
                progress: Callable[[dict], None] | None, needless: BoxPruner | None
-               ) -> tuple[ProjectionSet, dict, Any]:
-    """The projection set of the matrix's factors under ``operator``, the atoms' factor ids, and
-    the equational constraint used (None when none is)."""
+               ) -> tuple[ProjectionSet, dict, Any, OneSidedBounds | None]:
+    """The projection set of the matrix's factors under ``operator``, the atoms' factor ids, the
+    equational constraint used (None when none is) and, for a free last variable, the one-sided
+    bounds whose same-side pairs were left out (None when none were: no extreme stacks)."""
     pset, atom_data = ProjectionSet.of_atoms(matrix, ctx, len(order))
     added: set[str] = set()
     for p in extra:  # derivatives from an earlier round: projection factors, not atoms
@@ -395,11 +404,18 @@ def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[
     constraint = None
     pair_filter: Callable[[int, Any, Any], bool] | None = None
     discriminant_filter = None
+    extremes = None
     if len(order) > nfree and quant_kinds[-1] == "exists":
         one_sided = OneSidedBounds.of(matrix, ctx, needless, added)
         if len(one_sided):
             stats["one_sided_bounds"] = len(one_sided)
             pair_filter = one_sided.keeps
+    elif len(order) == nfree and isinstance(matrix, And):
+        # a free last variable: its stacks become extreme stacks (cad.onesided)
+        one_sided = OneSidedBounds.of(matrix, ctx, needless, added, uniform=True)
+        if one_sided.paired():
+            stats["one_sided_bounds"] = len(one_sided)
+            pair_filter, extremes = one_sided.keeps, one_sided
     if opts.equational_constraints and len(order) > max(nfree, 1):
         constraint = _equational_constraint(matrix, order, ctx, pset, quant_kinds[-1], budget.deadline)
     if isinstance(constraint, str):
@@ -423,7 +439,7 @@ def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[
             return level != n_top or str(f) in keys
     project(pset, budget.deadline, progress, check=budget.checker("projection"), pair_filter=pair_filter,
             discriminant_filter=discriminant_filter, needless=needless, operator=operator)
-    return pset, atom_data, constraint
+    return pset, atom_data, constraint, extremes
 
 
 def _polyhedral_result(rels: list[Rel], order: list[str], nfree: int, free_order: list[str], params: list[str],

@@ -8,7 +8,7 @@ union of sign conditions; a greedy prime-implicant cover that meets no false cub
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -41,11 +41,54 @@ def _leaves(root: Cell, nfree: int) -> list[tuple[tuple[int, ...], bool]]:
 
 def solution_formula(root: Cell, pset: ProjectionSet, nfree: int,
                      text: Callable[[int, int], str],
-                     check: Callable[[], None] | None = None) -> tuple[str | None, str]:
-    """An equivalent quantifier-free formula in the free variables, or (None, reason)."""
+                     check: Callable[[], None] | None = None,
+                     bounds: tuple[Mapping[int, int], Sequence[str]] | None = None) -> tuple[str | None, str]:
+    """An equivalent quantifier-free formula in the free variables, or (None, reason).
+
+    ``bounds`` = (top-level factor id -> the signs its one-sided bound allows, as a mask; the
+    bounds' texts) for an extreme stack (see cad.onesided), whose cells fix no sign of those factors:
+    the formula is then B and Phi, with B the bounds and Phi a formula in the other factors that is
+    false on every false cell where B holds (B has one truth on each cell; outside it, B decides).
+    """
     factors = [(lvl, f.id) for lvl in range(1, nfree + 1) for f in pset.levels[lvl]]
-    m = len(factors)
     leaves = _leaves(root, nfree)
+    if bounds is not None:
+        leaves = _within(leaves, {sum(len(pset.levels[j]) for j in range(1, nfree)) + fid: mask
+                                  for fid, mask in bounds[0].items()})
+        phi, status = _cover(leaves, pset, nfree, factors, text, check)
+        if phi is None or phi == "false":
+            return phi, status
+        conj = " and ".join(bounds[1])
+        return (conj if phi == "true" else f"{conj} and ({phi})"), status
+    return _cover(leaves, pset, nfree, factors, text, check)
+
+
+def _within(leaves: list[tuple[tuple[int, ...], bool]], allowed: Mapping[int, int]
+            ) -> list[tuple[tuple[int, ...], bool]]:
+    """The leaves that meet the bounds (a position -> the allowed signs' mask), those positions
+    made free."""
+    out = []
+    where = sorted(allowed.items())
+    for cube, truth in leaves:
+        mine = [(i, mask) for i, mask in where if i < len(cube)]  # a lower level's cube has none
+        if not mine:
+            out.append((cube, truth))
+            continue
+        if not all(cube[i] & mask for i, mask in mine):
+            assert not truth, "a true cell outside the one-sided bounds"
+            continue  # a false cell outside the bounds: B excludes it
+        free = list(cube)
+        for i, _ in mine:
+            free[i] = 7
+        out.append((tuple(free), truth))
+    return out
+
+
+def _cover(leaves: list[tuple[tuple[int, ...], bool]], pset: ProjectionSet, nfree: int,
+           factors: list[tuple[int, int]], text: Callable[[int, int], str],
+           check: Callable[[], None] | None) -> tuple[str | None, str]:
+    """A disjunction of sign conditions covering the true cubes and meeting no false one."""
+    m = len(factors)
     cubes_t = list({_pad(c, m) for c, t in leaves if t})
     cubes_f = list({_pad(c, m) for c, t in leaves if not t})
     if not cubes_t:

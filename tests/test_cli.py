@@ -114,7 +114,7 @@ def test_feasible_set_points_and_check(tmp_path: Path, capsys: pytest.CaptureFix
     status, fs, _ = _run(capsys, "feasible-set", str(request))
     assert status == 0 and fs["exact"] is True
     assert fs["control_points"] == {"V": ["0", "V_1", "V_2", "1"]}
-    assert len(fs["qe"]["cells"]) == 4
+    assert len(fs["qe"]["cells"]) == 2
     result = tmp_path / "set.json"
     result.write_text(json.dumps(fs))
     status, pts, _ = _run(capsys, "points", str(result), "--count", "2", "--strategy", "center")
@@ -215,7 +215,7 @@ def test_plot_writes_figures(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     status, out, _ = _run(capsys, "plot", str(request), "-o", str(tmp_path / "set.svg"))
     assert status == 0 and out["format"] == "svg" and out["bytes"] > 5_000
     svg = (tmp_path / "set.svg").read_text()
-    assert svg.startswith("<?xml") and "4 exact cells" in svg
+    assert svg.startswith("<?xml") and "2 exact cells" in svg
     check = tmp_path / "check.json"
     check.write_text(json.dumps(ex.CHECK_REQUEST))
     status, out, _ = _run(capsys, "plot", str(check), "-o", str(tmp_path / "check.png"))

@@ -336,5 +336,36 @@ def sample_of(cell: Mapping[str, object]) -> dict[str, Value]:
     return {e["var"]: parse_value(e["exact"]) for e in cell["sample"]}  # type: ignore[index,union-attr]
 
 
-__all__ = ["Algebraic", "bound_value", "decide", "formula_to_z3", "parse_value", "poly_to_z3", "random_points",
-           "real_roots_exact", "sample_of"]
+def breakpoints(cells: Sequence[Mapping], names: Sequence[str]) -> list[float]:
+    """Where the description of the second variable changes along the first (approximately): the
+    ends of the first variable's cells, and inside a cell the values where a max (or min) bounding
+    the second variable passes from one bound to another (two entries meet, none beyond them)."""
+    v, w = names[:2]
+    x, y = sympy.symbols(f"{v} {w}")
+    out: list[float] = []
+    for cell in cells:
+        first, second = cell["conditions"][:2]
+        ends = [float(sympy.N(bound_value(first[k], v), 30)) if first.get(k) else None for k in ("lower", "upper")]
+        out += [e for e in ends if e is not None]
+        if first.get("equals"):
+            out.append(float(sympy.N(bound_value(first["equals"], v), 30)))
+        lo = -float("inf") if ends[0] is None else ends[0]
+        hi = float("inf") if ends[1] is None else ends[1]
+        for key, kind, pick in (("lower", "max", max), ("upper", "min", min)):
+            b = second.get(key)
+            if not isinstance(b, Mapping) or kind not in b:
+                continue
+            lines = [sympy.Poly(sympy.sympify(e["poly"].replace("^", "**"), {v: x, w: y}), y) for e in b[kind]]
+            roots = [-ln.all_coeffs()[1] / ln.all_coeffs()[0] for ln in lines]  # each entry is linear in w
+            for i in range(len(roots)):
+                for j in range(i + 1, len(roots)):
+                    for t in sympy.Poly(sympy.numer(sympy.together(roots[i] - roots[j])), x).real_roots():
+                        t = float(sympy.N(t, 30))
+                        values = [float(r.subs(x, t)) for r in roots]
+                        if lo < t < hi and abs(pick(values) - values[i]) < 1e-9:
+                            out.append(t)
+    return sorted(set(out))
+
+
+__all__ = ["Algebraic", "bound_value", "breakpoints", "decide", "formula_to_z3", "parse_value", "poly_to_z3",
+           "random_points", "real_roots_exact", "sample_of"]

@@ -23,7 +23,7 @@ import sympy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from oracle import Algebraic, bound_value, decide, random_points, sample_of  # noqa: E402
+from oracle import Algebraic, bound_value, breakpoints, decide, random_points, sample_of  # noqa: E402
 
 from cad.cells import cell_contains  # noqa: E402
 from cad.errors import BudgetExceededError  # noqa: E402
@@ -179,7 +179,9 @@ def test_dabbene_henrion_breakpoints():
 def test_vehicle_chapter_breakpoints():
     p = problem("vehicle_chapter_deg3_2d")
     r = solve(p["formula"], tuple(p["variables"]))
-    bps = [float(sympy.N(x, 30)) for x in _first_breakpoints(r)]
+    # the chapter's breakpoints of a1: the cells' ends, and where the lower bound of a2 passes from
+    # one bound to another inside a cell (a max of bounds, see cad.onesided)
+    bps = breakpoints(r.cells, r.free_variables)
     for want in (0.115563, 0.376808, 1.52983, 2.0):
         assert any(abs(b - want) < 5e-6 for b in bps), (want, bps)
     # nothing else but the lower end a1 > 0 of the set
@@ -192,7 +194,7 @@ def test_vehicle_chapter_breakpoints():
         cond = cell["conditions"][1]
         assert cond.get("equals") is None
         up = cond["upper"]
-        assert up is not None and int(up["index"]) == 1
+        assert up is not None and "min" not in up and int(up["index"]) == 1
         assert parse_polynomial(up["poly"]).primitive_integer()[1] == target, up
         assert not cond["upper_closed"]
     pts = random_points({v: (F(str(a)), F(str(b))) for v, (a, b) in p["box"].items()}, 200, seed=4,

@@ -21,7 +21,7 @@ from oracle import assert_same_set, grid_points  # noqa: E402
 
 from cad.errors import BudgetExceededError  # noqa: E402
 from cad.flintbridge import canonical, make_context, to_flint  # noqa: E402
-from cad.formula import parse_formula, parse_polynomial  # noqa: E402
+from cad.formula import evaluate_at, parse_formula, parse_polynomial  # noqa: E402
 from cad.onesided import OneSidedBounds  # noqa: E402
 from cad.preprocess import prenex, simplify, to_nnf  # noqa: E402
 from cad.projection import BoxPruner  # noqa: E402
@@ -134,7 +134,10 @@ def test_the_projected_vehicle_needs_fewer_factors(monkeypatch):
     _, matrix = prenex(to_nnf(parse_formula(p["formula"])))
     matrix = simplify(matrix, {"a1", "a2", "a3"})
     order = [*p["variables"], "a3"]
-    assert projection_sotd(matrix, order, None, innermost="exists") < projection_sotd(matrix, order, None)
+    assert projection_sotd(matrix, order, None, innermost="exists") < \
+        projection_sotd(matrix, order, None, innermost="forall")
+    # a free a3 (extreme stacks) leaves out the same pairs
+    assert projection_sotd(matrix, order, None) == projection_sotd(matrix, order, None, innermost="exists")
 
 
 _slope = st.sampled_from(["1", "2", "-1", "-3", "x^2 + 1", "-(y^2 + 2)", "x + 4", "1/2"])
@@ -155,3 +158,117 @@ def test_random_bounds_agree_with_the_full_projection_and_z3(bounds, with_parabo
         except BudgetExceededError:
             reject()
     event(f"one-sided bounds: {stats['pruned'].get('one_sided_bounds', 0)}")
+
+
+# ---------------------------------------------------------------------------- a free last variable
+def _free_sides(text: str, order: list[str]) -> dict[str, str]:
+    matrix = to_nnf(parse_formula(text))
+    return OneSidedBounds.of(matrix, make_context(order), BoxPruner.of(matrix, {}), uniform=True).sides
+
+
+def test_a_free_side_keeps_one_strictness():
+    order = ["x", "y", "z"]
+    # two strict lower bounds and one closed: the closed one gets no side; upper: a tie keeps strict
+    sides = _free_sides("z > x and z > y and z >= x*y and z < 3 and z <= 2 - x and -1 < x < 1", order)
+    assert sides == {_factor("z - x", order): "L", _factor("z - y", order): "L", _factor("z - 3", order): "R"}
+    # without ``uniform`` (an innermost exists) strictness does not matter
+    assert len(_sides("exists z: z > x and z > y and z >= x*y and z < 3 and z <= 2 - x and -1 < x < 1",
+                      order)) == 5
+
+
+def _qe_two_ways(text: str, free: list[str], budget: float = HANG_GUARD):
+    """The set with extreme stacks, and with every pair projected and plain stacks."""
+    with_rule = qe(text, variables=free, options={"time_budget": budget})
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(OneSidedBounds, "paired", lambda self: {})
+        m.setattr(OneSidedBounds, "keeps", lambda self, level, f, g: True)
+        plain = qe(text, variables=free, options={"time_budget": budget})
+    return with_rule, plain
+
+
+def _check_free(text: str, free: list[str], seed: int, n: int = 80, extra: tuple[dict, ...] = (),
+                budget: float = HANG_GUARD) -> dict:
+    """Both sets agree with each other and with z3 at grid points, the cells' samples and ``extra``;
+    the solution formula of the extreme stacks says the same as its cells."""
+    with_rule, plain = _qe_two_ways(text, free, budget)
+    pts = grid_points(free, n, seed) + [{v: F(x) for v, x in p.items()} for p in extra]
+    for res in (with_rule, plain):
+        for cell in res.cells:
+            sample = {e["var"]: e["exact"] for e in cell["sample"]}
+            if all("sqrt" not in s and "root" not in s.lower() and "RootOf" not in s for s in sample.values()):
+                try:
+                    pts.append({v: F(s) for v, s in sample.items()})
+                except ValueError:
+                    pass
+    assert_same_set(parse_formula(text), [with_rule, plain], pts)
+    if with_rule.formula is not None:
+        g = parse_formula(with_rule.formula)
+        assert [evaluate_at(g, p) for p in pts] == with_rule.contains(pts)
+    return {"pruned": with_rule.stats, "full": plain.stats, "cells": with_rule.cells}
+
+
+def _extremes(cells: list[dict]) -> set[str]:
+    return {k for c in cells for cond in c["conditions"] for end in ("lower", "upper")
+            if isinstance(cond.get(end), dict) for k in ("max", "min") if k in cond[end]}
+
+
+def test_a_free_polygon_is_bounded_by_the_max_and_min_of_its_bounds():
+    out = _check_free("z > x and z > 2*y - 1 and z > x*y and z < 3 - x and 2*z < y + 4 and "
+                      "-2 < x < 2 and -2 < y < 2", ["x", "y", "z"], 1)
+    assert out["pruned"]["extreme_stacks"] == 5
+    assert out["pruned"]["cells_built"] < out["full"]["cells_built"]
+    assert _extremes(out["cells"]) == {"max", "min"}  # three lower and two upper bounds
+
+
+def test_a_free_parabola_among_the_bounds():
+    # z^2 < x + 2 is no bound: its roots order themselves against lambda and mu, and end cells
+    _check_free("z^2 < x + 2 and z > y and z > x - 1 and z < 1 - y and z < 2 - x and -3 < x < 3 and -3 < y < 3",
+                ["x", "y", "z"], 2)
+
+
+def test_free_closed_bounds_that_meet():
+    # max(x, -x) = min(2 - y, y) on a curve of (x, y): there the fibre is one point, a cell of its own
+    pts = ({"x": 1, "y": 1, "z": 1}, {"x": -1, "y": 1, "z": 1}, {"x": 0, "y": 1, "z": 1},
+           {"x": F(1, 2), "y": 1, "z": F(1, 2)}, {"x": 1, "y": F(3, 2), "z": 1}, {"x": 1, "y": 1, "z": F(101, 100)})
+    out = _check_free("z >= x and z >= -x and z <= 2 - y and z <= y and z^2 <= 1 + x/2 and "
+                      "-3 <= x <= 3 and -3 <= y <= 3", ["x", "y", "z"], 3, extra=pts)
+    assert out["pruned"]["extreme_stacks"] == 4
+    assert _extremes(out["cells"]) == {"max", "min"}
+
+
+def test_a_free_bound_that_meets_a_root_of_another_factor():
+    # lambda = x meets the root z = 1 of z^2 - 1 on the line x = 1, and z = y on the diagonal
+    pts = ({"x": 1, "y": 0, "z": 1}, {"x": 1, "y": 1, "z": 1}, {"x": 0, "y": 0, "z": 0}, {"x": F(1, 2), "y": 1, "z": 1})
+    _check_free("z >= x and z >= y and z <= 3 and z <= x + y + 2 and (z^2 - 1)*(z - 2) <= 0 and "
+                "-2 <= x <= 2 and -2 <= y <= 2", ["x", "y", "z"], 4, extra=pts)
+
+
+def test_free_mixed_strictness():
+    # strict and closed lower bounds: the closed ones are projected with every factor
+    _check_free("z > x and z > y - 1 and z >= x*y and z < 2 and z <= 3 - y and -2 < x < 2 and -2 < y < 2",
+                ["x", "y", "z"], 5)
+
+
+def test_free_extreme_stacks_without_merging():
+    text = "z >= x and z >= y and z <= 1 + x*y/4 and z <= 2 and -1 <= x <= 1 and -1 <= y <= 1"
+    merged = qe(text, variables=["x", "y", "z"])
+    split = qe(text, variables=["x", "y", "z"], options={"merge": False})
+    assert merged.stats["extreme_stacks"] == 4
+    pts = grid_points(["x", "y", "z"], 150, 6)
+    assert_same_set(parse_formula(text), [merged, split], pts)
+    assert len(split.cells) >= len(merged.cells)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(_slope, _offset, st.sampled_from([">", ">=", "<", "<="])), min_size=2, max_size=5),
+       st.booleans(), st.integers(0, 10**6))
+def test_random_free_bounds_agree_with_plain_stacks_and_z3(bounds, with_parabola, seed):
+    parts = [f"({a})*z - ({b}) {op} 0" for a, b, op in bounds]
+    if with_parabola:
+        parts.append("z^2 <= x + 3")
+    text = "-4 < x < 4 and -4 < y < 4 and " + " and ".join(parts)
+    try:
+        out = _check_free(text, ["x", "y", "z"], seed, n=40, budget=RANDOM_BUDGET)
+    except BudgetExceededError:
+        reject()
+    event(f"extreme stacks: {out['pruned'].get('extreme_stacks', 0)}")

@@ -59,7 +59,7 @@ def test_vehicle_figure_svg_and_png() -> None:
     fs = api.feasible_set(ex.TRAJECTORY_REQUEST)
     fig = plot.feasible_set_figure(fs)
     svg = _svg_ok(plot.render(fig, "svg"))
-    assert "V_1" in svg and "V_2" in svg and "4 exact cells" in svg
+    assert "V_1" in svg and "V_2" in svg and "2 exact cells" in svg
     png = plot.render(fig, "png")
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
     assert plot.render(fig, "svg") == svg.encode()  # reproducible files

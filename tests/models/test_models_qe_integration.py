@@ -7,6 +7,7 @@ from fractions import Fraction
 from bezier import BezierCurve
 from cad.qe import QeOptions, qe
 from models.builder import build_problem
+from tests.cad.oracle import breakpoints
 
 
 def vehicle_deg3(keep: list[str]) -> dict:
@@ -26,15 +27,11 @@ def solve(req: dict):
 def test_vehicle_degree_3_cells_reproduce_the_chapters_breakpoints():
     res = solve(vehicle_deg3(["V_1", "V_2"]))
     assert res.free_variables == ["V_1", "V_2"]
-    breakpoints = set()
-    for cell in res.cells:
-        cond = cell["conditions"][0]
-        for key in ("lower", "upper", "equals"):
-            if cond.get(key):
-                breakpoints.add(cond[key]["approx"])
+    # the cells' ends in V_1, and where the max of V_2's lower bounds passes from one to another
+    found = breakpoints(res.cells, res.free_variables)
     expected = [0.0, 0.115563, 0.376808, 1.52983, 2.0]
-    assert len(breakpoints) == len(expected)
-    for b, e in zip(sorted(breakpoints), expected, strict=True):
+    assert len(found) == len(expected), found
+    for b, e in zip(found, expected, strict=True):
         assert abs(b - e) < 1e-5
     # the chapter's description: a2 < 4/3 throughout, -a1 < a2 on the first piece
     assert res.contains([{"V_1": "0.1", "V_2": "-0.09"}, {"V_1": "0.1", "V_2": "-0.11"},

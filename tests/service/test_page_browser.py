@@ -190,8 +190,8 @@ def test_vehicle_example_end_to_end(browser: Any, base_url: str, tmp_path: Path)
     assert "level 2" in d.find_element("id", "job-status").text  # the job's progress, as it reported it
     flags = {li.get_attribute("data-flag"): li.get_attribute("data-value")
              for li in d.find_elements("css selector", "#set-flags li")}
-    assert flags["exact"] == "true" and flags["empty"] == "false" and flags["cells"] == "4", flags
-    assert d.execute_script("return document.querySelectorAll('#set-cells li').length") == 4
+    assert flags["exact"] == "true" and flags["empty"] == "false" and flags["cells"] == "2", flags
+    assert d.execute_script("return document.querySelectorAll('#set-cells li').length") == 2
     assert "V_1" in d.execute_script("return document.querySelector('#set-formula pre').textContent")
     plot = _assert_not_blank(d.find_element("id", "set-plot").screenshot_as_png)
     assert _fraction_near(plot, SET_FILL) > 0.1  # the set's fill, not an empty frame

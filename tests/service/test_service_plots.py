@@ -32,7 +32,7 @@ def vehicle_set(client: TestClient) -> dict[str, Any]:
 
 def test_feasible_set_plot_svg_and_png(client: TestClient, vehicle_set: dict[str, Any]) -> None:
     svg = _svg(client.get(f"/v1/trajectories/feasible-set/{vehicle_set['id']}/plot"))
-    assert "V_1" in svg and "4 exact cells" in svg and "feasible (2-D cells)" in svg
+    assert "V_1" in svg and "2 exact cells" in svg and "feasible (2-D cells)" in svg
     r = client.get(f"/v1/trajectories/feasible-set/{vehicle_set['id']}/plot", params={"format": "png", "width": 400})
     assert r.status_code == 200 and r.headers["content-type"] == "image/png"
     assert r.content.startswith(PNG) and len(r.content) > 5_000

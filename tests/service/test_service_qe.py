@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fastapi.testclient import TestClient
 
+from tests.cad.oracle import breakpoints
 from tests.service.helpers import QUADRATIC, benchmark, error_of
 
 
@@ -65,10 +66,9 @@ def test_vehicle_problem(client: TestClient) -> None:
     assert r.status_code == 200, r.text
     body = r.json()
     assert body["free_variables"] == ["a1", "a2"]
-    # the chapter's breakpoints in a1 appear among the cell bounds
-    approx = {round(c["conditions"][0][k]["approx"], 4) for c in body["cells"]
-              for k in ("lower", "upper", "equals") if c["conditions"][0].get(k)}
-    assert {0.1156, 0.3768, 1.5298, 2.0} <= approx or {0.1156, 2.0} <= approx, approx
+    # the chapter's breakpoints in a1: the cells' ends, and where the max of a2's lower bounds changes
+    found = {round(b, 4) for b in breakpoints(body["cells"], body["free_variables"])}
+    assert found == {0.0, 0.1156, 0.3768, 1.5298, 2.0}, found
     pts = client.post(f"/v1/qe/{body['id']}/contains",
                       json={"points": [{"a1": 1, "a2": 1}, {"a1": 2.5, "a2": 0}, {"a1": "1/2", "a2": "1/2"}]})
     assert pts.status_code == 200, pts.text
