@@ -12,12 +12,25 @@ and dually, if a*v + b != 0 is a disjunct of an innermost ``forall v``,
 
 Each relation p ~ 0 of phi, of degree d in v, becomes a^d * p(-b/a) ~ 0, a polynomial; where
 a < 0 and d is odd the relation is reversed. "Never vanishes" is proved without a box: a is a
-nonzero constant, or a constant plus monomials of even exponents, all of one sign.
+nonzero constant, or a constant plus monomials of even exponents, all of one sign; or a's sign is
+fixed by the conjuncts C of the matrix that do not mention v (each irreducible factor of a is of
+that shape, or a conjunct g > 0, g < 0 or g != 0, the last for even powers only). Then
+
+    exists v: (C and a*v + b = 0 and phi)   <=>   C and phi[v := -b/a]
+
+(where C is false, so are both sides), and under forall a matrix C and psi, with psi the only
+conjunct that mentions v, is C and forall v: psi, so that a disjunct a*v + b != 0 of psi serves.
+
+A variable that occurs in even powers only is first halved when that gives it such an equation
+(v^2 = w, w >= 0): exists v: phi(v^2) <=> exists w: (w >= 0 and phi(w)), and forall v: (C and
+psi(v^2)) <=> forall w: (C and (w < 0 or psi(w))). On the ellipse problems of the classic set
+(x_axis_ellipse), (x - c)^2*b^2 + a^2*y^2 = a^2*b^2 then eliminates y under a > 0.
 """
 
 from __future__ import annotations
 
-from .formula import FLIPPED, And, Const, Formula, Or, Rel, conj, disj, map_relations
+from .flintbridge import from_flint, make_context, signed_factorization, to_flint
+from .formula import FLIPPED, And, Const, Formula, Or, Rel, atoms, conj, disj, free_variables, map_relations
 from .poly import Poly
 
 Blocks = list[tuple[str, list[str]]]
@@ -25,7 +38,7 @@ Blocks = list[tuple[str, list[str]]]
 
 def eliminate_linear(blocks: Blocks, matrix: Formula) -> tuple[Blocks, Formula, list[str]]:
     """(blocks, matrix) with the innermost block's variables eliminated while an equation (a
-    disequation under ``forall``) linear in one of them with a coefficient of constant sign is a
+    disequation under ``forall``) linear in one of them with a coefficient of fixed sign is a
     conjunct (a disjunct); also the eliminated variables, in order."""
     blocks = [(kind, list(vs)) for kind, vs in blocks]
     gone: list[str] = []
@@ -33,11 +46,21 @@ def eliminate_linear(blocks: Blocks, matrix: Formula) -> tuple[Blocks, Formula, 
         kind, vs = blocks[-1]
         found = _pivot(matrix, vs, kind)
         if found is None:
+            for v in vs:  # a variable of even powers only, halved, may have one
+                halved = _halved(matrix, v, kind)
+                found = _pivot(halved, [v], kind) if halved is not None else None
+                if found is not None:
+                    matrix = halved  # type: ignore[assignment]
+                    break
+        if found is None:
             break
         v, pivot, a, b, sign = found
-        rest = [c for c in _parts(matrix, kind) if c is not pivot]
-        joined = conj(rest) if kind == "exists" else disj(rest)
-        matrix = map_relations(joined, lambda r: _substituted(r, v, a, b, sign))
+        context, parts = _split(matrix, v, kind)  # type: ignore[misc]
+        rest = [c for c in parts if c is not pivot]
+        if kind == "exists":
+            matrix = map_relations(conj(rest), lambda r: _substituted(r, v, a, b, sign))
+        else:
+            matrix = conj([*context, map_relations(disj(rest), lambda r: _substituted(r, v, a, b, sign))])
         vs.remove(v)
         gone.append(v)
         if not vs:
@@ -45,10 +68,18 @@ def eliminate_linear(blocks: Blocks, matrix: Formula) -> tuple[Blocks, Formula, 
     return blocks, matrix, gone
 
 
-def _parts(matrix: Formula, kind: str) -> list[Formula]:
-    """The conjuncts (exists) or disjuncts (forall) of the matrix."""
-    join = And if kind == "exists" else Or
-    return list(matrix.args) if isinstance(matrix, join) else [matrix]
+def _split(matrix: Formula, v: str, kind: str) -> tuple[list[Formula], list[Formula]] | None:
+    """(C, parts): the conjuncts that do not mention v, and the conjuncts (exists) or the disjuncts
+    of the one conjunct that mentions v (forall; None when several do)."""
+    conjuncts: list[Formula] = list(matrix.args) if isinstance(matrix, And) else [matrix]
+    context = [c for c in conjuncts if v not in free_variables(c)]
+    if kind == "exists":
+        return context, conjuncts
+    mine = [c for c in conjuncts if v in free_variables(c)]
+    if len(mine) != 1:
+        return None
+    parts: list[Formula] = list(mine[0].args) if isinstance(mine[0], Or) else [mine[0]]
+    return context, parts
 
 
 def _pivot(matrix: Formula, names: list[str], kind: str) -> tuple[str, Rel, Poly, Poly, int] | None:
@@ -56,17 +87,66 @@ def _pivot(matrix: Formula, names: list[str], kind: str) -> tuple[str, Rel, Poly
     fewest terms), with a, b and the sign of a."""
     op = "=" if kind == "exists" else "!="
     best: tuple[int, tuple[str, Rel, Poly, Poly, int]] | None = None
-    for r in _parts(matrix, kind):
-        if not isinstance(r, Rel) or r.op != op:
+    for v in names:
+        split = _split(matrix, v, kind)
+        if split is None:
             continue
-        for v in names:
-            if r.poly.degree(v) != 1:
+        context, parts = split
+        for r in parts:
+            if not isinstance(r, Rel) or r.op != op or r.poly.degree(v) != 1:
+                continue
+            if best is not None and len(r.poly.terms) >= best[0]:
                 continue
             co = r.poly.coefficients(v)
-            sign = _constant_sign(co[1])
-            if sign and (best is None or len(r.poly.terms) < best[0]):
+            sign = _constant_sign(co[1]) or _sign_given(co[1], context)
+            if sign:
                 best = (len(r.poly.terms), (v, r, co[1], co.get(0, Poly.const(0)), sign))
     return None if best is None else best[1]
+
+
+def _halved(matrix: Formula, v: str, kind: str) -> Formula | None:
+    """The matrix in w = v^2 (named v), with w >= 0, when v occurs in even powers only."""
+    used = [r for r in atoms(matrix) if r.poly.degree(v) > 0]
+    if not used or any(k % 2 for r in used for k in r.poly.coefficients(v)):
+        return None
+    w = Poly.var(v)
+
+    def halve(r: Rel) -> Formula:
+        if r.poly.degree(v) == 0:
+            return r
+        return Rel(sum((c * w ** (k // 2) for k, c in r.poly.coefficients(v).items()), Poly.const(0)), r.op)
+
+    if kind == "exists":
+        return conj([Rel(w, ">="), map_relations(matrix, halve)])
+    conjuncts = list(matrix.args) if isinstance(matrix, And) else [matrix]
+    context = [c for c in conjuncts if v not in free_variables(c)]
+    mine = conj([c for c in conjuncts if v in free_variables(c)])
+    return conj([*context, disj([Rel(w, "<"), map_relations(mine, halve)])])
+
+
+def _sign_given(a: Poly, context: list[Formula]) -> int:
+    """+1 or -1 when the relations among ``context`` fix the sign of a wherever they all hold."""
+    rels = [r for r in context if isinstance(r, Rel) and r.op in ("<", ">", "!=")]
+    if not rels or a.is_constant():
+        return 0
+    names = sorted(a.variables() | {v for r in rels for v in r.poly.variables()})
+    ctx = make_context(names)
+    known: dict[str, int] = {}  # factor -> its sign where the context holds (0: nonzero, sign unknown)
+    for r in rels:
+        s, facs = signed_factorization(to_flint(r.poly, ctx))
+        if len(facs) != 1:
+            continue
+        g, e = facs[0]
+        known[str(g)] = 0 if (r.op == "!=" or e % 2 == 0) else (s if r.op == ">" else -s)
+    total, facs = signed_factorization(to_flint(a, ctx))
+    for g, e in facs:
+        sign = _constant_sign(from_flint(g))
+        if not sign:
+            if str(g) not in known or (known[str(g)] == 0 and e % 2):
+                return 0
+            sign = known[str(g)] or 1  # an even power of a nonzero factor is positive
+        total *= sign ** e
+    return total
 
 
 def _constant_sign(a: Poly) -> int:

@@ -143,3 +143,46 @@ def test_random_eliminations_agree_with_z3(a, b, rels, universal, seed):
                                      ("y^2 - 1", False), ("y + 1", False), ("y^2", False), ("y^2 + z^2", False)])
 def test_a_coefficient_is_used_when_its_terms_fix_its_sign(a, used):
     assert _eliminate(f"exists x: ({a})*x + 1 = 0 and x > 0")[2] == (["x"] if used else [])
+
+
+# ---------------------------------------------------------------------------- a sign fixed by the context
+@pytest.mark.parametrize("text, used", [
+    ("exists x: y > 0 and y*x - 1 = 0 and x^2 < 4*z", True),
+    ("exists x: y < 0 and y*x - 1 = 0 and x^3 < z", True),               # a < 0: odd degrees reversed
+    ("exists x: y != 0 and y^2*x - z = 0 and x > 1", True),               # an even power of y != 0
+    ("exists x: y != 0 and y*x - z = 0 and x > 1", False),                # y's sign unknown, odd power
+    ("exists x: y^2 > 1 and y*x - z = 0 and x > 1", False),               # y^2 > 1 does not fix y's sign
+    ("exists x: (y > 0 or z > 0) and y*x - z = 0 and x > 1", False),      # not a conjunct
+    ("exists x: y - x > 0 and y*x - z = 0 and x > 1", False),             # the context must not mention x
+    ("forall x: y > 0 and (y*x - z != 0 or x^2 <= 1)", True),
+    ("forall x: y > 0 and (y*x - z != 0 or x^2 <= 1) and (x > z or x < 1)", False),  # two conjuncts with x
+])
+def test_a_coefficient_whose_sign_the_other_conjuncts_fix(text: str, used: bool):
+    blocks, matrix, gone = _eliminate(text)
+    assert gone == (["x"] if used else []), (text, to_text(matrix))
+    if used:
+        _agrees_with_z3(text, ["y", "z"], 7, n=40)
+
+
+def test_a_variable_of_even_powers_is_halved_for_an_equation():
+    text = "forall x, y: a > 0 and b > 0 and (b^2*(x - c)^2 + a^2*y^2 - a^2*b^2 = 0 implies x^2 + y^2 - 1 <= 0)"
+    blocks, matrix, gone = _eliminate(text)
+    assert gone == ["y"] and blocks == [("forall", ["x"])]
+    _agrees_with_z3(text, ["a", "b", "c"], 8, n=30)
+    # exists: w = y^2 >= 0 stays as a relation of what eliminates it
+    text = "exists y: y^2 - x = 0 and y^4 < 4*z"
+    blocks, matrix, gone = _eliminate(text)
+    assert (blocks, gone) == ([], ["y"])
+    _agrees_with_z3(text, ["x", "z"], 9)
+    # odd powers, or no equation once halved: nothing is done
+    for text in ("exists y: y^2 - x = 0 and y^3 < z", "exists y: y^4 - x*y^2 + 1 < 0"):
+        assert _eliminate(text)[2] == [], text
+
+
+def test_the_ellipse_inside_the_disc_with_and_without_elimination():
+    text = "forall x, y: a > 0 and b > 0 and (b^2*(x - c)^2 + a^2*y^2 - a^2*b^2 = 0 implies x^2 + y^2 - 1 <= 0)"
+    res = qe(text, variables=["a", "b", "c"], options={"time_budget": 600})
+    assert res.stats["eliminated_by_equations"] == ["y"]
+    plain = qe(text, variables=["a", "b", "c"], options={"time_budget": 600, "simplify": False})
+    pts = grid_points(["a", "b", "c"], 60, 10) + [{"a": F(1, 2), "b": F(1, 2), "c": F(k, 4)} for k in range(-3, 4)]
+    assert_same_set(parse_formula(text), [res, plain], pts)
