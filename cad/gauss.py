@@ -55,7 +55,9 @@ def eliminate_linear(blocks: Blocks, matrix: Formula) -> tuple[Blocks, Formula, 
         if found is None:
             break
         v, pivot, a, b, sign = found
-        context, parts = _split(matrix, v, kind)  # type: ignore[misc]
+        split = _split(matrix, v, kind)
+        assert split is not None  # _pivot found the pivot among these parts
+        context, parts = split
         rest = [c for c in parts if c is not pivot]
         if kind == "exists":
             matrix = map_relations(conj(rest), lambda r: _substituted(r, v, a, b, sign))
@@ -71,15 +73,20 @@ def eliminate_linear(blocks: Blocks, matrix: Formula) -> tuple[Blocks, Formula, 
 def _split(matrix: Formula, v: str, kind: str) -> tuple[list[Formula], list[Formula]] | None:
     """(C, parts): the conjuncts that do not mention v, and the conjuncts (exists) or the disjuncts
     of the one conjunct that mentions v (forall; None when several do)."""
-    conjuncts: list[Formula] = list(matrix.args) if isinstance(matrix, And) else [matrix]
-    context = [c for c in conjuncts if v not in free_variables(c)]
+    context, mine = _conjuncts_in(matrix, v)
     if kind == "exists":
-        return context, conjuncts
-    mine = [c for c in conjuncts if v in free_variables(c)]
+        return context, list(matrix.args) if isinstance(matrix, And) else [matrix]
     if len(mine) != 1:
         return None
     parts: list[Formula] = list(mine[0].args) if isinstance(mine[0], Or) else [mine[0]]
     return context, parts
+
+
+def _conjuncts_in(matrix: Formula, v: str) -> tuple[list[Formula], list[Formula]]:
+    """The conjuncts of the matrix without v, and those with v."""
+    conjuncts: list[Formula] = list(matrix.args) if isinstance(matrix, And) else [matrix]
+    return ([c for c in conjuncts if v not in free_variables(c)],
+            [c for c in conjuncts if v in free_variables(c)])
 
 
 def _pivot(matrix: Formula, names: list[str], kind: str) -> tuple[str, Rel, Poly, Poly, int] | None:
@@ -118,10 +125,8 @@ def _halved(matrix: Formula, v: str, kind: str) -> Formula | None:
 
     if kind == "exists":
         return conj([Rel(w, ">="), map_relations(matrix, halve)])
-    conjuncts = list(matrix.args) if isinstance(matrix, And) else [matrix]
-    context = [c for c in conjuncts if v not in free_variables(c)]
-    mine = conj([c for c in conjuncts if v in free_variables(c)])
-    return conj([*context, disj([Rel(w, "<"), map_relations(mine, halve)])])
+    context, mine = _conjuncts_in(matrix, v)
+    return conj([*context, disj([Rel(w, "<"), map_relations(conj(mine), halve)])])
 
 
 def _sign_given(a: Poly, context: list[Formula]) -> int:
@@ -137,7 +142,9 @@ def _sign_given(a: Poly, context: list[Formula]) -> int:
         if len(facs) != 1:
             continue
         g, e = facs[0]
-        known[str(g)] = 0 if (r.op == "!=" or e % 2 == 0) else (s if r.op == ">" else -s)
+        sign = 0 if (r.op == "!=" or e % 2 == 0) else (s if r.op == ">" else -s)
+        if sign or str(g) not in known:  # a sign says more than "nonzero": keep it
+            known[str(g)] = sign
     total, facs = signed_factorization(to_flint(a, ctx))
     for g, e in facs:
         sign = _constant_sign(from_flint(g))

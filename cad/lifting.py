@@ -831,7 +831,9 @@ def _extreme_plan(plan: _StackPlan, sides: Mapping[int, str]) -> _StackPlan:
 
     kept = [i for i, info in enumerate(infos)
             if i == lam or i == mu or info.nullified_describers or any(fid not in sides for fid, _ in info.describers)]
-    vinfos = [RootInfo(infos[i].value, [d for d in infos[i].describers if d[0] not in sides],
+    # a bound's own root describes lambda only where lambda = mu: then some l_i = u_j there, a
+    # coincidence the kept resultant of l_i and u_j makes hold on the whole cell below
+    vinfos = [RootInfo(infos[i].value, [d for d in infos[i].describers if d[0] not in sides or lam == mu == i],
                        infos[i].nullified_describers,
                        max_of=extreme("L", lows) if i == lam else None,
                        min_of=extreme("R", highs) if i == mu else None) for i in kept]

@@ -76,7 +76,7 @@ class _Piece:
     """A run of consecutive true cells of one stack with the same description above them."""
 
     __slots__ = ("kind", "lower", "upper", "lower_closed", "upper_closed", "equals", "sub", "sample_cell",
-                 "first", "last", "dimension", "point")
+                 "first", "last", "dimension")
 
     def __init__(self) -> None:
         self.kind = "interval"
@@ -90,7 +90,6 @@ class _Piece:
         self.first = 0
         self.last = 0
         self.dimension = 0
-        self.point = False  # an interval whose ends meet: lambda = mu in an extreme stack
 
 
 def _pieces(cell: Cell, nfree: int, describe: Describer, merge: bool) -> list[_Piece] | None:
@@ -110,15 +109,8 @@ def _pieces(cell: Cell, nfree: int, describe: Describer, merge: bool) -> list[_P
         p.dimension = (1 if ch.kind == "sector" else 0) + _sub_dimension(sub, nfree - k)
         if ch.kind == "section":
             assert ch.root is not None
-            r = ch.root
-            if not r.describers and r.max_of is not None and r.min_of is not None:
-                # lambda = mu on the whole cell below: both ends, closed (else it would be false)
-                p.kind, p.point = "interval", True
-                p.lower, p.upper = describe.bound(k, r, "lower"), describe.bound(k, r, "upper")
-                p.lower_closed = p.upper_closed = True
-            else:
-                p.kind = "equals"
-                p.equals = describe.bound(k, r)
+            p.kind = "equals"
+            p.equals = describe.bound(k, ch.root)
         else:
             p.lower = describe.bound(k, ch.lower, "lower") if ch.lower else None
             p.upper = describe.bound(k, ch.upper, "upper") if ch.upper else None
@@ -148,11 +140,10 @@ def _same_sub(a: list[_Piece] | None, b: list[_Piece] | None) -> list[_Piece] | 
         return False
     merged: list[_Piece] = []
     for x, y in zip(a, b):
-        if x.kind != y.kind or x.lower_closed != y.lower_closed or x.upper_closed != y.upper_closed or \
-                x.point != y.point:
+        if x.kind != y.kind or x.lower_closed != y.lower_closed or x.upper_closed != y.upper_closed:
             return False
         m = _Piece()
-        m.kind, m.point = x.kind, x.point
+        m.kind = x.kind
         m.lower_closed, m.upper_closed = x.lower_closed, x.upper_closed
         m.first, m.last = x.first, x.last
         m.dimension = max(x.dimension, y.dimension)
@@ -178,8 +169,8 @@ def _merge(a: _Piece, b: _Piece) -> _Piece | None:
     sub = _same_sub(a.sub, b.sub)
     if sub is False:
         return None
-    if _extreme(a.equals) == "min" or _extreme(b.equals) == "max" or a.point or b.point:
-        return None  # mu closes cells from above, lambda from below; lambda = mu stands alone
+    # below lambda and above mu every cell is false: no true cell meets them on that side
+    assert _extreme(a.equals) != "min" and _extreme(b.equals) != "max", "a cell beyond an extreme"
     m = _Piece()
     m.kind = "interval"
     # lower end from a, upper end from b
@@ -227,8 +218,9 @@ def output_cells(root: Cell, nfree: int, describe: Describer, merge: bool, names
             v = names[lvl]
             c: dict[str, Any]
             if p.kind == "equals":
-                if _extreme(p.equals):
-                    raise AssertionError("a section at an extreme of one-sided bounds was left alone")
+                # lambda's section alone (no other factor's root there) has the truth of the
+                # sector above it, so it was merged into that sector
+                assert not _extreme(p.equals), "a section at an extreme of one-sided bounds was left alone"
                 c = {"var": v, "equals": _bound_json(p.equals)[0]}
             else:
                 lower, lower_closed = _bound_json(p.lower, p.lower_closed)
@@ -243,7 +235,7 @@ def output_cells(root: Cell, nfree: int, describe: Describer, merge: bool, names
                 coords = p.sample_cell.coords()
                 sample = [sample_entry(names[i], coords[i]) for i in range(len(coords))]
                 sample += [{"var": w, "exact": "0", "approx": 0.0} for w in names[len(coords):]]
-                dim = sum(1 for c in full if c.get("equals") is None) - p.point
+                dim = sum(1 for c in full if c.get("equals") is None)
                 out.append({"dimension": dim, "conditions": full, "sample": sample})
             else:
                 walk(p.sub, here)

@@ -186,3 +186,11 @@ def test_the_ellipse_inside_the_disc_with_and_without_elimination():
     plain = qe(text, variables=["a", "b", "c"], options={"time_budget": 600, "simplify": False})
     pts = grid_points(["a", "b", "c"], 60, 10) + [{"a": F(1, 2), "b": F(1, 2), "c": F(k, 4)} for k in range(-3, 4)]
     assert_same_set(parse_formula(text), [res, plain], pts)
+
+
+def test_a_sign_is_not_forgotten_for_a_weaker_fact():
+    # regression: "y != 0" after "y > 0" overwrote the sign, and y*x - 1 = 0 was not used
+    for text in ("exists x: y > 0 and y != 0 and y*x - 1 = 0 and x < z",
+                 "exists x: y != 0 and y > 0 and y*x - 1 = 0 and x < z"):
+        assert _eliminate(text)[2] == ["x"], text
+        _agrees_with_z3(text, ["y", "z"], 12, n=30)

@@ -272,3 +272,18 @@ def test_random_free_bounds_agree_with_plain_stacks_and_z3(bounds, with_parabola
     except BudgetExceededError:
         reject()
     event(f"extreme stacks: {out['pruned'].get('extreme_stacks', 0)}")
+
+
+def test_where_lambda_meets_mu_the_cell_is_a_section_of_a_bound():
+    # regression: lambda = mu over x = 1 and x = -1 was written as an interval with equal ends, on
+    # which instantiate looked for a sample between them forever; a bound's own root describes it
+    text = "y >= x^2 and y >= -x and y <= 2 - x^2 and y <= x + 3"
+    res = qe(text, variables=["x", "y"], options={"time_budget": HANG_GUARD})
+    assert res.stats["extreme_stacks"] == 4
+    points = [c for c in res.cells if c["dimension"] == 0]
+    assert len(points) == 2 and all(c["conditions"][1].get("equals") for c in points)
+    for x in (1, -1):
+        inst = res.instantiate({"x": x})
+        assert [c["dimension"] for c in inst.cells] == [0]
+        assert inst.contains([{"y": 1}, {"y": F(101, 100)}]) == [True, False]
+    assert_same_set(parse_formula(text), [res], grid_points(["x", "y"], 200, 11))
