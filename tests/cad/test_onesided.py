@@ -142,16 +142,19 @@ def test_the_projected_vehicle_needs_fewer_factors(monkeypatch):
 
 _slope = st.sampled_from(["1", "2", "-1", "-3", "x^2 + 1", "-(y^2 + 2)", "x + 4", "1/2"])
 _offset = st.sampled_from(["x", "y", "x*y", "x - y", "x^2 - 1", "2*y + 1", "0", "-1", "y^2 - x"])
+_bounds = st.lists(st.tuples(_slope, _offset, st.sampled_from([">", ">=", "<", "<="])), min_size=2, max_size=5)
+
+
+def _bounded(bounds: list[tuple[str, str, str]], parabola: str | None) -> str:
+    """-4 < x, y < 4, the bounds (slope)*z - (offset) ~ 0, and the parabola if any."""
+    parts = [f"({a})*z - ({b}) {op} 0" for a, b, op in bounds] + ([parabola] if parabola else [])
+    return "-4 < x < 4 and -4 < y < 4 and " + " and ".join(parts)
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(st.tuples(_slope, _offset, st.sampled_from([">", ">=", "<", "<="])), min_size=2, max_size=5),
-       st.booleans(), st.integers(0, 10**6))
+@given(_bounds, st.booleans(), st.integers(0, 10**6))
 def test_random_bounds_agree_with_the_full_projection_and_z3(bounds, with_parabola, seed):
-    parts = [f"({a})*z - ({b}) {op} 0" for a, b, op in bounds]
-    if with_parabola:
-        parts.append("z^2 < x + 3")
-    text = "exists z: -4 < x < 4 and -4 < y < 4 and " + " and ".join(parts)
+    text = "exists z: " + _bounded(bounds, "z^2 < x + 3" if with_parabola else None)
     with pytest.MonkeyPatch.context() as m:
         try:
             stats = _check(text, ["x", "y"], seed, m, n=30, budget=RANDOM_BUDGET)
@@ -260,13 +263,9 @@ def test_free_extreme_stacks_without_merging():
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(st.tuples(_slope, _offset, st.sampled_from([">", ">=", "<", "<="])), min_size=2, max_size=5),
-       st.booleans(), st.integers(0, 10**6))
+@given(_bounds, st.booleans(), st.integers(0, 10**6))
 def test_random_free_bounds_agree_with_plain_stacks_and_z3(bounds, with_parabola, seed):
-    parts = [f"({a})*z - ({b}) {op} 0" for a, b, op in bounds]
-    if with_parabola:
-        parts.append("z^2 <= x + 3")
-    text = "-4 < x < 4 and -4 < y < 4 and " + " and ".join(parts)
+    text = _bounded(bounds, "z^2 <= x + 3" if with_parabola else None)
     try:
         out = _check_free(text, ["x", "y", "z"], seed, n=40, budget=RANDOM_BUDGET)
     except BudgetExceededError:
