@@ -713,8 +713,9 @@ def _identify_root(r: fmpq_poly, enclosure, *parts: RealAlgebraic) -> RealAlgebr
     cands: list[Coordinate] = []
     for h in univariate_factors(r):
         cands.extend(real_roots(h))
-    for it in range(400):
-        with working_precision(64 + 16 * it):
+    bits = 64
+    while bits <= MAX_SIGN_BITS:  # the schedule of certified_sign: candidates are distinct numbers
+        with working_precision(bits):
             ball = enclosure()
         lo, hi = ball_interval(ball)
         alive = []
@@ -726,10 +727,12 @@ def _identify_root(r: fmpq_poly, enclosure, *parts: RealAlgebraic) -> RealAlgebr
             return alive[0]
         if len(alive) == 1:
             raise CannotDecideError("primitive element is rational")
+        step = max(16, bits // 4)
         for p in parts:
-            p.refine(8)
+            p.refine(step // 2)
         for c in alive:
             if isinstance(c, RealAlgebraic):
-                c.refine(8)
+                c.refine(step // 2)
         cands = alive
-    raise CannotDecideError("could not identify the primitive element")
+        bits += step
+    raise CannotDecideError(f"could not identify the primitive element with {MAX_SIGN_BITS} bits")

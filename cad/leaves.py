@@ -20,6 +20,7 @@ from typing import Callable
 from flint import acb_poly, arb, arb_poly, fmpq_poly
 
 from .algebraic import (
+    MAX_SIGN_BITS,
     Coordinate,
     KPoly,
     NumberField,
@@ -34,6 +35,7 @@ from .algebraic import (
     real_roots,
 )
 from .approx import float_label
+from .errors import CannotDecideError
 from .flintbridge import arb_sign, ball_grid, to_fmpq, univariate_factors, working_precision
 
 
@@ -159,9 +161,15 @@ class KRoot:
 
 
 def _cauchy_bound(K: NumberField, R: KPoly) -> Fraction:
-    """A rational B with every root of R in (-B, B): 1 + max |a_i / a_n|, from certified balls."""
-    for it in range(200):
-        with working_precision(128 + 64 * it):
+    """A rational B with every root of R in (-B, B): 1 + max |a_i / a_n|, from certified balls.
+
+    The leading coefficient, reduced modulo theta's polynomial, is nonzero at theta, so balls of
+    growing precision (the schedule of cad.algebraic.certified_sign) exclude 0 in finitely many rounds.
+    """
+    R = kpoly_trim([K.reduce(c) for c in R])
+    bits = 128
+    while bits <= MAX_SIGN_BITS:
+        with working_precision(bits):
             th = K.theta.ball()
             lead = abs(eval_fmpq_poly_arb(R[-1], th))
             if lead > 0:  # the leading coefficient is non-zero; its ball must exclude 0 first
@@ -175,8 +183,10 @@ def _cauchy_bound(K: NumberField, R: KPoly) -> Fraction:
                     rm, re_ = rad.man_exp() if not rad.is_zero() else (0, 0)
                     return (Fraction(int(mm)) * Fraction(2) ** int(me)
                             + Fraction(int(rm)) * Fraction(2) ** int(re_) + 1)
-        K.theta.refine(16)
-    raise RuntimeError("no root bound could be certified")
+        step = max(64, bits // 4)
+        K.theta.refine(step // 2)
+        bits += step
+    raise CannotDecideError(f"no root bound certified with {MAX_SIGN_BITS} bits")
 
 
 def isolate_kroots(K: NumberField, R: KPoly, owner: int, check: Callable[[], None] | None = None

@@ -125,3 +125,18 @@ def test_leaf_stacks_from_balls_describe_the_exact_set(monkeypatch, text, variab
     assert [c["conditions"] for c in fast.cells] == [c["conditions"] for c in slow.cells]
     assert [c["sample"] for c in fast.cells] == [c["sample"] for c in slow.cells]
     assert fast.formula == slow.formula
+
+
+@pytest.mark.slow  # about 15 s: Sturm sequences with 15,000-bit coefficients
+def test_roots_with_a_leading_coefficient_thousands_of_bits_small():
+    # regression: the root bound of R = (sqrt(2) - c)*x + 1, with c within 2^-15000 of sqrt(2), gave
+    # up with a RuntimeError after 200 rounds (12,864 bits); the growing schedule certifies it
+    from math import isqrt
+
+    theta = next(r for r in real_roots(fmpz_poly([-2, 0, 1])) if not isinstance(r, fmpq) and r.lo > 0)
+    K = NumberField(theta)
+    c = fmpq(isqrt(2 * 4**15000), 2**15000)
+    R: KPoly = [fmpq_poly([1]), fmpq_poly([-c, 1])]
+    roots = leaves.isolate_kroots(K, R, 0)
+    assert len(roots) == 1
+    assert roots[0].lo < -(2**15000)  # the root is -1/(sqrt(2) - c) < -2^15000
