@@ -48,9 +48,8 @@ def eliminate_linear(blocks: Blocks, matrix: Formula) -> tuple[Blocks, Formula, 
         if found is None:
             for v in vs:  # a variable of even powers only, halved, may have one
                 halved = _halved(matrix, v, kind)
-                found = _pivot(halved, [v], kind) if halved is not None else None
-                if found is not None:
-                    matrix = halved  # type: ignore[assignment]
+                if halved is not None and (found := _pivot(halved, [v], kind)) is not None:
+                    matrix = halved
                     break
         if found is None:
             break
