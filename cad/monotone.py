@@ -38,6 +38,7 @@ from .poly import Poly
 RELATIVE_WIDTH = Fraction(1, 1024)
 MAX_STEPS = 40
 SEARCH_STEPS = 20
+SIMPLE_DENOMINATOR = 4
 
 
 @dataclass(frozen=True)
@@ -208,11 +209,17 @@ def _threshold(pred: Callable[[Fraction], bool], start: Fraction = Fraction(0)
             if step > 2 ** SEARCH_STEPS:
                 return None
     for _ in range(MAX_STEPS):
-        if b - a <= RELATIVE_WIDTH * max(Fraction(1), abs(a), abs(b)):
+        width = RELATIVE_WIDTH * max(Fraction(1), abs(a), abs(b))
+        if b - a <= width:
             break
         m = (a + b) / 2
         if pred(m):
             b = m
+            # critical values are often simple numbers (the box's ends): when a midpoint of small
+            # denominator holds, one sentence just below it may close the bracket at once
+            width = RELATIVE_WIDTH * max(Fraction(1), abs(b))  # within the loop's own stopping width
+            if m.denominator <= SIMPLE_DENOMINATOR and b - width > a and not pred(b - width):
+                return b - width, b
         else:
             a = m
     return a, b

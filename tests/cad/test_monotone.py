@@ -150,3 +150,20 @@ def test_planner_speed_limit_is_split_and_exact():
     assert any(want) and not all(want)
     assert r.contains(pts) == want
     assert [evaluate_at(g, p) for p in pts] == want
+
+
+def test_a_simple_threshold_is_closed_at_once():
+    # a critical value of small denominator ends the search one sentence after the bisection meets it
+    for t in (Fraction(6), Fraction(3, 2), Fraction(-5, 4)):
+        calls: list[Fraction] = []
+
+        def holds(c: Fraction, t: Fraction = t, calls: list[Fraction] = calls) -> bool:
+            calls.append(c)
+            return c >= t
+
+        a, b = _threshold(holds)
+        assert a < t <= b and b == t and b - a <= max(1, abs(a), abs(b)) / 1024
+        assert len(calls) <= 12, (t, len(calls))
+    # a threshold that is no simple number is still bracketed to the relative width
+    a, b = _threshold(lambda c: c >= Fraction(1000, 7))
+    assert a < Fraction(1000, 7) <= b and b - a <= max(1, abs(a), abs(b)) / 1024
