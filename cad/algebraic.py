@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from fractions import Fraction
 from functools import lru_cache
-from typing import Callable, Sequence, Union
+from typing import Callable, Iterator, Sequence, Union
 
 from flint import arb, arb_poly, fmpq, fmpq_mat, fmpq_poly, fmpz_poly
 
@@ -309,22 +309,28 @@ def between(a: Coordinate | None, b: Coordinate | None) -> Fraction:
 MAX_SIGN_BITS = 2**22
 
 
+def growing_precision(refine: Callable[[int], None], bits: int = 64, least: int = 16) -> Iterator[int]:
+    """Working precisions for a ball computation that must end: ``bits``, then ``least`` bits more
+    (``refine(k)`` halving the exact inputs' intervals k = least/2 times in between), then a quarter
+    more each round, up to MAX_SIGN_BITS; the caller raises once it is exhausted.
+
+    Most certificates need a few more bits than the first try; one needing thousands takes tens of rounds.
+    """
+    while bits <= MAX_SIGN_BITS:
+        yield bits
+        step = max(least, bits // 4)
+        refine(step // 2)
+        bits += step
+
+
 def certified_sign(ball: Callable[[], arb], refine: Callable[[int], None], what: Callable[[], str]) -> int:
     """The sign of a quantity known to be nonzero, from balls ``ball()`` at growing precision, the
-    exact inputs' intervals halved ``refine(k)`` times between rounds (so the loop ends).
-
-    Steps of 16 bits (8 halvings) first, as most signs need a few more bits than the first try, then
-    a quarter more each round, so that a sign needing thousands of bits takes tens of rounds.
-    """
-    bits = 64
-    while bits <= MAX_SIGN_BITS:
+    exact inputs' intervals refined between rounds (so the loop ends)."""
+    for bits in growing_precision(refine):
         with working_precision(bits):
             s = arb_sign(ball())
         if s is not None:
             return s
-        step = max(16, bits // 4)
-        refine(step // 2)
-        bits += step
     raise CannotDecideError(f"{what()} not certified with {MAX_SIGN_BITS} bits")
 
 
@@ -713,8 +719,14 @@ def _identify_root(r: fmpq_poly, enclosure, *parts: RealAlgebraic) -> RealAlgebr
     cands: list[Coordinate] = []
     for h in univariate_factors(r):
         cands.extend(real_roots(h))
-    bits = 64
-    while bits <= MAX_SIGN_BITS:  # the schedule of certified_sign: candidates are distinct numbers
+    def refine(k: int) -> None:
+        for p in parts:
+            p.refine(k)
+        for c in cands:
+            if isinstance(c, RealAlgebraic):
+                c.refine(k)
+
+    for bits in growing_precision(refine):  # the candidates are distinct numbers: one stays
         with working_precision(bits):
             ball = enclosure()
         lo, hi = ball_interval(ball)
@@ -727,12 +739,5 @@ def _identify_root(r: fmpq_poly, enclosure, *parts: RealAlgebraic) -> RealAlgebr
             return alive[0]
         if len(alive) == 1:
             raise CannotDecideError("primitive element is rational")
-        step = max(16, bits // 4)
-        for p in parts:
-            p.refine(step // 2)
-        for c in alive:
-            if isinstance(c, RealAlgebraic):
-                c.refine(step // 2)
         cands = alive
-        bits += step
     raise CannotDecideError(f"could not identify the primitive element with {MAX_SIGN_BITS} bits")

@@ -29,6 +29,8 @@ psi(v^2)) <=> forall w: (C and (w < 0 or psi(w))). On the ellipse problems of th
 
 from __future__ import annotations
 
+from flint import fmpq_mpoly_ctx
+
 from .flintbridge import from_flint, make_context, signed_factorization, to_flint
 from .formula import FLIPPED, And, Const, Formula, Or, Rel, atoms, conj, disj, free_variables, map_relations
 from .poly import Poly
@@ -93,18 +95,25 @@ def _pivot(matrix: Formula, names: list[str], kind: str) -> tuple[str, Rel, Poly
     fewest terms), with a, b and the sign of a."""
     op = "=" if kind == "exists" else "!="
     best: tuple[int, tuple[str, Rel, Poly, Poly, int]] | None = None
+    ctx: fmpq_mpoly_ctx | None = None
     for v in names:
         split = _split(matrix, v, kind)
         if split is None:
             continue
         context, parts = split
+        known: dict[str, int] | None = None  # the context's factor signs, once per variable
         for r in parts:
             if not isinstance(r, Rel) or r.op != op or r.poly.degree(v) != 1:
                 continue
             if best is not None and len(r.poly.terms) >= best[0]:
                 continue
             co = r.poly.coefficients(v)
-            sign = _constant_sign(co[1]) or _sign_given(co[1], context)
+            sign = _constant_sign(co[1])
+            if not sign and not co[1].is_constant():
+                if ctx is None:
+                    ctx = make_context(sorted({u for a in atoms(matrix) for u in a.poly.variables()}))
+                known = _context_signs(context, ctx) if known is None else known
+                sign = _sign_given(co[1], known, ctx)
             if sign:
                 best = (len(r.poly.terms), (v, r, co[1], co.get(0, Poly.const(0)), sign))
     return None if best is None else best[1]
@@ -128,15 +137,13 @@ def _halved(matrix: Formula, v: str, kind: str) -> Formula | None:
     return conj([*context, disj([Rel(w, "<"), map_relations(conj(mine), halve)])])
 
 
-def _sign_given(a: Poly, context: list[Formula]) -> int:
-    """+1 or -1 when the relations among ``context`` fix the sign of a wherever they all hold."""
-    rels = [r for r in context if isinstance(r, Rel) and r.op in ("<", ">", "!=")]
-    if not rels or a.is_constant():
-        return 0
-    names = sorted(a.variables() | {v for r in rels for v in r.poly.variables()})
-    ctx = make_context(names)
-    known: dict[str, int] = {}  # factor -> its sign where the context holds (0: nonzero, sign unknown)
-    for r in rels:
+def _context_signs(context: list[Formula], ctx: fmpq_mpoly_ctx) -> dict[str, int]:
+    """Irreducible factor -> its sign wherever the relations among ``context`` hold (0: nonzero,
+    sign unknown), from the conjuncts g > 0, g < 0 and g != 0 (up to a constant and a power)."""
+    known: dict[str, int] = {}
+    for r in context:
+        if not isinstance(r, Rel) or r.op not in ("<", ">", "!="):
+            continue
         s, facs = signed_factorization(to_flint(r.poly, ctx))
         if len(facs) != 1:
             continue
@@ -144,6 +151,13 @@ def _sign_given(a: Poly, context: list[Formula]) -> int:
         sign = 0 if (r.op == "!=" or e % 2 == 0) else (s if r.op == ">" else -s)
         if sign or str(g) not in known:  # a sign says more than "nonzero": keep it
             known[str(g)] = sign
+    return known
+
+
+def _sign_given(a: Poly, known: dict[str, int], ctx: fmpq_mpoly_ctx) -> int:
+    """+1 or -1 when the factor signs ``known`` (see _context_signs) fix the sign of a, else 0."""
+    if not known:
+        return 0
     total, facs = signed_factorization(to_flint(a, ctx))
     for g, e in facs:
         sign = _constant_sign(from_flint(g))

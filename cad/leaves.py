@@ -26,6 +26,7 @@ from .algebraic import (
     NumberField,
     between,
     eval_fmpq_poly_arb,
+    growing_precision,
     kpoly_derivative,
     kpoly_eval_rational,
     kpoly_positive_prem,
@@ -164,11 +165,10 @@ def _cauchy_bound(K: NumberField, R: KPoly) -> Fraction:
     """A rational B with every root of R in (-B, B): 1 + max |a_i / a_n|, from certified balls.
 
     The leading coefficient, reduced modulo theta's polynomial, is nonzero at theta, so balls of
-    growing precision (the schedule of cad.algebraic.certified_sign) exclude 0 in finitely many rounds.
+    growing precision (cad.algebraic.growing_precision) exclude 0 in finitely many rounds.
     """
     R = kpoly_trim([K.reduce(c) for c in R])
-    bits = 128
-    while bits <= MAX_SIGN_BITS:
+    for bits in growing_precision(K.theta.refine, bits=128, least=64):
         with working_precision(bits):
             th = K.theta.ball()
             lead = abs(eval_fmpq_poly_arb(R[-1], th))
@@ -183,9 +183,6 @@ def _cauchy_bound(K: NumberField, R: KPoly) -> Fraction:
                     rm, re_ = rad.man_exp() if not rad.is_zero() else (0, 0)
                     return (Fraction(int(mm)) * Fraction(2) ** int(me)
                             + Fraction(int(rm)) * Fraction(2) ** int(re_) + 1)
-        step = max(64, bits // 4)
-        K.theta.refine(step // 2)
-        bits += step
     raise CannotDecideError(f"no root bound certified with {MAX_SIGN_BITS} bits")
 
 

@@ -37,9 +37,9 @@ bounds of one side are all strict or all closed: then at v = lambda(x) the lower
 the maximum all say the same, whichever they are. So with ``uniform`` the minority strictness of a
 side gets no side (its factor is projected with every other). A cell bounded by lambda is written
 max(l_1, ..., l_m) < v (every entry with its closedness), one bounded by mu min(u_1, ..., u_k) > v.
-The sides hold on the bounding box only; outside it every point is false, and a base cell that
-reaches outside it is described as the box pruning of the projection already requires (the
-conjuncts that bound the box are atoms, so their roots end the cells).
+The sides hold on the bounding box only. Outside it every point is false; that the description
+of a base cell reaching outside it stays exact rests on the same argument as the box pruning of
+the projection (cad.projection.BoxPruner), and the tests check membership at points outside the box.
 """
 
 from __future__ import annotations

@@ -227,7 +227,6 @@ def output_cells(root: Cell, nfree: int, describe: Describer, merge: bool, names
                 upper, upper_closed = _bound_json(p.upper, p.upper_closed)
                 c = {"var": v, "lower": lower, "upper": upper, "lower_closed": lower_closed,
                      "upper_closed": upper_closed}
-
             here = conds + [c]
             if p.sub is None:
                 full = here + [unbounded(w) for w in names[lvl + 1:]]

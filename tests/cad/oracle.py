@@ -355,7 +355,7 @@ def breakpoints(cells: Sequence[Mapping], names: Sequence[str]) -> list[float]:
             b = second.get(key)
             if not isinstance(b, Mapping) or kind not in b:
                 continue
-            lines = [sympy.Poly(sympy.sympify(e["poly"].replace("^", "**"), {v: x, w: y}), y) for e in b[kind]]
+            lines = [sympy.Poly(poly_to_sympy(parse_polynomial(e["poly"]), {v: x, w: y}), y) for e in b[kind]]
             roots = [-ln.all_coeffs()[1] / ln.all_coeffs()[0] for ln in lines]  # each entry is linear in w
             for i in range(len(roots)):
                 for j in range(i + 1, len(roots)):
