@@ -6,6 +6,9 @@ evaluated from the signs of their stack and only the true ones are built; quanti
 short-circuit (``exists`` stops at the first true cell, ``forall`` at the first false one); over
 an open set (strict relations, existential quantifiers only) sections are decided from their
 neighbouring sectors.
+
+:class:`InheritedTruth` reads the truth of the free cells of a refined decomposition (Brown's
+derivative augmentation) off the earlier one, so that its quantified levels are not lifted again.
 """
 
 from __future__ import annotations
@@ -13,9 +16,10 @@ from __future__ import annotations
 from typing import Callable
 
 from .formula import And, Const, Formula, Or, Rel, sign_satisfies
-from .lifting import Cell, Lifter
+from .lifting import Cell, Lifter, RootInfo
+from .projection import ProjectionSet
 
-__all__ = ["Matrix", "build_tree"]
+__all__ = ["InheritedTruth", "Matrix", "build_tree"]
 
 _ATOM, _AND, _OR, _CONST = 0, 1, 2, 3
 
@@ -82,8 +86,69 @@ def _truth(node: tuple, sign_of: Callable[[int], int | None]) -> bool | None:
     return None if unknown else not decisive
 
 
+class InheritedTruth:
+    """The truth of the free cells of a refinement, read off an earlier truth-invariant CAD of the same
+    free variables whose free-level projection factors are all among the refinement's.
+
+    Over a cell of the earlier CAD its factors are delineable, so over any smaller cell their roots
+    keep their number and order: a cell of the refinement lies in the earlier stack's cell that has
+    as many earlier-factor roots below it (in a sector or on a section of its own), and, level by
+    level, in one cell of the earlier CAD, whose truth it has. Brown's derivative augmentation only
+    adds factors, so its rounds need no lifting of the quantified levels.
+    """
+
+    def __init__(self, root: Cell, pset: ProjectionSet, order: list[str], nfree: int):
+        self.root = root
+        self.order = list(order)
+        self.nfree = nfree
+        self._keys = [{str(f.poly) for f in pset.levels[k]} for k in range(nfree + 1)]
+        self._ids: list[set[int]] = []
+        self.cells = 0  # free cells whose truth was inherited
+
+    def bind(self, pset: ProjectionSet, order: list[str]) -> bool:
+        """Name the earlier factors by their ids in ``pset``; False when the order differs or one is missing."""
+        if order != self.order:
+            return False
+        ids: list[set[int]] = [set()]
+        for k in range(1, self.nfree + 1):
+            index = {str(f.poly): f.id for f in pset.levels[k]}
+            if not self._keys[k] <= index.keys():
+                return False
+            ids.append({index[key] for key in self._keys[k]})
+        self._ids = ids
+        return True
+
+    def truth(self, cell: Cell) -> bool | None:
+        """The truth of the earlier cell containing the free cell ``cell``; None when the earlier tree does
+        not decide it (then it is lifted as usual)."""
+        old = self.root
+        for c in cell.path():
+            if old.children is None:
+                break  # decided at a lower level: constant on the whole earlier cell
+            assert c.parent is not None and c.parent.children is not None
+            own = self._ids[c.level]
+            stack = c.parent.children
+            ends = [s.kind == "section" and s.root is not None and _root_of(s.root, own) for s in stack]
+            at = next(i for i, s in enumerate(stack) if s is c)
+            below, roots = sum(ends[:at]), sum(ends)
+            if len(old.children) != 2 * roots + 1:
+                return None  # not the earlier stack refined (sections left out): lift instead
+            old = old.children[2 * below + 1 if ends[at] else 2 * below]
+            if old.kind != ("section" if ends[at] else "sector"):
+                return None  # the earlier stack does not alternate sectors and sections: lift instead
+        if old.truth is None:
+            return None
+        self.cells += 1
+        return old.truth
+
+
+def _root_of(root: RootInfo, ids: set[int]) -> bool:
+    """Whether a factor among ``ids`` vanishes at the section (directly or as a nullified factor's residue)."""
+    return any(d[0] in ids for d in root.describers) or any(d[0] in ids for d in root.nullified_describers)
+
+
 def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, nfree: int,
-               open_set: bool = False) -> bool:
+               open_set: bool = False, inherited: InheritedTruth | None = None) -> bool:
     """Decide ``cell`` (its truth, set on it), lifting its stack only while the formula is undecided."""
     path = cell.path()
     j = cell.level
@@ -110,6 +175,11 @@ def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, 
         return t
     if j == n:
         raise AssertionError("formula undecided at a full-dimensional sample point")
+    if inherited is not None and j == nfree:
+        t = inherited.truth(cell)
+        if t is not None:
+            cell.truth = t
+            return t
     q = quant[j + 1]
     if j + 1 == n:
         # leaves: evaluate from the signs and build only the true cells. Over the stack the
@@ -164,7 +234,7 @@ def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, 
     cell.children = children
 
     def build(ch: Cell) -> bool:
-        return build_tree(ch, matrix, lifter, quant, n, nfree, open_set)
+        return build_tree(ch, matrix, lifter, quant, n, nfree, open_set, inherited)
 
     if q == "exists":
         # over an open set a true section has true neighbouring sectors: sectors suffice

@@ -20,7 +20,7 @@ from .cells import coerce_point, exact_number
 from .cells import contains as cells_contain
 from .cells import contains_float as cells_contain_float
 from .errors import BudgetExceededError, InvalidInputError, NotSupportedError
-from .evaluation import Matrix, build_tree
+from .evaluation import InheritedTruth, Matrix, build_tree
 from .flintbridge import (
     canonical,
     coefficients_in,
@@ -114,11 +114,13 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
 
     When the signs of the projection factors do not separate true from false cells, the
     derivatives of the free-variable factors join the projection set and the decomposition is
-    computed again (Brown's derivative augmentation), up to ``AUGMENTATION_ROUNDS`` times.
+    computed again (Brown's derivative augmentation), up to ``AUGMENTATION_ROUNDS`` times; the
+    free cells of a new round take their truth from the round before (:class:`InheritedTruth`), so
+    only the free levels are lifted again.
     """
     opts = QeOptions.coerce(options)
     t0 = time.monotonic()
-    res, factors = _solve(formula, variables, parameters, opts, progress, ())
+    res, factors, tree = _solve(formula, variables, parameters, opts, progress, ())
     extra: list[Poly] = []
     for _ in range(AUGMENTATION_ROUNDS):
         if res.formula is not None or not res.formula_status.startswith(_CLASH):
@@ -135,7 +137,7 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
                 res.formula_status += "; derivative augmentation ran out of time"
                 break
         try:
-            res, factors = _solve(formula, variables, parameters, again, progress, tuple(extra))
+            res, factors, tree = _solve(formula, variables, parameters, again, progress, tuple(extra), tree)
         except BudgetExceededError:
             res.formula_status += "; derivative augmentation ran out of time"
             break
@@ -160,10 +162,11 @@ def _derivatives(factors: list[tuple[int, Any]]) -> list[Poly]:
 
 
 def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: Sequence[str] | None,
-           opts: QeOptions, progress: Callable[[dict], None] | None, extra: tuple[Poly, ...]
-           ) -> tuple[QeResult, list[tuple[int, Any]]]:
+           opts: QeOptions, progress: Callable[[dict], None] | None, extra: tuple[Poly, ...],
+           inherit: InheritedTruth | None = None) -> tuple[QeResult, list[tuple[int, Any]], InheritedTruth | None]:
     """One decomposition, with the polynomials ``extra`` added to the projection set; also returns
-    the free-variable projection factors as (level, polynomial)."""
+    the free-variable projection factors as (level, polynomial) and, when it has quantified levels,
+    its free cells' truth for a refinement (``inherit`` is the one of an earlier round)."""
     t0 = time.monotonic()
     budget = Budget(opts.time_budget, opts.cell_budget, start=t0)
     deadline = budget.deadline
@@ -225,18 +228,18 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
 
     if isinstance(matrix, Const) or not order:
         truth_const = matrix.value if isinstance(matrix, Const) else evaluate_at(matrix, {})
-        return _constant_result(truth_const, free_order, params, input_text, stats, t0), []
+        return _constant_result(truth_const, free_order, params, input_text, stats, t0), [], None
 
     quant_kinds = [kind for kind, vs in blocks for _ in vs]
     lin = linear_conjunction(matrix, quant_kinds) if opts.simplify else None
     if lin is not None:
         return _polyhedral_result(lin, order, nfree, free_order, params, input_text, stats, t0,
-                                  budget.checker("the polyhedral projection")), []
+                                  budget.checker("the polyhedral projection")), [], None
     split = MonotoneSplit.of(matrix, blocks, free_order[0]) if opts.monotone_split and nfree >= 2 else None
     if split is not None:
         done = _split_solve(split, free_order, params, opts, progress, extra, input_text, stats, budget, t0)
         if done is not None:
-            return done
+            return (*done, None)
 
     ctx = make_context(order)
     t_proj = time.monotonic()
@@ -284,33 +287,37 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         bound_signs = ({fid: extremes.allowed(key) for fid, key in top.items()},
                        [to_text(extremes.conjuncts[key]) for key in sorted(top.values())])
         stats["extreme_stacks"] = len(top)
+    if inherit is not None and not (lifter.sections and nfree < len(order) and inherit.bind(pset, order)):
+        inherit = None
     t_lift = time.monotonic()
     root = Cell(0, None, None, "root")
     try:
         compiled = Matrix(matrix, atom_data)
-        build_tree(root, compiled, lifter, quant, len(order), nfree, open_set)
+        build_tree(root, compiled, lifter, quant, len(order), nfree, open_set, inherit)
         if nfree and opts.solution_formula and len(lifter.skipped) <= 400:
             # sections skipped by the open-set rule are false, but their sign vectors are
             # needed for a short formula: lift them now (they stay false)
             for sk in lifter.skipped:
                 sk.truth = None
-                build_tree(sk, compiled, lifter, quant, len(order), nfree, False)
+                build_tree(sk, compiled, lifter, quant, len(order), nfree, False, inherit)
     except InvalidProjection as e:
         # a reduced projection is only valid where its hypotheses hold: start again without it
         again = QeOptions(**{**asdict(opts), **e.fallback})
         if budget.deadline is not None:
             again.time_budget = budget.remaining()
-        res, factors = _solve(formula, variables, parameters, again, progress, extra)
+        res, factors, tree = _solve(formula, variables, parameters, again, progress, extra, inherit)
         note = f"{e}; recomputed with " + ", ".join(f"{k}={v!r}" for k, v in e.fallback.items())
         res.stats.setdefault("recomputed", []).insert(0, note)
         if "equational_constraints" in e.fallback:
             res.stats["equational_constraint"] = f"not used: {e}; recomputed with the full projection"
-        return res, factors
+        return res, factors, tree
     stats["seconds_lifting"] = round(time.monotonic() - t_lift, 6)
     stats["cells_built"] = lifter.cells
+    if inherit is not None:
+        stats["free_cells_inherited"] = inherit.cells
 
     if nfree == 0:
-        return _constant_result(bool(root.truth), free_order, params, input_text, stats, t0), []
+        return _constant_result(bool(root.truth), free_order, params, input_text, stats, t0), [], None
 
     t_out = time.monotonic()
     describe = Describer(pset, order)
@@ -333,7 +340,8 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     if not cells and not opts.full_dimensional_only:
         formula_text, status = "false", "exact"  # no cell is true: the set is empty
     free_factors = [(lvl, f.poly) for lvl in range(1, nfree + 1) for f in pset.levels[lvl]]
-    return QeResult(free_order, params, truth, cells, formula_text, status, stats, input_text), free_factors
+    tree = InheritedTruth(root, pset, order, nfree) if nfree < len(order) and lifter.sections else None
+    return QeResult(free_order, params, truth, cells, formula_text, status, stats, input_text), free_factors, tree
 
 
 def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str], opts: QeOptions,
@@ -365,14 +373,14 @@ def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str],
     sub = QeOptions(**asdict(opts))
     if budget.deadline is not None:
         sub.time_budget = budget.remaining()
-    between, factors = _solve(split.between(lo, hi), free_order[len(params):], params, sub, progress, extra)
+    between, factors, _ = _solve(split.between(lo, hi), free_order[len(params):], params, sub, progress, extra)
     rest_opts = QeOptions(**asdict(sub))
     if budget.deadline is not None:
         rest_opts.time_budget = budget.remaining()
     built = int(between.stats.get("cells_built", 0))
     if opts.cell_budget is not None:
         rest_opts.cell_budget = max(1, opts.cell_budget - built)
-    rest, _ = _solve(split.rest_formula(), free_order[1:], [], rest_opts, progress, ())
+    rest, _, _ = _solve(split.rest_formula(), free_order[1:], [], rest_opts, progress, ())
     info["cells_built_beyond"] = int(rest.stats.get("cells_built", 0))
     cells = cylinder_beyond(var, hi, split.direction, rest.cells, opts.merge)
     cells = between.cells + cells if split.direction > 0 else cells + between.cells

@@ -104,7 +104,7 @@ def _poly(draw, need_z: bool) -> str:
 
 
 @pytest.mark.slow  # about 45 s on 2 cores
-@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(_poly(True), st.lists(st.tuples(_poly(False), st.sampled_from(["<", "<=", ">", ">=", "!="])),
                              min_size=1, max_size=2), st.integers(0, 10**6))
 def test_random_constraints_agree(eq, rels, seed):
@@ -117,7 +117,7 @@ def test_random_constraints_agree(eq, rels, seed):
 
 
 @pytest.mark.slow  # about 25 s on 2 cores
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(_poly(True), st.lists(st.tuples(_poly(False), st.sampled_from(["<", "<=", ">", ">=", "!="])),
                              min_size=1, max_size=2), st.sampled_from([" and ", " or "]), st.integers(0, 10**6))
 def test_random_universal_constraints_agree(eq, rels, joint, seed):

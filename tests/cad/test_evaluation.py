@@ -1,13 +1,25 @@
-"""evaluation: the compiled matrix's three-valued truth against a direct Kleene evaluation of the formula."""
+"""evaluation: the compiled matrix's three-valued truth against a direct Kleene evaluation of the formula;
+truth inherited by a refinement against lifting it again."""
 
 from __future__ import annotations
 
+import random
+import sys
+from fractions import Fraction
+from pathlib import Path
+
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from cad.evaluation import Matrix
-from cad.formula import RELOPS, And, Const, Formula, Or, Rel
-from cad.poly import Poly
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from oracle import checked_against_z3  # noqa: E402
+
+from cad.evaluation import InheritedTruth, Matrix  # noqa: E402
+from cad.formula import RELOPS, And, Const, Formula, Or, Rel, parse_formula  # noqa: E402
+from cad.poly import Poly  # noqa: E402
+from cad.qe import qe  # noqa: E402
 
 _ATOMS = [Rel(Poly.var(f"x{i}"), op) for i in range(4) for op in RELOPS]
 
@@ -42,3 +54,50 @@ def test_matrix_truth_is_kleene_truth(f: Formula, signs: list[int | None]) -> No
     m = Matrix(f, atom_data)
     order = {i: sign[id(_ATOMS[items[0][1]])] for i, (_sgn, items) in enumerate(m.atoms)}
     assert m.truth(lambda i: order[i]) == _kleene(f, sign)
+
+
+# ---------------------------------------------------------------------------- inherited truth
+# formulas whose first decomposition is not projection-definable (found by random search), so that
+# Brown's derivative augmentation runs and its later rounds inherit the free cells' truth
+AUGMENTED = [
+    "forall x: x^4 + p*x^2 + q*x + r >= 0",
+    "forall x: x^3 + b*x^2 + a*x - 2 >= 0 or x < b",
+    "exists x: x^3 + x^2 + 2*a*x + 2*b >= 0 and x^2 < b + 1",
+    "forall x: x^4 - 2*a*x^3 - 2*b*x - 1 >= 0 or x < b",
+    "exists x: x^3 - 2*a*x^2 + 2*a*x + 1 <= 0 and x^2 < b + 1",
+    "exists x: x^4 - b*x^2 + 2*b*x + 2*b >= 0 and x^2 < b + 1",
+]
+
+
+def _answer(res) -> tuple:
+    d = res.to_dict()
+    return d["cells"], d["formula"], d["formula_status"]
+
+
+@pytest.mark.parametrize("text", AUGMENTED)
+def test_inherited_truth_gives_the_answer_of_lifting_every_round(text, monkeypatch):
+    """Two ways: the augmentation rounds with the free cells' truth inherited, and with every round
+    lifted to the end (InheritedTruth.truth refusing each cell)."""
+    names = sorted({"a", "b"} if "p" not in text else {"p", "q", "r"})
+    inherited = qe(text, variables=names)
+    assert inherited.stats["derivatives_added"] >= 1
+    assert inherited.stats["free_cells_inherited"] > 0
+    monkeypatch.setattr(InheritedTruth, "truth", lambda self, cell: None)
+    lifted = qe(text, variables=names)
+    assert "free_cells_inherited" in lifted.stats and lifted.stats["free_cells_inherited"] == 0
+    assert _answer(inherited) == _answer(lifted)
+    assert inherited.stats["cells_built"] < lifted.stats["cells_built"]
+
+
+def test_augmentation_without_lifting_a_degree_60_field():
+    """Regression: the third round of this formula lifted x over cells of (a, b) whose primitive element has
+    degree 60, and ran for many minutes in certified signs; with the truth inherited it lifts only (a, b).
+    The answer against z3 at rational points."""
+    text = "forall x: x^4 - 2*b*x^3 - a*x^2 - 2*b >= 0"
+    res = qe(text, variables=["a", "b"])
+    assert res.formula_status == "exact" and res.stats["free_cells_inherited"] > 0
+    rng = random.Random(5)
+    pts = [{"a": Fraction(rng.randint(-16, 16), rng.choice((1, 2, 4))),
+            "b": Fraction(rng.randint(-8, 8), rng.choice((1, 3, 8)))} for _ in range(100)]
+    pts += [{"a": Fraction(0), "b": Fraction(0)}, {"a": Fraction(-1), "b": Fraction(-1, 2)}]
+    assert checked_against_z3(parse_formula(text), pts, res.contains(pts), parse_formula(res.formula)) >= 90

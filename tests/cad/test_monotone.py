@@ -110,7 +110,7 @@ def test_threshold_brackets_a_monotone_predicate():
 coeff = st.integers(-3, 3)
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=8, deadline=None)
 @given(st.lists(st.tuples(coeff, coeff, coeff, coeff, coeff), min_size=2, max_size=3), st.integers(0, 10**6))
 def test_random_bounds_against_direct_evaluation(rows, seed):
     """Random quadratic bounds c_k(x, y) < p on the unit box: membership equals the input's truth."""

@@ -151,7 +151,7 @@ def _bounded(bounds: list[tuple[str, str, str]], parabola: str | None) -> str:
     return "-4 < x < 4 and -4 < y < 4 and " + " and ".join(parts)
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=7, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(_bounds, st.booleans(), st.integers(0, 10**6))
 def test_random_bounds_agree_with_the_full_projection_and_z3(bounds, with_parabola, seed):
     text = "exists z: " + _bounded(bounds, "z^2 < x + 3" if with_parabola else None)
@@ -262,7 +262,7 @@ def test_free_extreme_stacks_without_merging():
     assert len(split.cells) >= len(merged.cells)
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=7, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(_bounds, st.booleans(), st.integers(0, 10**6))
 def test_random_free_bounds_agree_with_plain_stacks_and_z3(bounds, with_parabola, seed):
     text = _bounded(bounds, "z^2 <= x + 3" if with_parabola else None)

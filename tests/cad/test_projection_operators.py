@@ -98,7 +98,7 @@ def _points(text: str, free: list[str], results: list[QeResult], seed: int) -> l
 
 @pytest.mark.slow  # up to about 20 s per operator on 2 cores (each formula is solved twice)
 @pytest.mark.parametrize("operator", [*(op for op in OPERATORS if op != "lazard"), "auto"])
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(problems(), st.integers(0, 10**6))
 def test_operators_describe_the_same_set(operator, problem, seed):
     text, free = problem

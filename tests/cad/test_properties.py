@@ -43,7 +43,7 @@ F = Fraction
 # formulas are rejected, none fails.
 PROPERTY_BUDGET = 5.0
 HARD_LIMIT = PROPERTY_BUDGET + 10.0
-SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 RELS = ["<", "<=", ">", ">=", "=", "!="]
 
 

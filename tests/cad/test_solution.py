@@ -34,7 +34,7 @@ def test_solution_formula_refuses_a_true_prefix_of_a_false_cube():
 # so the derivatives of the free-variable factors are added (Brown's augmentation)
 NOT_PROJECTION_DEFINABLE = [
     pytest.param("exists z: x - 2*x*y + 2*z + x^2*z >= 0 and 1 + 3*x^2*z - y*z > 0 and 3*x^2 + 2*y*z + 3*z^2 = 0",
-                 marks=pytest.mark.slow),  # about 7 s on 2 cores
+                 marks=pytest.mark.slow),  # about 3.5 s on 2 cores
     "exists z: z^3 > 0 and -2*x*y + z^2 - x^2*z <= 0 and x*y + 3*y^2 - 2*z <= 0",
 ]
 
