@@ -22,4 +22,4 @@ USER flatcad
 VOLUME ["/data"]
 EXPOSE 8000
 
-CMD ["uvicorn", "service.app:app", "--host", "0.0.0.0", "--port", "8000"]
+CMD ["uvicorn", "service.app:app", "--http", "service.protocol:ProbeFirstProtocol", "--host", "0.0.0.0", "--port", "8000"]

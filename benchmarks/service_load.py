@@ -2,9 +2,10 @@
 
     python benchmarks/service_load.py [--duration 10] [--concurrency 64] [--health-hz 20] [--json FILE]
 
-Starts ``uvicorn service.app:app`` as the README's first command does (default settings, access
-log on), with a temporary SQLite cache, warms the cache with a few qe problems, then drives for
-``--duration`` seconds each, on ``--concurrency`` keep-alive connections (closed loop: each sends its
+Starts ``uvicorn service.app:app --http service.protocol:ProbeFirstProtocol`` as the README's first
+command does (default settings, access log on; ``--http httptools`` for uvicorn's own protocol),
+with a temporary SQLite cache, warms the cache with a few qe problems, then drives for ``--duration``
+seconds each, on ``--concurrency`` keep-alive connections (closed loop: each sends its
 next request when its answer has come):
 
   (a) cached ``GET /v1/qe/{id}`` (the warmed ids in turn);
@@ -301,13 +302,13 @@ def free_port() -> int:
 
 
 @contextmanager
-def server(extra_args: list[str]) -> Iterator[tuple[str, int, int]]:
+def server(protocol: str, extra_args: list[str]) -> Iterator[tuple[str, int, int]]:
     with tempfile.TemporaryDirectory(prefix="flatcad-load-") as tmp:
         port = free_port()
         env = {**os.environ, "FLATCAD_CACHE_PATH": str(Path(tmp) / "cache.sqlite3")}
         log = open(Path(tmp) / "server.log", "wb")  # noqa: SIM115 - closed below
-        cmd = [sys.executable, "-m", "uvicorn", "service.app:app", "--host", "127.0.0.1", "--port", str(port),
-               *extra_args]
+        cmd = [sys.executable, "-m", "uvicorn", "service.app:app", "--http", protocol, "--host", "127.0.0.1",
+               "--port", str(port), *extra_args]
         proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
         try:
             deadline = time.monotonic() + 120
@@ -391,11 +392,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         u = urlsplit(args.url)
         go(u.hostname or "127.0.0.1", u.port or 80, None)
     else:
-        with server(args.server_arg or []) as (host, port, pid):
+        with server(args.http, args.server_arg or []) as (host, port, pid):
             go(host, port, pid)
     return {"date": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()), "commit": commit(), "machine": before,
             "load_average_after": [round(x, 2) for x in os.getloadavg()], "server": server_impl(),
-            "server_args": args.server_arg or [], "concurrency": args.concurrency, "duration_s": args.duration,
+            "server_args": ["--http", args.http, *(args.server_arg or [])], "concurrency": args.concurrency,
+            "duration_s": args.duration,
             "health_hz": args.health_hz, "phases": [p.report() for p in phases],
             "note": "the load generator (one asyncio process) and the server share the machine's "
                     f"{os.cpu_count()} logical CPUs: the generator's CPU time is CPU the server did not get"}
@@ -426,6 +428,8 @@ def main() -> int:
     ap.add_argument("--concurrency", type=int, default=64, help="keep-alive connections (default 64)")
     ap.add_argument("--health-hz", type=float, default=20.0, help="/healthz probes a second (default 20)")
     ap.add_argument("--url", help="drive this running server instead of starting one (e.g. http://127.0.0.1:8000)")
+    ap.add_argument("--http", default="service.protocol:ProbeFirstProtocol",
+                    help="uvicorn's --http (default: the README's service.protocol:ProbeFirstProtocol)")
     ap.add_argument("--server-arg", action="append",
                     help="extra uvicorn argument (repeat), e.g. --server-arg=--no-access-log")
     ap.add_argument("--only", choices=["get", "post"], help="run one phase only")

@@ -87,7 +87,7 @@ def _serve(args: argparse.Namespace) -> int:
     if args.compute_workers is not None:
         os.environ["FLATCAD_WORKERS"] = str(args.compute_workers)
     uvicorn.run("service.app:app", host=args.host, port=args.port, workers=args.workers,
-                log_level=args.log_level)
+                log_level=args.log_level, http="service.protocol:ProbeFirstProtocol")
     return 0
 
 

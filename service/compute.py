@@ -178,28 +178,33 @@ class Computations:
     async def result_count(self) -> int:
         """How many results the store holds (for /healthz); a failure of the store raises.
 
-        Counted in a thread, unless the store's results version is still the one of the last count
-        and no read has failed since: then no result was written (a job's progress commits leave it),
-        the last count is still the count, and the probe needs no thread (under load a thread hop
-        costs a probe several passes of the event loop). A count older than COUNT_REFRESH_SECONDS is
-        then taken again in the background, so that a file that became unreadable without a commit (a
-        damaged page) is still reported within about that time: its failure is recorded, and the
-        next probe counts itself.
+        Counted in a thread, unless the last count is known to be still the count (_known_count; under
+        load a thread hop costs a probe several passes of the event loop).
+        """
+        version, known = self._known_count()
+        return known if known is not None else await self._count_now(version)
+
+    def _known_count(self) -> tuple[tuple[str, int] | None, int | None]:
+        """(the store's results version, the results count known without I/O or None).
+
+        The count is known while the store's results version is still the one of the last count and no read has
+        failed since: then no result was written (a job's progress commits leave it), and the last count
+        is still the count. A count older than COUNT_REFRESH_SECONDS is then taken again in the
+        background, so that a file that became unreadable without a commit (a damaged page) is still
+        reported within about that time: its failure is recorded, and the next probe counts itself.
         """
         try:
             version = self.store.results_version()
         except STORAGE_ERRORS:
             version = None
         memo = self._count
-        if (version is not None and memo is not None and memo[0] == version
-                and not self.store.status.failed("read")):
-            if time.monotonic() - memo[2] > COUNT_REFRESH_SECONDS and (
-                    self._recount is None or self._recount.done()):
-                self._recount = asyncio.get_running_loop().create_task(self._refresh_count(version))
-                self._tasks.add(self._recount)
-                self._recount.add_done_callback(self._tasks.discard)
-            return memo[1]
-        return await self._count_now(version)
+        if (version is None or memo is None or memo[0] != version or self.store.status.failed("read")):
+            return version, None
+        if time.monotonic() - memo[2] > COUNT_REFRESH_SECONDS and (self._recount is None or self._recount.done()):
+            self._recount = asyncio.get_running_loop().create_task(self._refresh_count(version))
+            self._tasks.add(self._recount)
+            self._recount.add_done_callback(self._tasks.discard)
+        return version, memo[1]
 
     async def _count_now(self, version: tuple[str, int] | None) -> int:
         n = await anyio.to_thread.run_sync(self.store.count)
@@ -391,6 +396,14 @@ class Computations:
         except STORAGE_ERRORS as exc:
             self.store.status.failure("read", exc)
             results = None
+        return self._health_body(results)
+
+    def health_now(self) -> dict[str, Any] | None:
+        """The body of ``GET /healthz`` when it needs no I/O (the results count is known), else None."""
+        results = self._known_count()[1]
+        return None if results is None else self._health_body(results)
+
+    def _health_body(self, results: int | None) -> dict[str, Any]:
         status, reasons = self.health()
         # the file name only: the absolute path tells a client about the server's file system
         return {"status": status, "reasons": reasons, "version": VERSION, "workers": self.pool.stats(),

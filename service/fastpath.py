@@ -185,7 +185,8 @@ def json_body(content: Any) -> bytes:
     return json.dumps(content, ensure_ascii=False, allow_nan=False, indent=None, separators=(",", ":")).encode("utf-8")
 
 
-async def _answer(send: Send, body: bytes) -> None:
+async def send_json(send: Send, body: bytes) -> None:
+    """A 200 response of JSON bytes, with the headers a route's JSONResponse has."""
     # the headers of starlette's Response(media_type="application/json"), in its order
     await send({"type": "http.response.start", "status": 200,
                 "headers": [(b"content-length", str(len(body)).encode("latin-1")), (b"content-type", _JSON)]})
@@ -214,7 +215,7 @@ class FastPathMiddleware:
         if compute is not None and method == "GET" and path == HEALTH:
             # without the framework's routing and dependencies: about 0.05 ms of work instead of 1 ms, so
             # that probes cost a loaded server no more than its cached reads
-            await _answer(send, json_body(await compute.health_report()))
+            await send_json(send, json_body(await compute.health_report()))
             return
         if compute is None or not compute.memory.enabled:
             await self.app(scope, receive, send)
@@ -224,7 +225,7 @@ class FastPathMiddleware:
             if 0 < len(id) <= MAX_ID_LENGTH and "/" not in id:
                 body = compute.memory.get(id, "qe")
                 if body is not None:
-                    await _answer(send, body)
+                    await send_json(send, body)
                     return
             await self.app(scope, receive, send)
             return
@@ -247,7 +248,7 @@ class FastPathMiddleware:
                 if known is not None:
                     body = compute.memory.get(known, "qe")
                     if body is not None:
-                        await _answer(send, body)
+                        await send_json(send, body)
                         return
                 break
         replay = iter(messages)

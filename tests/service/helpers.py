@@ -63,6 +63,7 @@ def error_of(resp: Any) -> dict[str, Any]:
 
 # hang guard only: start-up on a loaded machine may take far longer than on an idle one
 SERVER_START_TIMEOUT = 600.0
+PROTOCOL = "service.protocol:ProbeFirstProtocol"  # the README's uvicorn --http
 
 
 def _free_port() -> int:
@@ -73,16 +74,17 @@ def _free_port() -> int:
 
 @contextmanager
 def uvicorn_server(tmp: Path, workers: int = 1) -> Iterator[str]:
-    """The real server, ``uvicorn service.app:app`` in a subprocess on a free port of 127.0.0.1 with its cache
-    at ``tmp/cache.sqlite3``; yields its base URL once /healthz answers."""
+    """The real server, the README's ``uvicorn service.app:app --http PROTOCOL`` in a subprocess on a free
+    port of 127.0.0.1 with its cache at ``tmp/cache.sqlite3``; yields its base URL once /healthz answers."""
     port = _free_port()
     env = {**os.environ, "FLATCAD_CACHE_PATH": str(tmp / "cache.sqlite3"), "FLATCAD_WORKERS": str(workers),
            "FLATCAD_WORKER_START_TIMEOUT": str(SERVER_START_TIMEOUT),
            "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     # the server's output goes to a file: a pipe nobody reads could fill up and block the server
     log = open(tmp / "uvicorn.log", "wb")  # closed in the finally below
-    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "service.app:app", "--host", "127.0.0.1",
-                             "--port", str(port)], cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
+    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "service.app:app", "--http", PROTOCOL,
+                             "--host", "127.0.0.1", "--port", str(port)],
+                            cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
     base = f"http://127.0.0.1:{port}"
     try:
         deadline = time.monotonic() + SERVER_START_TIMEOUT

@@ -324,3 +324,18 @@ def test_memory_is_not_used_when_the_file_cannot_tell_its_version(tmp_path: Path
     immutable.close()
     off = ResponseMemory(_store(tmp_path), max_bytes=0)
     assert not off.enabled and off.version() is None
+
+
+def test_health_now_is_the_probes_answer_while_the_count_is_known(client: TestClient) -> None:
+    """Computations.health_now (what service.protocol answers with) is the body of /healthz, and None
+    whenever that body would need the store (never counted, or a result written since)."""
+    compute = client.app_state["compute"]
+    assert client.portal.call(compute.health_now) is None  # type: ignore[union-attr]
+    probe = client.get("/healthz").json()
+    now = client.portal.call(compute.health_now)  # type: ignore[union-attr]
+    assert now is not None
+    for body in (probe, now):  # the pool's counters move between the two
+        body["workers"] = sorted(body["workers"])
+    assert now == probe
+    assert client.post("/v1/qe", json=BODY).status_code == 200  # a commit: the count must be taken again
+    assert client.portal.call(compute.health_now) is None  # type: ignore[union-attr]
