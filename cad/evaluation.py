@@ -95,19 +95,31 @@ class InheritedTruth:
     as many earlier-factor roots below it (in a sector or on a section of its own), and, level by
     level, in one cell of the earlier CAD, whose truth it has. Brown's derivative augmentation only
     adds factors, so its rounds need no lifting of the quantified levels.
+
+    Only where the stacks are alike: the same order and projection operator (a nullified factor's
+    roots over a cell depend on the operator's residue), no factor nullified on either stack, no
+    factor pruned by the bounding box in either round (outside the box the stacks may differ), and
+    each earlier stack the alternation of its roots' sections and sectors. Elsewhere the cell is
+    lifted as usual.
     """
 
-    def __init__(self, root: Cell, pset: ProjectionSet, order: list[str], nfree: int):
+    def __init__(self, root: Cell, pset: ProjectionSet, order: list[str], nfree: int, operator: str,
+                 pruned: bool):
         self.root = root
         self.order = list(order)
         self.nfree = nfree
+        self.operator = operator
+        self.pruned = pruned
         self._keys = [{str(f.poly) for f in pset.levels[k]} for k in range(nfree + 1)]
         self._ids: list[set[int]] = []
+        self._ends: dict[Cell, list[bool]] = {}  # per stack of the refinement: which cells are earlier roots
         self.cells = 0  # free cells whose truth was inherited
 
-    def bind(self, pset: ProjectionSet, order: list[str]) -> bool:
-        """Name the earlier factors by their ids in ``pset``; False when the order differs or one is missing."""
-        if order != self.order:
+    def bind(self, pset: ProjectionSet, order: list[str], operator: str, pruned: bool) -> bool:
+        """Name the earlier factors by their ids in ``pset``; False when the stacks may not be alike (above)."""
+        self.cells = 0
+        self._ends = {}
+        if order != self.order or operator != self.operator or pruned or self.pruned:
             return False
         ids: list[set[int]] = [set()]
         for k in range(1, self.nfree + 1):
@@ -126,10 +138,15 @@ class InheritedTruth:
             if old.children is None:
                 break  # decided at a lower level: constant on the whole earlier cell
             assert c.parent is not None and c.parent.children is not None
-            own = self._ids[c.level]
             stack = c.parent.children
-            ends = [s.kind == "section" and s.root is not None and _root_of(s.root, own) for s in stack]
-            at = next(i for i, s in enumerate(stack) if s is c)
+            if c.nullified or old.children[0].nullified:
+                return None
+            ends = self._ends.get(c.parent)
+            if ends is None:
+                own = self._ids[c.level]
+                ends = self._ends[c.parent] = [s.kind == "section" and s.root is not None and _root_of(s.root, own)
+                                               for s in stack]
+            at = stack.index(c)
             below, roots = sum(ends[:at]), sum(ends)
             if len(old.children) != 2 * roots + 1:
                 return None  # not the earlier stack refined (sections left out): lift instead
@@ -143,8 +160,8 @@ class InheritedTruth:
 
 
 def _root_of(root: RootInfo, ids: set[int]) -> bool:
-    """Whether a factor among ``ids`` vanishes at the section (directly or as a nullified factor's residue)."""
-    return any(d[0] in ids for d in root.describers) or any(d[0] in ids for d in root.nullified_describers)
+    """Whether a factor among ``ids`` vanishes at the section."""
+    return any(d[0] in ids for d in root.describers)
 
 
 def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, nfree: int,

@@ -185,7 +185,7 @@ class Computations:
         return known if known is not None else await self._count_now(version)
 
     def _known_count(self) -> tuple[tuple[str, int] | None, int | None]:
-        """(the store's results version, the results count known without I/O or None).
+        """(the store's results version, the results count known without counting or None).
 
         The count is known while the store's results version is still the one of the last count and no read has
         failed since: then no result was written (a job's progress commits leave it), and the last count
@@ -399,7 +399,7 @@ class Computations:
         return self._health_body(results)
 
     def health_now(self) -> dict[str, Any] | None:
-        """The body of ``GET /healthz`` when it needs no I/O (the results count is known), else None."""
+        """The body of ``GET /healthz`` when it needs no thread (the results count is known), else None."""
         results = self._known_count()[1]
         return None if results is None else self._health_body(results)
 

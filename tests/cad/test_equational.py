@@ -103,7 +103,7 @@ def _poly(draw, need_z: bool) -> str:
     return " + ".join(terms)
 
 
-@pytest.mark.slow  # about 45 s on 2 cores
+@pytest.mark.slow  # 12-30 s on 2 cores (Hypothesis draws differ between runs)
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(_poly(True), st.lists(st.tuples(_poly(False), st.sampled_from(["<", "<=", ">", ">=", "!="])),
                              min_size=1, max_size=2), st.integers(0, 10**6))
@@ -116,7 +116,7 @@ def test_random_constraints_agree(eq, rels, seed):
     event(str(stats.get("equational_constraint", "none"))[:8])
 
 
-@pytest.mark.slow  # about 25 s on 2 cores
+@pytest.mark.slow  # about 12 s on 2 cores
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(_poly(True), st.lists(st.tuples(_poly(False), st.sampled_from(["<", "<=", ">", ">=", "!="])),
                              min_size=1, max_size=2), st.sampled_from([" and ", " or "]), st.integers(0, 10**6))

@@ -17,8 +17,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from oracle import checked_against_z3  # noqa: E402
 
 from cad.evaluation import InheritedTruth, Matrix  # noqa: E402
+from cad.flintbridge import make_context  # noqa: E402
 from cad.formula import RELOPS, And, Const, Formula, Or, Rel, parse_formula  # noqa: E402
+from cad.lifting import Cell  # noqa: E402
 from cad.poly import Poly  # noqa: E402
+from cad.projection import ProjectionSet  # noqa: E402
 from cad.qe import qe  # noqa: E402
 
 _ATOMS = [Rel(Poly.var(f"x{i}"), op) for i in range(4) for op in RELOPS]
@@ -74,16 +77,17 @@ def _answer(res) -> tuple:
     return d["cells"], d["formula"], d["formula_status"]
 
 
-@pytest.mark.parametrize("text", AUGMENTED)
-def test_inherited_truth_gives_the_answer_of_lifting_every_round(text, monkeypatch):
+@pytest.mark.parametrize("text,projection", [(t, "auto") for t in AUGMENTED] + [(AUGMENTED[0], "lazard")])
+def test_inherited_truth_gives_the_answer_of_lifting_every_round(text, projection, monkeypatch):
     """Two ways: the augmentation rounds with the free cells' truth inherited, and with every round
     lifted to the end (InheritedTruth.truth refusing each cell)."""
     names = sorted({"a", "b"} if "p" not in text else {"p", "q", "r"})
-    inherited = qe(text, variables=names)
+    options = {"projection": projection}
+    inherited = qe(text, variables=names, options=options)
     assert inherited.stats["derivatives_added"] >= 1
     assert inherited.stats["free_cells_inherited"] > 0
     monkeypatch.setattr(InheritedTruth, "truth", lambda self, cell: None)
-    lifted = qe(text, variables=names)
+    lifted = qe(text, variables=names, options=options)
     assert "free_cells_inherited" in lifted.stats and lifted.stats["free_cells_inherited"] == 0
     assert _answer(inherited) == _answer(lifted)
     assert inherited.stats["cells_built"] < lifted.stats["cells_built"]
@@ -101,3 +105,20 @@ def test_augmentation_without_lifting_a_degree_60_field():
             "b": Fraction(rng.randint(-8, 8), rng.choice((1, 3, 8)))} for _ in range(100)]
     pts += [{"a": Fraction(0), "b": Fraction(0)}, {"a": Fraction(-1), "b": Fraction(-1, 2)}]
     assert checked_against_z3(parse_formula(text), pts, res.contains(pts), parse_formula(res.formula)) >= 90
+
+
+def test_inherited_truth_binds_only_alike_decompositions():
+    """bind refuses another order, another projection operator, factors pruned by the box in either round,
+    and a refinement that lacks one of the earlier free-level factors."""
+    ctx = make_context(["a", "x"])
+    pset, _ = ProjectionSet.of_atoms(parse_formula("x^2 + a > 0 and a - 1 < 0"), ctx, 2)
+    fewer, _ = ProjectionSet.of_atoms(parse_formula("x^2 + a > 0"), ctx, 2)
+    assert len(pset.levels[1]) == 1 and not fewer.levels[1]
+    t = InheritedTruth(Cell(0, None, None, "root"), pset, ["a", "x"], 1, "mccallum", False)
+    assert t.bind(pset, ["a", "x"], "mccallum", False)
+    assert not t.bind(pset, ["x", "a"], "mccallum", False)
+    assert not t.bind(pset, ["a", "x"], "lazard", False)
+    assert not t.bind(pset, ["a", "x"], "mccallum", True)
+    assert not InheritedTruth(Cell(0, None, None, "root"), pset, ["a", "x"], 1, "mccallum", True).bind(
+        pset, ["a", "x"], "mccallum", False)
+    assert not t.bind(fewer, ["a", "x"], "mccallum", False)

@@ -175,6 +175,7 @@ def test_problems_file_present():
 
 
 @pytest.mark.slow  # the benchmark problems: up to about a minute each on 2 cores
+@pytest.mark.xdist_group("heavy")  # one at a time, in one test process (the README's --dist loadgroup)
 @pytest.mark.parametrize("name", [p["name"] for p in PROBLEMS])
 def test_problem(name, runs):
     p = next(q for q in PROBLEMS if q["name"] == name)

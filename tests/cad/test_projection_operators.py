@@ -96,7 +96,7 @@ def _points(text: str, free: list[str], results: list[QeResult], seed: int) -> l
     return random_points({v: (F(-3), F(3)) for v in free}, 25, seed=seed, extra=extra[:12]) + samples
 
 
-@pytest.mark.slow  # up to about 20 s per operator on 2 cores (each formula is solved twice)
+@pytest.mark.slow  # 15-45 s per operator on 2 cores (each formula is solved twice; draws differ between runs)
 @pytest.mark.parametrize("operator", [*(op for op in OPERATORS if op != "lazard"), "auto"])
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(problems(), st.integers(0, 10**6))

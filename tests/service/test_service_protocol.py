@@ -24,6 +24,7 @@ class Transport(asyncio.Transport):
         super().__init__()
         self.out = bytearray()
         self.closed = False
+        self.pending = 0  # bytes the transport has not sent yet
 
     def get_extra_info(self, name: str, default: Any = None) -> Any:
         return {"sockname": ("127.0.0.1", 8000), "peername": ("127.0.0.1", 40000)}.get(name, default)
@@ -36,6 +37,9 @@ class Transport(asyncio.Transport):
 
     def is_closing(self) -> bool:
         return self.closed
+
+    def get_write_buffer_size(self) -> int:
+        return self.pending
 
     def pause_reading(self) -> None:
         pass
@@ -67,12 +71,15 @@ def _responses(raw: bytes) -> list[tuple[bytes, dict[bytes, bytes], bytes]]:
     return out
 
 
-def _serve(report: dict | None, data: bytes) -> tuple[Transport, list[str]]:
-    """Feed ``data`` to a fresh connection; the paths the application was asked for."""
+def _serve(report: dict | None, data: bytes, pending: int = 0) -> tuple[Transport, list[str]]:
+    """Feed ``data`` to a fresh connection (its transport holding ``pending`` unsent bytes); the paths the
+    application was asked for, each with ``+timer`` when the keep-alive timer was armed meanwhile."""
     reached: list[str] = []
+    connection: list[ProbeFirstProtocol] = []
 
     async def app(scope: Any, receive: Any, send: Any) -> None:
-        reached.append(scope["path"])
+        timer = connection[0].timeout_keep_alive_task is not None
+        reached.append(scope["path"] + ("+timer" if timer else ""))
         body = b'{"app":true}'
         await send({"type": "http.response.start", "status": 200,
                     "headers": [(b"content-length", str(len(body)).encode()), (b"content-type", b"application/json")]})
@@ -83,7 +90,9 @@ def _serve(report: dict | None, data: bytes) -> tuple[Transport, list[str]]:
         config.load()
         state = ServerState()
         protocol = ProbeFirstProtocol(config, state, {"compute": Compute(report)})
+        connection.append(protocol)
         transport = Transport()
+        transport.pending = pending
         protocol.connection_made(transport)
         protocol.data_received(data)
         for _ in range(20):  # let the application's tasks run
@@ -118,15 +127,29 @@ def test_other_requests_go_to_the_application() -> None:
     assert [body for _, _, body in _responses(bytes(transport.out))] == [b'{"app":true}'] * 2
 
 
-def test_pipelined_answers_keep_their_order() -> None:
-    # the probe arrives while the first request is in the application: it waits for it, then is
-    # answered by the protocol, then the third goes to the application
+def test_a_pipelined_probe_goes_to_the_application_in_its_turn() -> None:
+    # the probe arrives while the first request is in the application: it is started when that one
+    # completes, as a task like the third (answers started from a completing response never nest)
     transport, reached = _serve(REPORT, b"GET /first HTTP/1.1\r\nHost: x\r\n\r\n"
                                         b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n"
                                         b"GET /third HTTP/1.1\r\nHost: x\r\n\r\n")
-    assert reached == ["/first", "/third"]
+    assert reached == ["/first", "/healthz", "/third"]
+    assert [body for _, _, body in _responses(bytes(transport.out))] == [b'{"app":true}'] * 3
+
+
+def test_a_request_after_an_answered_probe_runs_without_the_keep_alive_timer() -> None:
+    # regression (review): the probe's answer arms the keep-alive timer; the request parsed after it in
+    # the same data ran under it, and the connection would have been closed 5 s later under that request
+    transport, reached = _serve(REPORT, b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n"
+                                        b"GET /second HTTP/1.1\r\nHost: x\r\n\r\n")
+    assert reached == ["/second"]
     bodies = [body for _, _, body in _responses(bytes(transport.out))]
-    assert bodies == [b'{"app":true}', json_body(REPORT), b'{"app":true}']
+    assert bodies == [json_body(REPORT), b'{"app":true}']
+
+
+def test_a_probe_on_a_connection_with_unsent_bytes_goes_to_the_application() -> None:
+    transport, reached = _serve(REPORT, b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n", pending=10)
+    assert reached == ["/healthz"]
 
 
 def test_connection_close_and_http_1_0_close_after_the_answer() -> None:
