@@ -16,6 +16,7 @@ returned quantifier-free formula, when exact, must agree at the same points.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import random
@@ -66,8 +67,12 @@ with open(sys.argv[3], "w") as fh:
 PROBLEMS = json.loads(PROBLEMS_PATH.read_text())
 
 
+# one problem at a time on the machine, also across the test processes of the README's pytest -n 2
+_LOCK = Path(tempfile.gettempdir()) / f"flatcad-benchmark-problems-{zlib.crc32(str(ROOT).encode()):08x}.lock"
+
+
 class _Runs:
-    """``get(name)`` solves one problem in a subprocess and waits for it: one problem at a time."""
+    """``get(name)`` solves one problem in a subprocess and waits for it: one problem at a time (_LOCK)."""
 
     def __init__(self) -> None:
         self.tmp = tempfile.TemporaryDirectory(prefix="flatcad_problems_")
@@ -80,14 +85,18 @@ class _Runs:
             return self.results[name]
         p = next(q for q in PROBLEMS if q["name"] == name)
         out = Path(self.tmp.name) / f"{name}.json"
-        t0 = time.monotonic()
-        proc = subprocess.Popen([sys.executable, "-c", _WORKER, json.dumps(p), str(TIME_BUDGET), str(out)],
-                                cwd=str(ROOT), env=self.env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        try:
-            _, err = proc.communicate(timeout=TIME_BUDGET + GRACE)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.communicate()
+        with open(_LOCK, "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+            t0 = time.monotonic()
+            proc = subprocess.Popen([sys.executable, "-c", _WORKER, json.dumps(p), str(TIME_BUDGET), str(out)],
+                                    cwd=str(ROOT), env=self.env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            try:
+                _, err = proc.communicate(timeout=TIME_BUDGET + GRACE)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.communicate()
+                err = None
+        if err is None:
             res = {"status": "killed", "seconds": time.monotonic() - t0}
         else:
             if out.exists():
@@ -175,7 +184,6 @@ def test_problems_file_present():
 
 
 @pytest.mark.slow  # the benchmark problems: up to about a minute each on 2 cores
-@pytest.mark.xdist_group("heavy")  # one at a time, in one test process (the README's --dist loadgroup)
 @pytest.mark.parametrize("name", [p["name"] for p in PROBLEMS])
 def test_problem(name, runs):
     p = next(q for q in PROBLEMS if q["name"] == name)
