@@ -110,9 +110,10 @@ class InheritedTruth:
         self.nfree = nfree
         self.operator = operator
         self.pruned = pruned
-        self._keys = [{str(f.poly) for f in pset.levels[k]} for k in range(nfree + 1)]
+        self._pset = pset  # its factors are named only if a refinement binds (most decompositions have none)
         self._ids: list[set[int]] = []
-        self._ends: dict[Cell, list[bool]] = {}  # per stack of the refinement: which cells are earlier roots
+        # per stack of the refinement: for each cell, the earlier roots below it and whether it is one
+        self._ends: dict[Cell, list[tuple[int, bool]]] = {}
         self.cells = 0  # free cells whose truth was inherited
 
     def bind(self, pset: ProjectionSet, order: list[str], operator: str, pruned: bool) -> bool:
@@ -124,9 +125,10 @@ class InheritedTruth:
         ids: list[set[int]] = [set()]
         for k in range(1, self.nfree + 1):
             index = {str(f.poly): f.id for f in pset.levels[k]}
-            if not self._keys[k] <= index.keys():
+            keys = {str(f.poly) for f in self._pset.levels[k]}
+            if not keys <= index.keys():
                 return False
-            ids.append({index[key] for key in self._keys[k]})
+            ids.append({index[key] for key in keys})
         self._ids = ids
         return True
 
@@ -143,15 +145,18 @@ class InheritedTruth:
                 return None
             ends = self._ends.get(c.parent)
             if ends is None:
-                own = self._ids[c.level]
-                ends = self._ends[c.parent] = [s.kind == "section" and s.root is not None and _root_of(s.root, own)
-                                               for s in stack]
-            at = stack.index(c)
-            below, roots = sum(ends[:at]), sum(ends)
+                own, below, ends = self._ids[c.level], 0, []
+                for s in stack:
+                    mine = s.kind == "section" and s.root is not None and _root_of(s.root, own)
+                    ends.append((below, mine))
+                    below += mine
+                self._ends[c.parent] = ends
+            below, mine = ends[stack.index(c)]
+            roots = ends[-1][0] + ends[-1][1]
             if len(old.children) != 2 * roots + 1:
                 return None  # not the earlier stack refined (sections left out): lift instead
-            old = old.children[2 * below + 1 if ends[at] else 2 * below]
-            if old.kind != ("section" if ends[at] else "sector"):
+            old = old.children[2 * below + 1 if mine else 2 * below]
+            if old.kind != ("section" if mine else "sector"):
                 return None  # the earlier stack does not alternate sectors and sections: lift instead
         if old.truth is None:
             return None

@@ -269,11 +269,11 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     stats["projection_factors_per_level"] = {order[k - 1]: len(pset.levels[k]) for k in range(1, len(order) + 1)}
 
     bounds = _constant_bounds(matrix, order[0])
-    pruned = pruned_in_box[chosen]
+    pruned = pruned_in_box[chosen] > 0
     if bounds is not None:
         outside = pset.drop_rootless(*bounds)
         stats["level1_factors_outside_bounds"] = outside
-        pruned += outside
+        pruned = pruned or outside > 0
     open_set = all(r.op in ("<", ">", "!=") for r in _atoms(matrix)) and all(k == "exists" for k in quant_kinds)
     stats["open_set"] = open_set
     quant = [None] * (nfree + 1) + [kind for kind, vs in blocks for _ in vs]  # quant[level]
@@ -289,8 +289,10 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         bound_signs = ({fid: extremes.allowed(key) for fid, key in top.items()},
                        [to_text(extremes.conjuncts[key]) for key in sorted(top.values())])
         stats["extreme_stacks"] = len(top)
-    if inherit is not None and not (lifter.sections and nfree < len(order)
-                                    and inherit.bind(pset, order, operator, pruned > 0)):
+    # a refinement (derivative augmentation) can read its free cells' truth off this tree: quantified
+    # levels, and every free stack whole (sections built)
+    refinable = lifter.sections and nfree < len(order)
+    if inherit is not None and not (refinable and inherit.bind(pset, order, operator, pruned)):
         inherit = None
     t_lift = time.monotonic()
     root = Cell(0, None, None, "root")
@@ -343,8 +345,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     if not cells and not opts.full_dimensional_only:
         formula_text, status = "false", "exact"  # no cell is true: the set is empty
     free_factors = [(lvl, f.poly) for lvl in range(1, nfree + 1) for f in pset.levels[lvl]]
-    tree = InheritedTruth(root, pset, order, nfree, operator, pruned > 0) \
-        if nfree < len(order) and lifter.sections else None
+    tree = InheritedTruth(root, pset, order, nfree, operator, pruned) if refinable else None
     return QeResult(free_order, params, truth, cells, formula_text, status, stats, input_text), free_factors, tree
 
 
