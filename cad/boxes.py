@@ -24,6 +24,7 @@ every part of ``X x Y`` is certified false.  ``forall y: psi`` is ``not exists y
 
 from __future__ import annotations
 
+import gc
 import heapq
 import math
 import time
@@ -369,7 +370,7 @@ class _Search:
 
     def __init__(self, residual: Residual, polys: list[Poly], box: Box, free: list[str], quantified: list[str],
                  limits: BoxLimits, split: str, progress: ProgressCallback | None, time_budget: float | None,
-                 complement: bool = False, order: str = "mixed"):
+                 complement: bool = False, order: str = "mixed", started: float | None = None):
         self.box = box
         self.order = order
         self.complement = complement
@@ -428,6 +429,9 @@ class _Search:
         self.max_depth_seen = 0
         self.max_pieces_seen = 1
         self.miranda = 0
+        self.clock = time.perf_counter  # one clock for the budget and the output's cost (tests replace it)
+        # the budget counts from the caller's start: parsing and the root tensors are part of it
+        self.started = self.clock() if started is None else started
 
     @staticmethod
     def _mentions_equation(node: Residual) -> bool:
@@ -713,15 +717,44 @@ class _Search:
         return False
 
     # -- the whole run
+    def _output_reserve(self) -> float:
+        """Seconds the output of the boxes still undecided would take at the measured cost per box."""
+        return self._box_seconds * (len(self.queue) + self._final_count)
+
+    def _converted(self, node: _Node) -> dict:
+        """The output box of a node, timed: the cost per box estimates the reserve of the output."""
+        t = self.clock()
+        out = self._node_box(node)
+        spent = self.clock() - t
+        # a running mean, so that one slow conversion (a page fault, the other process) does not decide
+        self._box_seconds += (spent - self._box_seconds) / min(self._boxes_timed + 1, 64)
+        self._boxes_timed += 1
+        return out
+
+    def _boxes_of(self, nodes: list[_Node]) -> list[dict]:
+        """The output boxes of nodes, without the cycle collector: the boxes hold no cycles, and its full
+        passes over a large queue's tensors made this conversion half as slow again as the reserve."""
+        enabled = gc.isenabled()
+        gc.disable()
+        try:
+            return [self._node_box(n) for n in nodes]
+        finally:
+            if enabled:
+                gc.enable()
+
     def run(self) -> dict:
         limits = self.limits
-        start = time.perf_counter()
+        start = self.clock()
         D = limits.max_depth
         total = 1 << D
         self.inner_num = 0
         self.undec_num = total
         tol = limits.tolerance
-        self.inner_nodes: list[_Node] = []
+        # inner boxes are final once decided: their output is built as they come, inside the budget
+        self.inner_boxes: list[dict] = []
+        self._box_seconds = 0.0
+        self._boxes_timed = 0
+        self._final_count = 0
         final: list[_Node] = []
         self.queue: deque[_Node] = deque()
         self.heap: list[tuple[float, int, int, _Node]] = []
@@ -730,7 +763,7 @@ class _Search:
         zeros = (0,) * self.nx
         if not isinstance(self.residual, tuple):
             if self.residual != self.complement:
-                self.inner_nodes.append(_Node(0, zeros, zeros, []))
+                self.inner_boxes.append(self._converted(_Node(0, zeros, zeros, [])))
                 self.inner_num = total
             self.undec_num = 0
             self.decided = 1
@@ -738,9 +771,13 @@ class _Search:
             self._admit(_Node(0, zeros, zeros, [self.root_piece()]))
         last_report = start
         turn = 0
+        if self.time_budget is not None:
+            # seed the cost per output box before any inner box is found (the undecided ones are
+            # converted after the loop, and their conversion is part of the budget)
+            self._converted(_Node(0, zeros, zeros, []))
         while self.queue:
-            now = time.perf_counter()
-            if self.time_budget is not None and now - start >= self.time_budget:
+            now = self.clock()
+            if self.time_budget is not None and now - self.started + self._output_reserve() >= self.time_budget:
                 stopped_by = "time_budget"
                 break
             if self.examined >= limits.max_boxes:
@@ -759,23 +796,33 @@ class _Search:
             children = self._split_node(node, node.pieces)
             if children is None:
                 final.append(node)
+                self._final_count += 1
                 if stopped_by == "complete":
                     stopped_by = "max_depth"
                 continue
             node.pieces = []  # the children own the coefficients now
             for child in children:
                 self._admit(child)
-        elapsed = time.perf_counter() - start
+        elapsed = self.clock() - start
         leftovers = [n for n in self.queue if not n.done]
         undecided = final + leftovers
         if self.progress is not None:
             self._report(elapsed)
         mixed = 0
-        # the vertex test costs 2^n corner evaluations per box: only for moderate outputs
+        checked = 0
+        # the vertex test costs 2^n corner evaluations per box: only for moderate outputs, and only
+        # while the budget lasts beyond the output (it is a statistic, not part of the answer)
         if not self.quantified and len(undecided) * (1 << self.nx) <= 1 << 20:
-            mixed = sum(1 for n in undecided if self._corner_mixed(n, n.pieces))
-        return self._output(self.inner_nodes, undecided, self.inner_num, self.undec_num, total, elapsed,
-                            stopped_by, mixed)
+            for n in undecided:
+                if checked % 64 == 0 and self.time_budget is not None and \
+                        self.clock() - self.started + self._box_seconds * len(undecided) >= self.time_budget:
+                    break
+                mixed += self._corner_mixed(n, n.pieces)
+                checked += 1
+        out = self._output(self.inner_boxes, self._boxes_of(undecided), self.inner_num,
+                           self.undec_num, total, elapsed, stopped_by, mixed)
+        out["stats"]["undecided_checked_mixed"] = checked
+        return out
 
     def _admit(self, node: _Node) -> None:
         """Examine a new box: account its volume if decided, else queue it for subdivision."""
@@ -797,7 +844,7 @@ class _Search:
         self.undec_num -= vol
         self.decided += 1
         if verdict is _INNER:
-            self.inner_nodes.append(node)
+            self.inner_boxes.append(self._converted(node))
             self.inner_num += vol
 
     def _next(self, turn: int) -> _Node | None:
@@ -849,15 +896,15 @@ class _Search:
         exact["approx"] = approx
         return exact
 
-    def _output(self, inner: list[_Node], undecided: list[_Node], inner_num: int, undec_num: int, total: int,
+    def _output(self, inner: list[dict], undecided: list[dict], inner_num: int, undec_num: int, total: int,
                 elapsed: float, stopped_by: str, mixed: int) -> dict:
         vol = self._free_volume()
         vi = vol * Fraction(inner_num, total)
         vu = vol * Fraction(undec_num, total)
         ratio = vi / (vi + vu) if vi + vu else Fraction(1)  # an empty set is approximated exactly
         return {
-            "inner": [self._node_box(n) for n in inner],
-            "undecided": [self._node_box(n) for n in undecided],
+            "inner": inner,
+            "undecided": undecided,
             "volume": {"inner": fraction_text(vi), "undecided": fraction_text(vu), "outer": fraction_text(vi + vu),
                        "box": fraction_text(vol), "ratio": fraction_text(ratio),
                        "approx": {"inner": approx_float(vi), "undecided": approx_float(vu),
@@ -939,10 +986,10 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
     if not isinstance(limits, BoxLimits):
         raise InvalidInputError("limits must be a BoxLimits", limits)
     limits = limits.validated()
-    kind, free, qvars, exact, residual, polys = _prepare(formula, box)
     setup = time.perf_counter()
+    kind, free, qvars, exact, residual, polys = _prepare(formula, box)
     search = _Search(residual, polys, exact, free, qvars, limits, split, progress, time_budget,
-                     complement=kind == "forall", order=order)
+                     complement=kind == "forall", order=order, started=setup)
     out = search.run()
     out["quantifier"] = kind
     out["stats"]["setup_seconds"] = time.perf_counter() - setup - out["stats"]["seconds"]

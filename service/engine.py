@@ -43,8 +43,16 @@ def configure(limits: ParseLimits | None, decoded_items: int = 64) -> None:
 
 
 def to_json(obj: Any) -> str:
-    """Strict JSON (no NaN/Infinity, which browsers and most parsers reject)."""
-    return json.dumps(json_ready(obj), separators=(",", ":"), allow_nan=False)
+    """Strict JSON (no NaN/Infinity, which browsers and most parsers reject) of json_ready(obj).
+
+    JSON's own types go straight to the encoder and only the other values pass through json_ready
+    (its full walk took 1.7 of the 2.1 s that 58,000 certified boxes took to encode); a non-finite
+    float or a key the encoder refuses sends the whole object through json_ready. The answers' keys
+    are strings (or ints, which both paths print alike)."""
+    try:
+        return json.dumps(obj, separators=(",", ":"), allow_nan=False, default=json_ready)
+    except (ValueError, TypeError):
+        return json.dumps(json_ready(obj), separators=(",", ":"), allow_nan=False)
 
 
 def _fraction(v: Any) -> Fraction:

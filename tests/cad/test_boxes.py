@@ -549,6 +549,45 @@ def test_limits_stop_refinement_and_are_reported():
     assert calls[-1]["inner_volume"] == pytest.approx(timed["volume"]["approx"]["inner"])
 
 
+class _FakeClock:
+    """A clock that advances by ``tick`` per reading and by ``cost`` per output box made, so that the
+    time the output takes is part of the run, measured in the clock's own units and not the machine's."""
+
+    def __init__(self, tick: float, cost: float):
+        self.now, self.tick, self.cost = 0.0, tick, cost
+
+    def perf_counter(self) -> float:
+        self.now += self.tick
+        return self.now
+
+
+@pytest.mark.parametrize("order", ["mixed", "breadth"])
+def test_time_budget_covers_the_output(monkeypatch, order):
+    # the output of the undecided boxes, built after the search stops, used to come on top of the budget
+    # (13 s over a 40 s budget for 50,000 boxes in 4 dimensions); the search now stops early enough
+    # for it, at the cost per box it measured on the inner boxes
+    import cad.boxes as boxes_module
+
+    clock = _FakeClock(tick=1e-4, cost=1e-3)
+    monkeypatch.setattr(boxes_module, "time", clock)
+    node_box = boxes_module._Search._node_box
+
+    def costly(self, node):
+        clock.now += clock.cost
+        return node_box(self, node)
+
+    monkeypatch.setattr(boxes_module._Search, "_node_box", costly)
+    p = problem("dabbene_henrion_2d")
+    budget = 1.0
+    out = approximate(p["formula"], problem_box(p), BoxLimits(max_depth=60, max_boxes=10 ** 9), time_budget=budget,
+                      order=order)
+    assert out["stopped_by"] == "time_budget"
+    # the output is large against the budget: without the reserve the run would end a third past it
+    assert len(out["undecided"]) * clock.cost > budget / 3
+    assert clock.now <= budget
+    assert out["stats"]["undecided_checked_mixed"] <= len(out["undecided"])
+
+
 @pytest.mark.parametrize("formula,box,error", [
     ("x + y > 0", {"x": (0, 1)}, InvalidInputError),
     ("x > 0", {"x": (1, 1)}, InvalidInputError),

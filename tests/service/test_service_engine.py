@@ -1,0 +1,44 @@
+"""service.engine.to_json: the encoder's fast path prints what the json_ready walk prints."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+
+from hypothesis import given
+from hypothesis import strategies as st
+
+from models.values import json_ready
+from service.engine import to_json
+
+
+@dataclass
+class _Point:
+    x: Fraction
+    label: str
+
+
+_leaves = st.one_of(
+    st.none(), st.booleans(), st.integers(), st.text(max_size=5),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.fractions(), st.builds(_Point, st.fractions(), st.text(max_size=3)),
+)
+_data = st.recursive(
+    _leaves,
+    lambda kids: st.one_of(
+        st.lists(kids, max_size=4), st.tuples(kids, kids), st.frozensets(st.integers(), max_size=3),
+        st.dictionaries(st.one_of(st.text(max_size=4), st.integers()), kids, max_size=4)),
+    max_leaves=20)
+
+
+@given(_data)
+def test_to_json_equals_the_json_ready_walk(obj: object) -> None:
+    assert to_json(obj) == json.dumps(json_ready(obj), separators=(",", ":"), allow_nan=False)
+
+
+def test_to_json_maps_non_finite_floats_and_odd_keys() -> None:
+    # a non-finite float and a tuple key make the encoder refuse: the whole object takes the walk
+    assert to_json({"a": [1.5, math.inf], "b": Fraction(1, 3)}) == '{"a":[1.5,null],"b":"1/3"}'
+    assert to_json({(1, 2): Fraction(2)}) == '{"(1, 2)":"2"}'
