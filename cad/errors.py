@@ -56,11 +56,13 @@ class CannotDecideError(CadError):
 
 
 class BudgetExceededError(CadError):
-    """A computation exceeded a limit; ``limit`` names it ('time_budget' or 'cell_budget')."""
+    """A computation exceeded a limit; ``limit`` names it ('time_budget' or 'cell_budget'), ``phase`` the
+    step that found it spent (None when the message says it)."""
 
-    def __init__(self, limit: str, value: float, message: str | None = None):
+    def __init__(self, limit: str, value: float, message: str | None = None, phase: str | None = None):
         self.limit = limit
         self.value = value
+        self.phase = phase
         super().__init__(message or f"{limit} of {value} exceeded")
 
 

@@ -120,7 +120,15 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
     """
     opts = QeOptions.coerce(options)
     t0 = time.monotonic()
-    res, factors, tree = _solve(formula, variables, parameters, opts, progress, ())
+    try:
+        res, factors, tree = _solve(formula, variables, parameters, opts, progress, ())
+    except BudgetExceededError as e:
+        # a step that got what was left of the budget names that remainder: the caller gave the whole
+        if e.limit != "time_budget" or opts.time_budget is None or e.value == opts.time_budget:
+            raise
+        given = opts.time_budget
+        raise BudgetExceededError("time_budget", given, f"time_budget of {given} s exceeded during {e.phase}"
+                                  if e.phase else f"time_budget of {given} s exceeded: {e}", e.phase) from None
     extra: list[Poly] = []
     for _ in range(AUGMENTATION_ROUNDS):
         if res.formula is not None or not res.formula_status.startswith(_CLASH):

@@ -21,7 +21,8 @@ def test_a_spent_time_budget_names_the_phase():
     b = Budget(time_budget=0.0, start=0.0)  # a deadline long past, whatever the clock
     with pytest.raises(BudgetExceededError, match="during the solution formula") as info:
         b.checker("the solution formula")()
-    assert info.value.limit == "time_budget" and b.remaining() == 0.0
+    assert info.value.limit == "time_budget" and info.value.phase == "the solution formula"
+    assert b.remaining() == 0.0
 
 
 def test_the_cell_budget_counts_cells():
@@ -40,3 +41,24 @@ def test_qe_counts_its_cells_against_the_budget():
               options={"cell_budget": built}).stats["cells_built"] == built
     with pytest.raises(BudgetExceededError):
         qe("x^2 + y^2 < 1 and y > x^3", variables=["x", "y"], options={"cell_budget": built - 1})
+
+
+def test_qe_names_the_budget_its_caller_gave(monkeypatch):
+    # the steps after a monotone split's cuts get what is left of the budget; a spent remainder was
+    # reported as the budget ("time_budget of 2.39 s exceeded" for a call given 3 s)
+    import cad.qe as qe_module
+
+    def spent(*args, **kwargs):
+        raise BudgetExceededError("time_budget", 1.25, "time_budget of 1.25 s exceeded during lifting", "lifting")
+
+    monkeypatch.setattr(qe_module, "_solve", spent)
+    with pytest.raises(BudgetExceededError) as info:
+        qe("x > 0", options={"time_budget": 2})
+    assert (info.value.value, info.value.phase) == (2, "lifting")
+    assert str(info.value) == "time_budget of 2 s exceeded during lifting"
+    # a remainder spent in a step that names no phase keeps its own words beside the budget
+    monkeypatch.setattr(qe_module, "_solve", lambda *a, **k: (_ for _ in ()).throw(
+        BudgetExceededError("time_budget", -0.1, "the cuts of a monotone parameter ran out of time")))
+    with pytest.raises(BudgetExceededError, match=r"^time_budget of 2 s exceeded: the cuts of a monotone"):
+        qe("x > 0", options={"time_budget": 2})
+
