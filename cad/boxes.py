@@ -793,6 +793,10 @@ class _Search:
             if self.progress is not None and now - last_report >= _PROGRESS_EVERY:
                 last_report = now
                 self._report(now - start)
+            if self.time_budget is not None and turn % 128 < 2:
+                # the undecided boxes are deeper than most inner ones, and their bounds longer: sample
+                # the frontier's own cost (both turns of the mixed order) into the reserve's estimate
+                self._converted(node)
             children = self._split_node(node, node.pieces)
             if children is None:
                 final.append(node)
