@@ -299,30 +299,51 @@ def holds_on_box(rel: Rel, box: Mapping[str, tuple[Fraction, Fraction]], splits:
     >>> holds_on_box(parse_formula("x*y - 2 < 0"), {"x": (Fraction(0), Fraction(1)), "y": (Fraction(-1), Fraction(1))})
     True
     """
-    from .bernstein import bernstein_coefficients, coefficient_range, split_tensor
-
     if rel.op not in ("<", "<=", ">", ">="):
         return False
-    vs = sorted(rel.poly.variables())
+    want = 1 if rel.op in (">", ">=") else -1
+    return want in signs_on_box(rel.poly, box, (want,), strict=rel.op in ("<", ">"), splits=splits)
+
+
+def sign_on_box(poly: Poly, box: Mapping[str, tuple[Fraction, Fraction]], splits: int = 16) -> int:
+    """+1 or -1 when poly > 0, resp. < 0, at every point of the closed box (exact Bernstein enclosures), else 0."""
+    found = signs_on_box(poly, box, (1, -1), strict=True, splits=splits)
+    return 1 if 1 in found else -1 if -1 in found else 0
+
+
+def signs_on_box(poly: Poly, box: Mapping[str, tuple[Fraction, Fraction]], want: tuple[int, ...], strict: bool,
+                 splits: int = 16) -> set[int]:
+    """The signs s of ``want`` with s*poly > 0 (>= 0 unless ``strict``) at every point of the closed box.
+
+    One subdivision serves every sign asked for: a piece whose Bernstein coefficients prove some of
+    them refutes the others (poly >= 0 and <= 0 on a piece only if its coefficients are all zero, and
+    then both are proved), and only a piece that proves none is split, at most ``splits`` times.
+    """
+    from .bernstein import bernstein_coefficients, coefficient_range, split_tensor
+
+    vs = sorted(poly.variables())
     if not vs:
-        return rel.holds(_sign(rel.poly.constant_value()))
+        c = _sign(poly.constant_value())
+        return {s for s in want if s * c > 0 or (c == 0 and not strict)}
     if any(v not in box for v in vs):
-        return False
-    sign = 1 if rel.op in (">", ">=") else -1
-    strict = rel.op in ("<", ">")
-    todo = [bernstein_coefficients(rel.poly * sign, box, vs)]
+        return set()
+    alive = set(want)
+    todo = [bernstein_coefficients(poly, box, vs)]
     budget = splits
-    while todo:
+    while todo and alive:
         t = todo.pop()
-        lo, _ = coefficient_range(t)
-        if lo > 0 or (lo == 0 and not strict):
+        lo, hi = coefficient_range(t)
+        proved = {s for s in alive if (lo > 0 or (lo == 0 and not strict)) if s > 0} | \
+            {s for s in alive if (hi < 0 or (hi == 0 and not strict)) if s < 0}
+        if proved:
+            alive = proved
             continue
         if budget == 0:
-            return False
+            return set()
         budget -= 1
         widest = max(range(len(vs)), key=lambda i: t.box[i][1] - t.box[i][0])
         todo.extend(split_tensor(t, vs[widest]))
-    return True
+    return alive
 
 
 def _sign(c: Fraction) -> int:
@@ -353,4 +374,4 @@ def drop_implied_by_box(rels: list[Rel], deadline: float | None = None) -> list[
 
 
 __all__ = ["to_nnf", "prenex", "simplify", "substitute_formula", "drop_implied_linear", "drop_implied_by_box",
-           "holds_on_box", "linear_bounding_box", "sign_satisfies"]
+           "holds_on_box", "linear_bounding_box", "sign_on_box", "sign_satisfies", "signs_on_box"]

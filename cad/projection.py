@@ -173,15 +173,17 @@ class BoxPruner:
 
     def sign(self, poly: fmpq_mpoly) -> int:
         """+1 or -1 when ``poly`` provably has that sign on the whole closed box, else 0."""
-        from .preprocess import holds_on_box
+        from .preprocess import sign_on_box
 
         key = str(poly)
         s = self._signs.get(key)
         if s is None:
-            p = from_flint(poly)
+            names = poly.context().names()
             s = 0
-            if not (any(v not in self.box for v in p.variables()) or self._changes_sign(poly)):
-                s = 1 if holds_on_box(Rel(p, ">"), self.box) else -1 if holds_on_box(Rel(p, "<"), self.box) else 0
+            # most factors change sign at a corner: only the others are converted for Bernstein's test
+            if not (any(d > 0 and names[i] not in self.box for i, d in enumerate(poly.degrees()))
+                    or self._changes_sign(poly)):
+                s = sign_on_box(from_flint(poly), self.box)
             self._signs[key] = s
         return s
 

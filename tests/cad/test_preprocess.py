@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from cad.formula import And, Rel, evaluate_at, parse_formula
 from cad.poly import Poly
-from cad.preprocess import holds_on_box, linear_bounding_box, simplify
+from cad.preprocess import holds_on_box, linear_bounding_box, sign_on_box, simplify
 
 F = Fraction
 VEHICLE_3D = ("0 < 4*a1 < 10 and 0 < a1 + 3*a2/2 < 10 and 0 < 4*a1^2/7 - 5*a1/7 + 12*a2/7 + 3*a3/7 < 10 and "
@@ -84,6 +84,31 @@ def test_holds_on_box_is_sound(terms, op, box_ints, seed):
             for _ in range(40)]
     for pt in pts:
         assert evaluate_at(rel, pt), (str(p), op, box, pt)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.tuples(_COEF, st.integers(0, 3), st.integers(0, 2)), min_size=1, max_size=6),
+       st.tuples(st.integers(-4, 3), st.integers(1, 4), st.integers(-4, 3), st.integers(1, 4)),
+       st.integers(0, 10**6))
+def test_sign_on_box_is_both_strict_tests_in_one(terms, box_ints, seed):
+    # one subdivision for both signs (a piece that proves one refutes the other) answers what the two
+    # separate tests answer, and its sign holds strictly at the box's corners and at random points
+    x, y = Poly.var("x"), Poly.var("y")
+    p = Poly.const(0)
+    for c, i, j in terms:
+        p = p + Poly.const(c) * x ** i * y ** j
+    xl, xw, yl, yw = box_ints
+    box = {"x": (F(xl), F(xl + xw)), "y": (F(yl), F(yl + yw))}
+    s = sign_on_box(p, box)
+    assert s == (1 if holds_on_box(Rel(p, ">"), box) else -1 if holds_on_box(Rel(p, "<"), box) else 0)
+    if s == 0:
+        return
+    rng = random.Random(seed)
+    pts = [dict(zip("xy", c, strict=True)) for c in product(box["x"], box["y"])]
+    pts += [{"x": F(xl) + F(rng.randint(0, 8 * xw), 8), "y": F(yl) + F(rng.randint(0, 8 * yw), 8)}
+            for _ in range(40)]
+    for pt in pts:
+        assert evaluate_at(Rel(p, ">" if s > 0 else "<"), pt), (str(p), box, pt)
 
 
 @settings(max_examples=80, deadline=None)
