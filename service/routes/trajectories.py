@@ -90,8 +90,11 @@ async def _feasible(compute: Computations, settings: Settings, fs_id: str, canon
     if body.method in ("cad", "auto"):
         opts = body.options.model_dump()
         started = anyio.current_time()
+        unboxed: list[str] = []
         if body.method == "auto":
-            opts["time_budget"] = budget * AUTO_EXACT_SHARE
+            _, unboxed = await _fallback_box(body, built, implied=True)
+            # with a variable the boxes cannot bound there is no fallback: the exact route gets it all
+            opts["time_budget"] = budget if unboxed else budget * AUTO_EXACT_SHARE
         plan = await anyio.to_thread.run_sync(
             lambda: qe_plan(built["formula"], built.get("variables"), built.get("parameters"),
                             opts, settings, trusted=True))
@@ -100,6 +103,8 @@ async def _feasible(compute: Computations, settings: Settings, fs_id: str, canon
         except ServiceError as err:
             if body.method != "auto" or err.code != "budget_exceeded":
                 raise
+            if unboxed:
+                raise _unboxed_error(unboxed, err.message) from None
             remaining = max(1.0, budget - (anyio.current_time() - started))
             out["exact"] = False
             out["exact_stopped"] = err.message
@@ -127,22 +132,38 @@ AUTO_EXACT_SHARE = 0.5
 async def _boxes(compute: Computations, settings: Settings, body: FeasibleSetRequest, built: dict[str, Any],
                  budget: float, progress: ProgressSink | None, stopped: str | None) -> dict[str, Any]:
     """Certified boxes of the built system, in the request's box or the box its linear relations imply."""
-    box = _box_from(body)
-    if stopped is not None:
-        implied = await anyio.to_thread.run_sync(lambda: linear_box(built["formula"]))
-        box = {**implied, **box}
-    names = sorted(set(built.get("variables") or []) | set(built.get("quantified") or [])
-                   | set(built.get("free_variables") or []) | set(built.get("parameters") or []))
-    missing = [v for v in names if v not in box]
+    box, missing = await _fallback_box(body, built, implied=stopped is not None)
     if missing:
-        raise ServiceError(422, "budget_exceeded" if stopped else "invalid_input",
-                           (f"{stopped}; " if stopped else "") + f"certified boxes need bounds of {missing}: "
-                           "give them in \"box\" or in the flat outputs' \"bounds\"", {"missing": missing})
+        if stopped is not None:
+            raise _unboxed_error(missing, stopped)
+        raise ServiceError(422, "invalid_input", f"certified boxes need bounds of {missing}: {_GIVE_BOUNDS}",
+                           {"missing": missing})
     limits = body.limits.model_dump() if body.limits else {}
     plan = await anyio.to_thread.run_sync(
         lambda: approximate_plan(built["formula"], box, limits, budget, settings, trusted=True))
     text, _ = await compute.result(plan, progress)
     return {"id": plan.id, **json.loads(text)}
+
+
+_GIVE_BOUNDS = "give them in \"box\" or in the flat outputs' \"bounds\""
+
+
+async def _fallback_box(body: FeasibleSetRequest, built: dict[str, Any], implied: bool
+                        ) -> tuple[dict[str, list[Fraction]], list[str]]:
+    """The box of the certified boxes (the request's, over the one the linear relations imply when
+    ``implied``) and the variables of the built system it leaves without bounds."""
+    box = _box_from(body)
+    if implied:
+        box = {**await anyio.to_thread.run_sync(lambda: linear_box(built["formula"])), **box}
+    names = sorted(set(built.get("variables") or []) | set(built.get("quantified") or [])
+                   | set(built.get("free_variables") or []) | set(built.get("parameters") or []))
+    return box, [v for v in names if v not in box]
+
+
+def _unboxed_error(missing: list[str], stopped: str) -> ServiceError:
+    """The exact route ran out of budget and no fallback can run: both reasons, and what would help."""
+    return ServiceError(422, "budget_exceeded", f"{stopped}; certified boxes need bounds of {missing}: {_GIVE_BOUNDS}",
+                        {"missing": missing})
 
 
 def _mark_cached(text: str, cached: bool) -> str:

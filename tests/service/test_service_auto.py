@@ -49,3 +49,22 @@ def test_cad_only_reports_the_budget_instead_of_falling_back(client: TestClient)
     req["options"] = {"time_budget": 0.5}
     r = client.post("/v1/trajectories/feasible-set", json=req)
     assert r.status_code == 422 and r.json()["error"]["code"] == "budget_exceeded"
+
+
+def test_auto_without_a_possible_fallback_gives_the_exact_route_the_whole_budget(client: TestClient) -> None:
+    # the symbolic torque bound Umax has no upper bound, nor the control points below it, that the boxes could
+    # use: there is no fallback, so the exact route gets the whole budget (not half of it) and the answer
+    # names both reasons
+    req = _planner("vehicle_deg4_symbolic_umax")
+    req["options"] = {"time_budget": 1}
+    r = client.post("/v1/trajectories/feasible-set", json=req)
+    assert r.status_code == 422, r.text
+    err = r.json()["error"]
+    assert err["code"] == "budget_exceeded" and err["detail"]["missing"] == ["Umax", "V_1", "V_2", "V_3"]
+    assert err["message"].startswith("time_budget of 1.0 s exceeded") and "certified boxes need bounds of" in err["message"]
+    # with a box the fallback exists again, after half the budget
+    req["box"] = {"Umax": ["0", "20"], **{f"V_{i}": ["-5", "5"] for i in (1, 2, 3)}}
+    r = client.post("/v1/trajectories/feasible-set", json=req)
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body["exact"] is False and body["exact_stopped"].startswith("time_budget of 0.5 s exceeded")
