@@ -61,7 +61,8 @@ def test_auto_without_a_possible_fallback_gives_the_exact_route_the_whole_budget
     assert r.status_code == 422, r.text
     err = r.json()["error"]
     assert err["code"] == "budget_exceeded" and err["detail"]["missing"] == ["Umax", "V_1", "V_2", "V_3"]
-    assert err["message"].startswith("time_budget of 1.0 s exceeded") and "certified boxes need bounds of" in err["message"]
+    assert err["message"].startswith("time_budget of 1.0 s exceeded")
+    assert "certified boxes need bounds of" in err["message"]
     # with a box the fallback exists again, after half the budget
     req["box"] = {"Umax": ["0", "20"], **{f"V_{i}": ["-5", "5"] for i in (1, 2, 3)}}
     r = client.post("/v1/trajectories/feasible-set", json=req)
