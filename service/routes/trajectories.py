@@ -92,8 +92,12 @@ async def _feasible(compute: Computations, settings: Settings, fs_id: str, canon
         started = anyio.current_time()
         unboxed: list[str] = []
         if body.method == "auto":
-            _, unboxed = await _fallback_box(body, built, implied=True)
-            # with a variable the boxes cannot bound there is no fallback: the exact route gets it all
+            # with a variable the boxes cannot bound there is no fallback: the exact route gets it all.
+            # A symbolic parameter without a box is the usual such variable (u <= Umax bounds Umax on one
+            # side only); the implied box's LP, in this process, is only worth it then (on the 6-point
+            # quadrotor request it took 0.5 s, more than the exact answer)
+            if set(built.get("parameters") or []) - set(_box_from(body)):
+                _, unboxed = await _fallback_box(body, built, implied=True)
             opts["time_budget"] = budget if unboxed else budget * AUTO_EXACT_SHARE
         plan = await anyio.to_thread.run_sync(
             lambda: qe_plan(built["formula"], built.get("variables"), built.get("parameters"),
