@@ -4,7 +4,8 @@ For each problem: boxes decided per second, and the time of the first complete r
 max_depth increased two at a time) whose inner/outer volume ratio reaches 0.9 and 0.95.  For the
 5- and 6-point quadrotor problems, which are far from converging in a minute, the time to the first
 certified inner box and the ratio reached within the time cap; then the trajectory endpoint's
-fallback on the 4-, 5- and 6-point problems (from the box the linear relations imply).  CAD timings
+fallback on the 4-, 5- and 6-point problems (from the box the linear relations imply, with the
+service's caps on the limits).  CAD timings
 (cad.qe) are printed beside them for the small problems when the CAD facade is available.
 
     python benchmarks/boxes_bench.py [--cap SECONDS] [--problems benchmarks/problems.json]
@@ -81,27 +82,18 @@ def first_inner(formula: str, box: dict, cap: float) -> dict:
 
 
 def fallback_run(n_free: int, cap: float) -> dict:
-    """The trajectory endpoint's fallback on the n-point quadrotor problem: the tightest box its linear
-    relations imply (exact LP), ``cap`` seconds, no box limit; the time to the first inner box."""
-    from cad.formula import atoms, parse_formula
-    from cad.preprocess import linear_bounding_box
+    """The trajectory endpoint's fallback on the n-point quadrotor problem, as a request without a box
+    gets it with its limits raised to the service's caps: the box its linear relations imply (the
+    endpoint's own service.problems.linear_box), at most 40 levels and 200,000 boxes, ``cap`` seconds."""
+    from service.problems import linear_box
+    from service.settings import Settings
 
-    formula, box = quadrotor_formula(n_free)
-    implied = linear_bounding_box([r for r in atoms(parse_formula(formula)) if r.poly.degree() <= 1])
-    tight = dict(box)
-    for v, (lo, hi) in implied.items():
-        if v in box:
-            low, high = box[v]
-            tight[v] = (low if lo is None else max(low, lo), high if hi is None else min(high, hi))
-    first: list[float] = []
-
-    def seen(report: dict) -> None:
-        if not first and report["inner_volume"]:
-            first.append(report["elapsed"])
-
+    formula, _ = quadrotor_formula(n_free)
+    caps = Settings()
     start = time.perf_counter()
-    out = approximate(formula, tight, BoxLimits(max_depth=200, max_boxes=10 ** 9), time_budget=cap, progress=seen)
-    return {"out": out, "seconds": time.perf_counter() - start, "first": first[0] if first else None}
+    out = approximate(formula, linear_box(formula), BoxLimits(max_depth=caps.max_depth, max_boxes=caps.max_boxes),
+                      time_budget=cap)
+    return {"out": out, "seconds": time.perf_counter() - start}
 
 
 def cad_seconds(formula: str, variables: list[str], cap: float) -> str:
@@ -158,14 +150,16 @@ def main(argv: list[str] | None = None) -> int:
               f"{st['boxes_examined_per_second']:11.0f}  {first}; in {st['seconds']:.0f} s: "
               f"{len(long['inner'])} inner boxes, ratio {long['volume']['approx']['ratio']:.4f}, "
               f"depth {long['depth']}")
-    print(f"fallback of the trajectory endpoint (tightest box of the linear relations, {args.cap:.0f} s, "
-          "no box limit):")
+    print(f"fallback of the trajectory endpoint (the box the linear relations imply, {args.cap:.0f} s, "
+          "the service's caps on the limits):")
     for n_free in (4, 5, 6):
         res = fallback_run(n_free, args.cap)
         out = res["out"]
-        first = f"{res['first']:.2f} s" if res["first"] is not None else "none"
+        st = out["stats"]
+        first = f"{st['first_inner_seconds']:.2f} s" if st["first_inner_seconds"] is not None else "none"
         print(f"{f'quadrotor_{n_free}_points':28s} ratio {out['volume']['approx']['ratio']:.4f}, "
-              f"{len(out['inner'])} inner boxes, first inner box after {first}, {res['seconds']:.1f} s in all")
+              f"{len(out['inner'])} inner boxes, first inner box after {first}, stopped by {out['stopped_by']}, "
+              f"{res['seconds']:.1f} s in all")
     return 0
 
 

@@ -429,7 +429,9 @@ class _Search:
         self.max_depth_seen = 0
         self.max_pieces_seen = 1
         self.miranda = 0
-        self.clock = time.perf_counter  # one clock for the budget and the output's cost (tests replace it)
+        # one clock for the budget and the output's cost (tests replace the module's time, which
+        # approximate's start reads too)
+        self.clock = time.perf_counter
         # the budget counts from the caller's start: parsing and the root tensors are part of it
         self.started = self.clock() if started is None else started
 
@@ -719,7 +721,7 @@ class _Search:
     # -- the whole run
     def _output_reserve(self) -> float:
         """Seconds the output of the boxes still undecided would take at the measured cost per box."""
-        return self._box_seconds * (len(self.queue) + self._final_count)
+        return self._box_seconds * (self._pending + self._final_count)
 
     def _converted(self, node: _Node) -> dict:
         """The output box of a node, timed: the cost per box estimates the reserve of the output."""
@@ -755,6 +757,8 @@ class _Search:
         self._box_seconds = 0.0
         self._boxes_timed = 0
         self._final_count = 0
+        self._pending = 0  # queued and not yet taken (the deque keeps nodes the best-first turns took)
+        self.first_inner: float | None = None
         final: list[_Node] = []
         self.queue: deque[_Node] = deque()
         self.heap: list[tuple[float, int, int, _Node]] = []
@@ -764,6 +768,7 @@ class _Search:
         if not isinstance(self.residual, tuple):
             if self.residual != self.complement:
                 self.inner_boxes.append(self._converted(_Node(0, zeros, zeros, [])))
+                self.first_inner = self.clock() - self.started
                 self.inner_num = total
             self.undec_num = 0
             self.decided = 1
@@ -817,15 +822,22 @@ class _Search:
         # the vertex test costs 2^n corner evaluations per box: only for moderate outputs, and only
         # while the budget lasts beyond the output (it is a statistic, not part of the answer)
         if not self.quantified and len(undecided) * (1 << self.nx) <= 1 << 20:
+            every = max(1, 4096 >> self.nx)  # about 4,096 corner evaluations between two looks at the clock
             for n in undecided:
-                if checked % 64 == 0 and self.time_budget is not None and \
+                if checked % every == 0 and self.time_budget is not None and \
                         self.clock() - self.started + self._box_seconds * len(undecided) >= self.time_budget:
                     break
                 mixed += self._corner_mixed(n, n.pieces)
                 checked += 1
         out = self._output(self.inner_boxes, self._boxes_of(undecided), self.inner_num,
                            self.undec_num, total, elapsed, stopped_by, mixed)
-        out["stats"]["undecided_checked_mixed"] = checked
+        stats = out["stats"]
+        stats["undecided_checked_mixed"] = checked
+        # before the search (parsing, root tensors) and after it (the vertex statistic, the undecided
+        # boxes' output); the inner boxes' output is inside the search's seconds
+        stats["setup_seconds"] = start - self.started
+        stats["output_seconds"] = self.clock() - start - elapsed
+        stats["first_inner_seconds"] = self.first_inner
         return out
 
     def _admit(self, node: _Node) -> None:
@@ -838,6 +850,7 @@ class _Search:
         if verdict is _UNDECIDED:
             node.pieces = pieces
             self.queue.append(node)
+            self._pending += 1
             if self.order == "mixed":
                 score = max(_feasible_fraction(pc.residual, pc.ranges, self.complement) for pc in pieces)
                 self.seq += 1
@@ -848,6 +861,8 @@ class _Search:
         self.undec_num -= vol
         self.decided += 1
         if verdict is _INNER:
+            if self.first_inner is None:
+                self.first_inner = self.clock() - self.started
             self.inner_boxes.append(self._converted(node))
             self.inner_num += vol
 
@@ -858,11 +873,13 @@ class _Search:
                 node = heapq.heappop(self.heap)[3]
                 if not node.done:
                     node.done = True
+                    self._pending -= 1
                     return node
         while self.queue:
             node = self.queue.popleft()
             if not node.done:
                 node.done = True
+                self._pending -= 1
                 return node
         return None
 
@@ -996,7 +1013,6 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
                      complement=kind == "forall", order=order, started=setup)
     out = search.run()
     out["quantifier"] = kind
-    out["stats"]["setup_seconds"] = time.perf_counter() - setup - out["stats"]["seconds"]
     out["limits"] = {"max_depth": limits.max_depth, "max_boxes": limits.max_boxes,
                      "tolerance": fraction_text(limits.tolerance), "max_pieces": limits.max_pieces,
                      "time_budget": time_budget}

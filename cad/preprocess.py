@@ -306,7 +306,8 @@ def holds_on_box(rel: Rel, box: Mapping[str, tuple[Fraction, Fraction]], splits:
 
 
 def sign_on_box(poly: Poly, box: Mapping[str, tuple[Fraction, Fraction]], splits: int = 16) -> int:
-    """+1 or -1 when poly > 0, resp. < 0, at every point of the closed box (exact Bernstein enclosures), else 0."""
+    """+1 or -1 when poly > 0, resp. < 0, at every point of the closed box (exact Bernstein enclosures), else 0
+    (no sign proved)."""
     found = signs_on_box(poly, box, (1, -1), strict=True, splits=splits)
     return 1 if 1 in found else -1 if -1 in found else 0
 
@@ -333,10 +334,10 @@ def signs_on_box(poly: Poly, box: Mapping[str, tuple[Fraction, Fraction]], want:
     while todo and alive:
         t = todo.pop()
         lo, hi = coefficient_range(t)
-        proved = {s for s in alive if (lo > 0 or (lo == 0 and not strict)) if s > 0} | \
-            {s for s in alive if (hi < 0 or (hi == 0 and not strict)) if s < 0}
+        proved = ({1} if lo > 0 or (lo == 0 and not strict) else set()) | \
+            ({-1} if hi < 0 or (hi == 0 and not strict) else set())
         if proved:
-            alive = proved
+            alive &= proved  # a piece proving only signs no longer asked for refutes the rest
             continue
         if budget == 0:
             return set()

@@ -128,7 +128,7 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
             raise
         given = opts.time_budget
         raise BudgetExceededError("time_budget", given, f"time_budget of {given} s exceeded during {e.phase}"
-                                  if e.phase else f"time_budget of {given} s exceeded: {e}", e.phase) from None
+                                  if e.phase else f"time_budget of {given} s exceeded: {e}", e.phase) from e
     extra: list[Poly] = []
     for _ in range(AUGMENTATION_ROUNDS):
         if res.formula is not None or not res.formula_status.startswith(_CLASH):

@@ -48,7 +48,8 @@ def to_json(obj: Any) -> str:
     JSON's own types go straight to the encoder and only the other values pass through json_ready
     (its full walk took 1.7 of the 2.1 s that 58,000 certified boxes took to encode); a non-finite
     float or a key the encoder refuses sends the whole object through json_ready. The answers' keys
-    are strings (or ints, which both paths print alike)."""
+    are strings (or ints, which both paths print alike); a bool or None key, which no answer has,
+    would print as JSON's true/null here and as True/None through json_ready."""
     try:
         return json.dumps(obj, separators=(",", ":"), allow_nan=False, default=json_ready)
     except (ValueError, TypeError):

@@ -91,14 +91,16 @@ async def _feasible(compute: Computations, settings: Settings, fs_id: str, canon
         opts = body.options.model_dump()
         started = anyio.current_time()
         unboxed: list[str] = []
+        fallback: dict[str, list[Fraction]] | None = None
         if body.method == "auto":
             # with a variable the boxes cannot bound there is no fallback: the exact route gets it all.
             # A symbolic parameter without a box is the usual such variable (u <= Umax bounds Umax on one
             # side only); the implied box's LP, in this process, is only worth it then (on the 6-point
             # quadrotor request it took 0.5 s, more than the exact answer)
             if set(built.get("parameters") or []) - set(_box_from(body)):
-                _, unboxed = await _fallback_box(body, built, implied=True)
-            opts["time_budget"] = budget if unboxed else budget * AUTO_EXACT_SHARE
+                fallback, unboxed = await _fallback_box(body, built, implied=True)
+            # the LP's time is the request's too
+            opts["time_budget"] = budget - (anyio.current_time() - started) if unboxed else budget * AUTO_EXACT_SHARE
         plan = await anyio.to_thread.run_sync(
             lambda: qe_plan(built["formula"], built.get("variables"), built.get("parameters"),
                             opts, settings, trusted=True))
@@ -108,11 +110,11 @@ async def _feasible(compute: Computations, settings: Settings, fs_id: str, canon
             if body.method != "auto" or err.code != "budget_exceeded":
                 raise
             if unboxed:
-                raise _unboxed_error(unboxed, err.message) from None
+                raise _unboxed_error(unboxed, err) from None
             remaining = max(1.0, budget - (anyio.current_time() - started))
             out["exact"] = False
             out["exact_stopped"] = err.message
-            out["boxes"] = await _boxes(compute, settings, body, built, remaining, progress, err.message)
+            out["boxes"] = await _boxes(compute, settings, body, built, remaining, progress, err, fallback)
             store = False  # a fallback depends on the budget: a later request may get the exact set
         else:
             out["exact"] = True
@@ -134,9 +136,14 @@ AUTO_EXACT_SHARE = 0.5
 
 
 async def _boxes(compute: Computations, settings: Settings, body: FeasibleSetRequest, built: dict[str, Any],
-                 budget: float, progress: ProgressSink | None, stopped: str | None) -> dict[str, Any]:
-    """Certified boxes of the built system, in the request's box or the box its linear relations imply."""
-    box, missing = await _fallback_box(body, built, implied=stopped is not None)
+                 budget: float, progress: ProgressSink | None, stopped: ServiceError | None,
+                 box: dict[str, list[Fraction]] | None = None) -> dict[str, Any]:
+    """Certified boxes of the built system, in the request's box or, after the exact route ``stopped``,
+    over the box its linear relations imply (``box`` when that is already known)."""
+    if box is None:
+        box, missing = await _fallback_box(body, built, implied=stopped is not None)
+    else:
+        missing = []
     if missing:
         if stopped is not None:
             raise _unboxed_error(missing, stopped)
@@ -164,10 +171,11 @@ async def _fallback_box(body: FeasibleSetRequest, built: dict[str, Any], implied
     return box, [v for v in names if v not in box]
 
 
-def _unboxed_error(missing: list[str], stopped: str) -> ServiceError:
+def _unboxed_error(missing: list[str], stopped: ServiceError) -> ServiceError:
     """The exact route ran out of budget and no fallback can run: both reasons, and what would help."""
-    return ServiceError(422, "budget_exceeded", f"{stopped}; certified boxes need bounds of {missing}: {_GIVE_BOUNDS}",
-                        {"missing": missing})
+    return ServiceError(422, "budget_exceeded",
+                        f"{stopped.message}; certified boxes need bounds of {missing}: {_GIVE_BOUNDS}",
+                        {**(stopped.detail or {}), "missing": missing})
 
 
 def _mark_cached(text: str, cached: bool) -> str:
@@ -188,7 +196,8 @@ def _mark_cached(text: str, cached: bool) -> str:
     "describes its solution set exactly (result under \"qe\" with its own id usable with "
     "/v1/qe/{id}/contains) or by certified boxes (result under \"boxes\"). Method \"auto\" (the "
     "default) answers exactly when that fits half the time budget and otherwise certified boxes "
-    "with \"exact\": false and the reason; \"cad\" and \"boxes\" ask for one route only.",
+    "with \"exact\": false and the reason (the whole budget when no box can bound a symbolic "
+    "parameter: there is no fallback then); \"cad\" and \"boxes\" ask for one route only.",
     responses={202: {"model": JobAccepted, "description": "Accepted as a job (\"async\": true)"}, **ERRORS},
 )
 async def feasible_set(

@@ -417,6 +417,9 @@ def test_boxes_are_disjoint_and_inside_the_box():
     assert out["volume"]["approx"]["ratio"] == pytest.approx(float(F(out["volume"]["ratio"])))
     # vertex test: boxes whose corners disagree certainly meet the boundary
     assert 0 < out["stats"]["undecided_proven_mixed"] <= out["stats"]["undecided_boxes"] == len(out["undecided"])
+    # without a budget the vertex test sees every undecided box; the first inner box came before the end
+    assert out["stats"]["undecided_checked_mixed"] == len(out["undecided"])
+    assert 0 <= out["stats"]["first_inner_seconds"] <= out["stats"]["setup_seconds"] + out["stats"]["seconds"]
     first = out["inner"][0]
     for v in box:
         assert first["approx"][v] == [float(F(first[v][0])), float(F(first[v][1]))]
@@ -550,8 +553,8 @@ def test_limits_stop_refinement_and_are_reported():
 
 
 class _FakeClock:
-    """A clock that advances by ``tick`` per reading and by ``cost`` per output box made, so that the
-    time the output takes is part of the run, measured in the clock's own units and not the machine's."""
+    """A clock that advances by ``tick`` per reading; the test charges ``cost`` more per output box made,
+    so that the time the output takes is part of the run, in the clock's own units and not the machine's."""
 
     def __init__(self, tick: float, cost: float):
         self.now, self.tick, self.cost = 0.0, tick, cost
@@ -585,7 +588,8 @@ def test_time_budget_covers_the_output(monkeypatch, order):
     # the output is large against the budget: without the reserve the run would end a third past it
     assert len(out["undecided"]) * clock.cost > budget / 3
     assert clock.now <= budget
-    assert out["stats"]["undecided_checked_mixed"] <= len(out["undecided"])
+    # the reserve left no time for the vertex statistic: it looked at the clock once and stopped
+    assert out["stats"]["undecided_checked_mixed"] == 0
 
 
 @pytest.mark.parametrize("formula,box,error", [

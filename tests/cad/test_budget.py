@@ -61,4 +61,3 @@ def test_qe_names_the_budget_its_caller_gave(monkeypatch):
         BudgetExceededError("time_budget", -0.1, "the cuts of a monotone parameter ran out of time")))
     with pytest.raises(BudgetExceededError, match=r"^time_budget of 2 s exceeded: the cuts of a monotone"):
         qe("x > 0", options={"time_budget": 2})
-

@@ -86,13 +86,31 @@ def test_holds_on_box_is_sound(terms, op, box_ints, seed):
         assert evaluate_at(rel, pt), (str(p), op, box, pt)
 
 
+def _one_sided_test(p: Poly, sign: int, box: dict, splits: int = 16) -> bool:
+    """The one-sign Bernstein test as it was before signs_on_box (an independent oracle): sign*p > 0 on the box."""
+    from cad.bernstein import bernstein_coefficients, coefficient_range, split_tensor
+
+    vs = sorted(p.variables())
+    todo = [bernstein_coefficients(p * Poly.const(sign), box, vs)]
+    while todo:
+        t = todo.pop()
+        if coefficient_range(t)[0] > 0:
+            continue
+        if splits == 0:
+            return False
+        splits -= 1
+        widest = max(range(len(vs)), key=lambda i: t.box[i][1] - t.box[i][0])
+        todo.extend(split_tensor(t, vs[widest]))
+    return True
+
+
 @settings(max_examples=150, deadline=None)
 @given(st.lists(st.tuples(_COEF, st.integers(0, 3), st.integers(0, 2)), min_size=1, max_size=6),
        st.tuples(st.integers(-4, 3), st.integers(1, 4), st.integers(-4, 3), st.integers(1, 4)),
        st.integers(0, 10**6))
 def test_sign_on_box_is_both_strict_tests_in_one(terms, box_ints, seed):
     # one subdivision for both signs (a piece that proves one refutes the other) answers what the two
-    # separate tests answer, and its sign holds strictly at the box's corners and at random points
+    # separate tests answered, and its sign holds strictly at the box's corners and at random points
     x, y = Poly.var("x"), Poly.var("y")
     p = Poly.const(0)
     for c, i, j in terms:
@@ -101,6 +119,8 @@ def test_sign_on_box_is_both_strict_tests_in_one(terms, box_ints, seed):
     box = {"x": (F(xl), F(xl + xw)), "y": (F(yl), F(yl + yw))}
     s = sign_on_box(p, box)
     assert s == (1 if holds_on_box(Rel(p, ">"), box) else -1 if holds_on_box(Rel(p, "<"), box) else 0)
+    if p.variables():
+        assert s == (1 if _one_sided_test(p, 1, box) else -1 if _one_sided_test(p, -1, box) else 0)
     if s == 0:
         return
     rng = random.Random(seed)

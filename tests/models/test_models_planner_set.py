@@ -24,7 +24,7 @@ PLANNER = {p["name"]: p for p in json.loads(
     (Path(__file__).resolve().parents[2] / "benchmarks" / "planner.json").read_text())}
 
 # the added requests that are solved in well under a second each (the two symbolic vehicle requests
-# added beside them are not solved in the benchmark's 120 s: they measure the engine's reach)
+# added beside them are not solved: they measure the engine's reach, in benchmarks/results.md)
 SOLVED = ["quadrotor_xz_tilt", "chain_jerk_deg7", "double_integrator_min_time"]
 
 
