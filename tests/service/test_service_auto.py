@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 from fastapi.testclient import TestClient
@@ -56,16 +57,18 @@ def test_auto_without_a_possible_fallback_gives_the_exact_route_the_whole_budget
     # use: there is no fallback, so the exact route gets the whole budget (not half of it) and the answer
     # names both reasons
     req = _planner("vehicle_deg4_symbolic_umax")
-    req["options"] = {"time_budget": 1}
+    req["options"] = {"time_budget": 4}  # far too small for this problem, far larger than the LP
     r = client.post("/v1/trajectories/feasible-set", json=req)
     assert r.status_code == 422, r.text
     err = r.json()["error"]
     assert err["code"] == "budget_exceeded" and err["detail"]["missing"] == ["Umax", "V_1", "V_2", "V_3"]
-    assert err["message"].startswith("time_budget of 1.0 s exceeded")
+    # the whole budget less the fallback box's LP (milliseconds), not half of it
+    given = float(re.match(r"time_budget of ([0-9.]+) s exceeded", err["message"]).group(1))
+    assert 2 < given <= 4 and err["detail"]["limit"] == "time_budget"
     assert "certified boxes need bounds of" in err["message"]
     # with a box the fallback exists again, after half the budget
     req["box"] = {"Umax": ["0", "20"], **{f"V_{i}": ["-5", "5"] for i in (1, 2, 3)}}
     r = client.post("/v1/trajectories/feasible-set", json=req)
     assert r.status_code == 200, r.text
     body = r.json()
-    assert body["exact"] is False and body["exact_stopped"].startswith("time_budget of 0.5 s exceeded")
+    assert body["exact"] is False and body["exact_stopped"].startswith("time_budget of 2.0 s exceeded")
