@@ -63,6 +63,16 @@ def test_holds_on_box_examples():
 _COEF = st.integers(-6, 6)
 
 
+def _box_points(box: dict, seed: int) -> list[dict]:
+    """The corners of a box with integer corners, and 40 random points of it on the grid of eighths."""
+    rng = random.Random(seed)
+    (xl, xh), (yl, yh) = box["x"], box["y"]
+    pts = [dict(zip("xy", c, strict=True)) for c in product(box["x"], box["y"])]
+    pts += [{"x": xl + F(rng.randint(0, int(8 * (xh - xl))), 8), "y": yl + F(rng.randint(0, int(8 * (yh - yl))), 8)}
+            for _ in range(40)]
+    return pts
+
+
 @settings(max_examples=150, deadline=None)
 @given(st.lists(st.tuples(_COEF, st.integers(0, 2), st.integers(0, 2)), min_size=1, max_size=6),
        st.sampled_from(["<", "<=", ">", ">="]),
@@ -78,11 +88,7 @@ def test_holds_on_box_is_sound(terms, op, box_ints, seed):
     box = {"x": (F(xl), F(xl + xw)), "y": (F(yl), F(yl + yw))}
     if not holds_on_box(rel, box):
         return
-    rng = random.Random(seed)
-    pts = [dict(zip("xy", c, strict=True)) for c in product(box["x"], box["y"])]
-    pts += [{"x": F(xl) + F(rng.randint(0, 8 * xw), 8), "y": F(yl) + F(rng.randint(0, 8 * yw), 8)}
-            for _ in range(40)]
-    for pt in pts:
+    for pt in _box_points(box, seed):
         assert evaluate_at(rel, pt), (str(p), op, box, pt)
 
 
@@ -123,11 +129,7 @@ def test_sign_on_box_is_both_strict_tests_in_one(terms, box_ints, seed):
         assert s == (1 if _one_sided_test(p, 1, box) else -1 if _one_sided_test(p, -1, box) else 0)
     if s == 0:
         return
-    rng = random.Random(seed)
-    pts = [dict(zip("xy", c, strict=True)) for c in product(box["x"], box["y"])]
-    pts += [{"x": F(xl) + F(rng.randint(0, 8 * xw), 8), "y": F(yl) + F(rng.randint(0, 8 * yw), 8)}
-            for _ in range(40)]
-    for pt in pts:
+    for pt in _box_points(box, seed):
         assert evaluate_at(Rel(p, ">" if s > 0 else "<"), pt), (str(p), box, pt)
 
 
