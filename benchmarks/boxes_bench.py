@@ -84,14 +84,14 @@ def first_inner(formula: str, box: dict, cap: float) -> dict:
 def fallback_run(n_free: int, cap: float) -> dict:
     """The trajectory endpoint's fallback on the n-point quadrotor problem, as a request without a box
     gets it with its limits raised to the service's caps: the box its linear relations imply (the
-    endpoint's own service.problems.linear_box), at most 40 levels and 200,000 boxes, ``cap`` seconds."""
-    from service.problems import linear_box
+    endpoint's own service.engine.implied_box), at most 40 levels and 200,000 boxes, ``cap`` seconds."""
+    from service.engine import implied_box
     from service.settings import Settings
 
     formula, _ = quadrotor_formula(n_free)
     caps = Settings()
     start = time.perf_counter()
-    out = approximate(formula, linear_box(formula), BoxLimits(max_depth=caps.max_depth, max_boxes=caps.max_boxes),
+    out = approximate(formula, implied_box(formula), BoxLimits(max_depth=caps.max_depth, max_boxes=caps.max_boxes),
                       time_budget=cap)
     return {"out": out, "seconds": time.perf_counter() - start}
 

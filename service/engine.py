@@ -98,6 +98,24 @@ def task_approximate(payload: dict[str, Any], progress: ProgressSink) -> str:
     return to_json(out)
 
 
+def implied_box(formula: str) -> dict[str, list[Fraction]]:
+    """The tightest box implied by the linear relations of a built (trusted) system, by exact LP;
+    variables it leaves unbounded on a side are left out."""
+    from cad.formula import atoms, parse_formula
+    from cad.preprocess import linear_bounding_box
+
+    rels = [r for r in atoms(parse_formula(formula)) if r.poly.degree() <= 1]
+    return {v: [lo, hi] for v, (lo, hi) in linear_bounding_box(rels).items()
+            if lo is not None and hi is not None and lo < hi}
+
+
+def task_implied_box(payload: dict[str, Any], progress: ProgressSink) -> str:
+    """:func:`implied_box` of ``payload["formula"]`` in a worker: exact LP is CPU work the server must not do
+    (0.5 s on a 6-point quadrotor request)."""
+    with parse_limits(_LIMITS):
+        return to_json(implied_box(payload["formula"]))
+
+
 def task_build(payload: dict[str, Any], progress: ProgressSink) -> str:
     from models.builder import build_problem
 
@@ -231,6 +249,7 @@ TASKS: dict[str, Task] = {
     "qe": task_qe,
     "approximate": task_approximate,
     "build": task_build,
+    "implied_box": task_implied_box,
     "check": task_check,
     "points": task_points,
     "check_point": task_check_point,

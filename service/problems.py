@@ -125,16 +125,3 @@ def approximate_plan(formula: str, box: dict[str, list[Fraction]], limits: dict[
     payload = {"formula": text, "box": exact_box, "limits": lim, "time_budget": budget}
     return Plan("approximate", make_id("approximate", canonical), canonical_json(canonical), "approximate",
                 payload, budget)
-
-
-def linear_box(formula: str) -> dict[str, list[Fraction]]:
-    """The tightest box implied by the linear relations of a built (trusted) system, by exact LP;
-    variables it leaves unbounded on a side are left out."""
-    from cad.preprocess import linear_bounding_box
-
-    rels = [r for r in atoms(parse_formula(formula)) if r.poly.degree() <= 1]
-    out: dict[str, list[Fraction]] = {}
-    for v, (lo, hi) in linear_bounding_box(rels).items():
-        if lo is not None and hi is not None and lo < hi:
-            out[v] = [lo, hi]
-    return out

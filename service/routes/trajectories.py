@@ -20,7 +20,7 @@ from service.engine import ProgressSink, to_json
 from service.errors import ServiceError
 from service.exact import ExactRoute, literal_texts, to_fraction
 from service.ids import canonical_json, make_id
-from service.problems import answer_options, approximate_plan, linear_box, qe_plan, time_budget
+from service.problems import answer_options, approximate_plan, qe_plan, time_budget
 from service.responses import ERRORS, accepted, json_text, result_response
 from service.schemas import (
     CheckByReference,
@@ -95,10 +95,10 @@ async def _feasible(compute: Computations, settings: Settings, fs_id: str, canon
         if body.method == "auto":
             # with a variable the boxes cannot bound there is no fallback: the exact route gets it all.
             # A symbolic parameter without a box is the usual such variable (u <= Umax bounds Umax on one
-            # side only); the implied box's LP, in this process, is only worth it then (on the 6-point
+            # side only); the implied box's LP is only worth a worker's time then (on the 6-point
             # quadrotor request it took 0.5 s, more than the exact answer)
             if set(built.get("parameters") or []) - set(_box_from(body)):
-                fallback, unboxed = await _fallback_box(body, built, implied=True)
+                fallback, unboxed = await _fallback_box(compute, body, built, True, budget)
             # the LP's time is the request's too
             opts["time_budget"] = budget - (anyio.current_time() - started) if unboxed else budget * AUTO_EXACT_SHARE
         plan = await anyio.to_thread.run_sync(
@@ -141,7 +141,7 @@ async def _boxes(compute: Computations, settings: Settings, body: FeasibleSetReq
     """Certified boxes of the built system, in the request's box or, after the exact route ``stopped``,
     over the box its linear relations imply (``box`` when that is already known)."""
     if box is None:
-        box, missing = await _fallback_box(body, built, implied=stopped is not None)
+        box, missing = await _fallback_box(compute, body, built, stopped is not None, budget)
     else:
         missing = []
     if missing:
@@ -159,13 +159,14 @@ async def _boxes(compute: Computations, settings: Settings, body: FeasibleSetReq
 _GIVE_BOUNDS = "give them in \"box\" or in the flat outputs' \"bounds\""
 
 
-async def _fallback_box(body: FeasibleSetRequest, built: dict[str, Any], implied: bool
-                        ) -> tuple[dict[str, list[Fraction]], list[str]]:
+async def _fallback_box(compute: Computations, body: FeasibleSetRequest, built: dict[str, Any], implied: bool,
+                        budget: float) -> tuple[dict[str, list[Fraction]], list[str]]:
     """The box of the certified boxes (the request's, over the one the linear relations imply when
-    ``implied``) and the variables of the built system it leaves without bounds."""
+    ``implied``: exact LP, in a worker) and the variables of the built system it leaves without bounds."""
     box = _box_from(body)
     if implied:
-        box = {**await anyio.to_thread.run_sync(lambda: linear_box(built["formula"])), **box}
+        found = json.loads(await compute.run_task("implied_box", {"formula": built["formula"]}, budget))
+        box = {**{v: [Fraction(lo), Fraction(hi)] for v, (lo, hi) in found.items()}, **box}
     names = sorted(set(built.get("variables") or []) | set(built.get("quantified") or [])
                    | set(built.get("free_variables") or []) | set(built.get("parameters") or []))
     return box, [v for v in names if v not in box]

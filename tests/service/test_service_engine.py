@@ -42,3 +42,12 @@ def test_to_json_maps_non_finite_floats_and_odd_keys() -> None:
     # a non-finite float and a tuple key make the encoder refuse: the whole object takes the walk
     assert to_json({"a": [1.5, math.inf], "b": Fraction(1, 3)}) == '{"a":[1.5,null],"b":"1/3"}'
     assert to_json({(1, 2): Fraction(2)}) == '{"(1, 2)":"2"}'
+
+
+def test_implied_box_keeps_the_variables_bounded_on_both_sides():
+    # the fallback's box, by exact LP in a worker task: y is bounded below only, so it is left out
+    from service.engine import implied_box, task_implied_box
+
+    formula = "0 < x and x + z < 1 and z > -2 and y > x and x^2 + y^2 < 9"
+    assert implied_box(formula) == {"x": [Fraction(0), Fraction(3)], "z": [Fraction(-2), Fraction(1)]}
+    assert json.loads(task_implied_box({"formula": formula}, lambda _: None)) == {"x": ["0", "3"], "z": ["-2", "1"]}
