@@ -213,14 +213,24 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     seconds_pre = round(time.monotonic() - t_pre, 6)
     heuristic: str | None = None
     candidates: dict[str, int] = {}
+    choose_later = False  # the order is chosen between a monotone split's cuts
+
+    def smallest_sotd() -> tuple[list[str], str, dict[str, Any]]:
+        return sotd_order(matrix, params, rest, bound, deadline, blocks[-1][0] if blocks else None)
+
     if variables is None:
         names = sorted(free - set(params))
         rest, heuristic, candidates = brown_order(matrix, names), "brown", {}
         quant_kinds_ = [kind for kind, vs in blocks for _ in vs]
         if opts.simplify and 1 < len(names) and not isinstance(matrix, Const) \
                 and linear_conjunction(matrix, quant_kinds_) is None:
-            rest, heuristic, candidates = sotd_order(matrix, params, rest, bound, deadline,
-                                                     blocks[-1][0] if blocks else None)
+            # a monotone split in the first parameter decomposes the set between its cuts, where the
+            # parameter is bounded: there the bounding box prunes the candidates' projections (the
+            # symbolic torque bound's vehicle: the same order, 3.3 -> 3.0 s of CPU in all)
+            choose_later = opts.monotone_split and bool(params) and \
+                MonotoneSplit.of(matrix, blocks, params[0]) is not None
+            if not choose_later:
+                rest, heuristic, candidates = smallest_sotd()
     free_order = params + rest
     stats: dict[str, Any] = {"variable_order": free_order + bound, "heuristic": heuristic}
     if eliminated:
@@ -245,9 +255,17 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
                                   budget.checker("the polyhedral projection")), [], None
     split = MonotoneSplit.of(matrix, blocks, free_order[0]) if opts.monotone_split and nfree >= 2 else None
     if split is not None:
-        done = _split_solve(split, free_order, params, opts, progress, extra, input_text, stats, budget, t0)
+        done = _split_solve(split, free_order, params, opts, progress, extra, input_text, stats, budget, t0,
+                            choose_later)
         if done is not None:
             return (*done, None)
+    if choose_later:  # no split after all: choose the order of the whole set
+        rest, heuristic, candidates = smallest_sotd()
+        free_order = params + rest
+        order = free_order + bound
+        stats.update(variable_order=order, heuristic=heuristic)
+        if candidates:
+            stats["order_candidates_sotd"] = candidates
 
     ctx = make_context(order)
     t_proj = time.monotonic()
@@ -359,10 +377,12 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
 
 def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str], opts: QeOptions,
                  progress: Callable[[dict], None] | None, extra: tuple[Poly, ...], input_text: str, stats: dict,
-                 budget: Budget, t0: float) -> tuple[QeResult, list[tuple[int, Any]]] | None:
+                 budget: Budget, t0: float, choose_order: bool = False
+                 ) -> tuple[QeResult, list[tuple[int, Any]]] | None:
     """The set of a formula monotone in its leading variable (:mod:`cad.monotone`): the decomposition
     between the cuts, and the cylinder over the p-free part's beyond the upper cut; None when no
-    upper cut is found in time (the caller decomposes the whole set)."""
+    upper cut is found in time (the caller decomposes the whole set). With ``choose_order`` the
+    decomposition between the cuts chooses the order after the parameters, and the rest follows it."""
     t_cut = time.monotonic()
     sentences = 0
 
@@ -386,7 +406,11 @@ def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str],
     sub = QeOptions(**asdict(opts))
     if budget.deadline is not None:
         sub.time_budget = budget.remaining()
-    between, factors, _ = _solve(split.between(lo, hi), free_order[len(params):], params, sub, progress, extra)
+    between, factors, _ = _solve(split.between(lo, hi), None if choose_order else free_order[len(params):], params,
+                                 sub, progress, extra)
+    if choose_order:
+        free_order = list(between.free_variables)
+        stats = {k: v for k, v in stats.items() if k not in ("variable_order", "heuristic", "order_candidates_sotd")}
     rest_opts = QeOptions(**asdict(sub))
     if budget.deadline is not None:
         rest_opts.time_budget = budget.remaining()

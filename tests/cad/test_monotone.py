@@ -152,6 +152,35 @@ def test_planner_speed_limit_is_split_and_exact():
     assert [evaluate_at(g, p) for p in pts] == want
 
 
+def test_the_order_is_chosen_between_the_cuts():
+    """With no order given, a set split in its first parameter chooses the order of the rest on the
+    decomposition between the cuts (where the parameter, and so the box, is bounded): the candidates'
+    sotd are those of the formula between the cuts, and the result is the one of that order given."""
+    import json
+    from pathlib import Path
+
+    from cad.monotone import MonotoneSplit
+    from cad.ordering import sotd_order
+    from cad.preprocess import prenex, simplify, to_nnf
+    from models.builder import build_problem
+
+    planner = json.loads((Path(__file__).resolve().parents[2] / "benchmarks" / "planner.json").read_text())
+    prob = build_problem(next(p["request"] for p in planner if p["name"] == "vehicle_deg3_symbolic_vmax"))
+    r = qe(prob.formula, parameters=list(prob.parameters))
+    info = r.stats["monotone_split"]
+    assert info["used"] and r.free_variables[0] == "Vmax"
+    blocks, matrix = prenex(to_nnf(parse_formula(prob.formula)))
+    matrix = simplify(matrix, {"Vmax", "V_1", "V_2"})
+    split = MonotoneSplit.of(matrix, blocks, "Vmax")
+    between = simplify(split.between(Fraction(info["empty_through"]), Fraction(info["constant_from"])),
+                       {"Vmax", "V_1", "V_2"})
+    _, _, tried = sotd_order(between, ["Vmax"], ["V_2", "V_1"], [], None)
+    _, _, whole = sotd_order(matrix, ["Vmax"], ["V_2", "V_1"], [], None)
+    assert r.stats["order_candidates_sotd"] == tried != whole
+    given = qe(prob.formula, variables=r.free_variables[1:], parameters=list(prob.parameters))
+    assert (given.cells, given.formula) == (r.cells, r.formula)
+
+
 def test_a_simple_threshold_is_closed_at_once():
     # a critical value of small denominator ends the search one sentence after the bisection meets it
     for t in (Fraction(6), Fraction(3, 2), Fraction(-5, 4)):
