@@ -227,7 +227,8 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
             # a monotone split in the first parameter decomposes the set between its cuts, where the
             # parameter is bounded: there the bounding box prunes the candidates' projections (the
             # symbolic torque bound's vehicle: the same order, 3.3 -> 3.0 s of CPU in all)
-            choose_later = opts.monotone_split and bool(params) and \
+            # (not when simplifying removed a free variable: the part between the cuts would not know it)
+            choose_later = opts.monotone_split and bool(params) and set(names) <= free_variables(matrix) and \
                 MonotoneSplit.of(matrix, blocks, params[0]) is not None
             if not choose_later:
                 rest, heuristic, candidates = smallest_sotd()

@@ -141,7 +141,9 @@ async def _boxes(compute: Computations, settings: Settings, body: FeasibleSetReq
     """Certified boxes of the built system, in the request's box or, after the exact route ``stopped``,
     over the box its linear relations imply (``box`` when that is already known)."""
     if box is None:
+        started = anyio.current_time()
         box, missing = await _fallback_box(compute, body, built, stopped is not None, budget)
+        budget = max(1.0, budget - (anyio.current_time() - started))  # the LP's time was the boxes' too
     else:
         missing = []
     if missing:
@@ -165,7 +167,12 @@ async def _fallback_box(compute: Computations, body: FeasibleSetRequest, built: 
     ``implied``: exact LP, in a worker) and the variables of the built system it leaves without bounds."""
     box = _box_from(body)
     if implied:
-        found = json.loads(await compute.run_task("implied_box", {"formula": built["formula"]}, budget))
+        try:
+            found = json.loads(await compute.run_task("implied_box", {"formula": built["formula"]}, budget))
+        except ServiceError as err:
+            if err.code != "budget_exceeded":
+                raise
+            found = {}  # no time left for the LP: only the request's box, and the caller says what is missing
         box = {**{v: [Fraction(lo), Fraction(hi)] for v, (lo, hi) in found.items()}, **box}
     names = sorted(set(built.get("variables") or []) | set(built.get("quantified") or [])
                    | set(built.get("free_variables") or []) | set(built.get("parameters") or []))

@@ -181,6 +181,15 @@ def test_the_order_is_chosen_between_the_cuts():
     assert (given.cells, given.formula) == (r.cells, r.formula)
 
 
+def test_a_free_variable_that_simplifying_removes_stays_free():
+    # regression: the order chosen between the cuts knew only the variables left after simplifying, so
+    # w (in a tautology) dropped out of the result's free variables
+    r = qe("p >= x and p >= y and x^2 + y^2 <= 1 and (w >= 0 or w < 0)", parameters=["p"])
+    assert r.stats["monotone_split"]["used"] and sorted(r.free_variables) == ["p", "w", "x", "y"]
+    assert r.contains([{"p": "1", "x": "0", "y": "0", "w": "5"}, {"p": "-1", "x": "0", "y": "0", "w": "5"}]) \
+        == [True, False]
+
+
 def test_a_simple_threshold_is_closed_at_once():
     # a critical value of small denominator ends the search one sentence after the bisection meets it
     for t in (Fraction(6), Fraction(3, 2), Fraction(-5, 4)):
