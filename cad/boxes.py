@@ -719,10 +719,6 @@ class _Search:
         return False
 
     # -- the whole run
-    def _output_reserve(self) -> float:
-        """Seconds the output of the boxes still undecided would take at the measured cost per box."""
-        return self._box_seconds * (self._pending + self._final_count)
-
     def _converted(self, node: _Node) -> dict:
         """The output box of a node, timed: the cost per box estimates the reserve of the output."""
         t = self.clock()
@@ -756,7 +752,6 @@ class _Search:
         self.inner_boxes: list[dict] = []
         self._box_seconds = 0.0
         self._boxes_timed = 0
-        self._final_count = 0
         self._pending = 0  # queued and not yet taken (the deque keeps nodes the best-first turns took)
         self.first_inner: float | None = None
         final: list[_Node] = []
@@ -782,7 +777,9 @@ class _Search:
             self._converted(_Node(0, zeros, zeros, []))
         while self.queue:
             now = self.clock()
-            if self.time_budget is not None and now - self.started + self._output_reserve() >= self.time_budget:
+            # the boxes still undecided are written out within the budget, at the measured cost per box
+            reserve = self._box_seconds * (self._pending + len(final))
+            if self.time_budget is not None and now - self.started + reserve >= self.time_budget:
                 stopped_by = "time_budget"
                 break
             if self.examined >= limits.max_boxes:
@@ -805,7 +802,6 @@ class _Search:
             children = self._split_node(node, node.pieces)
             if children is None:
                 final.append(node)
-                self._final_count += 1
                 if stopped_by == "complete":
                     stopped_by = "max_depth"
                 continue

@@ -411,7 +411,7 @@ def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str],
                                  sub, progress, extra)
     if choose_order:
         free_order = list(between.free_variables)
-        stats = {k: v for k, v in stats.items() if k not in ("variable_order", "heuristic", "order_candidates_sotd")}
+        stats = {k: v for k, v in stats.items() if k not in ("variable_order", "heuristic")}  # between's say it
     rest_opts = QeOptions(**asdict(sub))
     if budget.deadline is not None:
         rest_opts.time_budget = budget.remaining()

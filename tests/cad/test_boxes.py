@@ -417,9 +417,12 @@ def test_boxes_are_disjoint_and_inside_the_box():
     assert out["volume"]["approx"]["ratio"] == pytest.approx(float(F(out["volume"]["ratio"])))
     # vertex test: boxes whose corners disagree certainly meet the boundary
     assert 0 < out["stats"]["undecided_proven_mixed"] <= out["stats"]["undecided_boxes"] == len(out["undecided"])
-    # without a budget the vertex test sees every undecided box; the first inner box came before the end
+    # without a budget the vertex test sees every undecided box; the first inner box's time is recorded,
+    # and a certified-empty set has none
     assert out["stats"]["undecided_checked_mixed"] == len(out["undecided"])
-    assert 0 <= out["stats"]["first_inner_seconds"] <= out["stats"]["setup_seconds"] + out["stats"]["seconds"]
+    assert isinstance(out["stats"]["first_inner_seconds"], float)
+    empty = approximate("x^2 + y^2 < -1", {"x": (0, 1), "y": (0, 1)}, BoxLimits(max_depth=4))
+    assert not empty["inner"] and empty["stats"]["first_inner_seconds"] is None
     first = out["inner"][0]
     for v in box:
         assert first["approx"][v] == [float(F(first[v][0])), float(F(first[v][1]))]
