@@ -206,7 +206,9 @@ def qepcad_formula(f: Formula) -> str:
     if isinstance(f, Const):
         return "TRUE" if f.value else "FALSE"
     if isinstance(f, Not):
-        return f"~[{qepcad_formula(f.arg)}]"
+        # QEPCAD B reads a negation only as a bracketed formula of its own, [~[A]] (RPFACTREAD otherwise)
+        inner = qepcad_formula(f.arg)
+        return f"[~{inner if inner.startswith('[') else f'[{inner}]'}]"
     if isinstance(f, And):
         return "[" + " /\\ ".join(qepcad_formula(a) for a in f.args) + "]"
     if isinstance(f, Or):

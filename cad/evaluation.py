@@ -5,7 +5,8 @@ A cell's truth is three-valued from the signs known at its level (:class:`Matrix
 evaluated from the signs of their stack and only the true ones are built; quantified levels
 short-circuit (``exists`` stops at the first true cell, ``forall`` at the first false one); over
 an open set (strict relations, existential quantifiers only) sections are decided from their
-neighbouring sectors.
+neighbouring sectors, and over a closed set (non-strict relations, existential variables bounded by
+constants) a free leaf section beside a true sector is true without lifting its quantified levels.
 
 :class:`InheritedTruth` reads the truth of the free cells of a refined decomposition (Brown's
 derivative augmentation) off the earlier one, so that its quantified levels are not lifted again.
@@ -170,8 +171,11 @@ def _root_of(root: RootInfo, ids: set[int]) -> bool:
 
 
 def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, nfree: int,
-               open_set: bool = False, inherited: InheritedTruth | None = None) -> bool:
-    """Decide ``cell`` (its truth, set on it), lifting its stack only while the formula is undecided."""
+               open_set: bool = False, inherited: InheritedTruth | None = None, closed_set: bool = False) -> bool:
+    """Decide ``cell`` (its truth, set on it), lifting its stack only while the formula is undecided.
+
+    ``open_set``: the free variables' set is open (sections are decided from their neighbours when
+    one is false); ``closed_set``: it is closed (a free leaf section next to a true sector is true)."""
     path = cell.path()
     j = cell.level
     atoms = matrix.atoms
@@ -256,7 +260,7 @@ def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, 
     cell.children = children
 
     def build(ch: Cell) -> bool:
-        return build_tree(ch, matrix, lifter, quant, n, nfree, open_set, inherited)
+        return build_tree(ch, matrix, lifter, quant, n, nfree, open_set, inherited, closed_set)
 
     if q == "exists":
         # over an open set a true section has true neighbouring sectors: sectors suffice
@@ -276,6 +280,13 @@ def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, 
                 # a point of an open set has a neighbourhood inside it, which meets both neighbours
                 ch.truth = False
                 lifter.skipped.append(ch)
+                continue
+            if closed_set and j + 1 == nfree and (children[i - 1].truth or children[i + 1].truth):
+                # a section lies in the closure of the sectors beside it in its stack: in a closed set
+                # with one of them, so its quantified levels need no lifting
+                ch.truth = True
+                lifter.closure_true += 1
+                res = True
                 continue
             if build(ch):
                 res = True

@@ -369,6 +369,7 @@ class Lifter:
         self.budget = budget if budget is not None else Budget()
         self.sections = sections
         self.skipped: list[Cell] = []  # sections decided false by the open-set rule, not lifted
+        self.closure_true = 0  # free leaf sections decided true by the closed-set rule, not lifted
         self.record_false = True
         self.progress = progress
         self._last_progress = time.monotonic()

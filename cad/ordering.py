@@ -3,9 +3,11 @@
 ``sotd`` (Dolzmann, Seidl, Sturm 2004): the sum of the total degrees of all projection factors
 predicts the cost of the lifting better than the degrees of the input. For at most
 ``MAX_PERMUTED`` free variables (after the parameters, which stay first) every order is projected,
-the quantified variables staying innermost in their block order, and the smallest sotd wins.
-Brown's order is projected first; each later candidate gets at most ``SLACK`` times the time the
-best one so far needed (at least ``MIN_CANDIDATE_SECONDS``), so a bad order costs little.
+the quantified variables staying innermost in their block order, and the smallest sotd wins. The
+variables of a quantifier block commute, so each block of at most ``MAX_PERMUTED`` is ordered the
+same way (innermost block first, the free order fixed). Brown's order is projected first; each later
+candidate gets at most ``SLACK`` times the time the best one so far needed (at least
+``MIN_CANDIDATE_SECONDS``), so a bad order costs little.
 """
 
 from __future__ import annotations
@@ -90,6 +92,39 @@ def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | Non
     return None if above is not None and pset.sotd() > above else pset.sotd()
 
 
+def smallest_projection(matrix: Formula, orders: Sequence[Sequence[str]], labels: Sequence[str],
+                        deadline: float | None, innermost: str | None = None) -> tuple[int | None, dict[str, Any]]:
+    """(index of the order whose projection has the smallest sotd, sotd or reason per label tried).
+
+    ``orders[0]`` is the reference (Brown's), projected within ``deadline`` only: None when the budget
+    runs out on it. Each later order stops at the best sum so far and at ``SLACK`` times the best one's
+    time."""
+    best: tuple[int, int] | None = None  # (sotd, index)
+    best_seconds = 0.0
+    tried: dict[str, Any] = {}
+    for i, (order, label) in enumerate(zip(orders, labels, strict=True)):
+        start = time.monotonic()
+        cap = None if best is None else start + max(MIN_CANDIDATE_SECONDS, SLACK * best_seconds)
+        if deadline is not None:
+            cap = deadline if cap is None else min(cap, deadline)
+        try:
+            score = projection_sotd(matrix, list(order), cap, above=None if best is None else best[0],
+                                    innermost=innermost)
+        except BudgetExceededError:
+            if best is None:  # the budget ran out on the reference order: keep it, the CAD reports the budget
+                return None, {label: "over the time budget"}
+            tried[label] = "over its time share"
+            continue
+        if score is None:
+            tried[label] = f"above {best[0] if best else '?'} (stopped early)"
+            continue
+        tried[label] = score
+        if best is None or score < best[0]:
+            best, best_seconds = (score, i), time.monotonic() - start
+    assert best is not None
+    return best[1], tried
+
+
 def sotd_order(matrix: Formula, params: Sequence[str], brown: Sequence[str], bound: Sequence[str],
                deadline: float | None, innermost: str | None = None) -> tuple[list[str], str, dict[str, Any]]:
     """(order of the free non-parameter variables, heuristic name, sotd per candidate tried);
@@ -97,30 +132,36 @@ def sotd_order(matrix: Formula, params: Sequence[str], brown: Sequence[str], bou
     if len(brown) > MAX_PERMUTED:
         return list(brown), "brown", {}
     candidates = [list(brown)] + [list(p) for p in permutations(brown) if list(p) != list(brown)]
-    best: tuple[int, list[str]] | None = None
-    best_seconds = 0.0
+    best, tried = smallest_projection(matrix, [list(params) + c + list(bound) for c in candidates],
+                                      [",".join(c) for c in candidates], deadline, innermost)
+    if best is None:
+        return list(brown), "brown", tried
+    return candidates[best], ("sotd" if best else "brown (smallest sotd)"), tried
+
+
+def block_sotd_orders(matrix: Formula, free_order: Sequence[str], blocks: Sequence[tuple[str, Sequence[str]]],
+                      deadline: float | None) -> tuple[list[tuple[str, list[str]]], dict[str, Any]]:
+    """The quantifier blocks, each of 2 to ``MAX_PERMUTED`` variables in the order (of its block, the
+    others fixed) whose projection has the smallest sotd, innermost block first; and the sotd per
+    block order tried. The given blocks' orders (Brown's) are the reference."""
+    out = [(kind, list(vs)) for kind, vs in blocks]
     tried: dict[str, Any] = {}
-    for cand in candidates:
-        start = time.monotonic()
-        cap = None if best is None else start + max(MIN_CANDIDATE_SECONDS, SLACK * best_seconds)
-        if deadline is not None:
-            cap = deadline if cap is None else min(cap, deadline)
-        try:
-            score = projection_sotd(matrix, list(params) + cand + list(bound), cap,
-                                    above=None if best is None else best[0], innermost=innermost)
-        except BudgetExceededError:
-            if best is None:  # the budget ran out on Brown's own order: keep it, the CAD reports the budget
-                return list(brown), "brown", {",".join(cand): "over the time budget"}
-            tried[",".join(cand)] = "over its time share"
+    innermost = out[-1][0] if out else None
+    for b in reversed(range(len(out))):
+        kind, vs = out[b]
+        if not 1 < len(vs) <= MAX_PERMUTED:
             continue
-        if score is None:
-            tried[",".join(cand)] = f"above {best[0] if best else '?'} (stopped early)"
-            continue
-        tried[",".join(cand)] = score
-        if best is None or score < best[0]:
-            best, best_seconds = (score, cand), time.monotonic() - start
-    assert best is not None
-    return best[1], ("sotd" if best[1] != list(brown) else "brown (smallest sotd)"), tried
+        candidates = [vs] + [list(p) for p in permutations(vs) if list(p) != vs]
+        before = [v for _, ws in out[:b] for v in ws]
+        after = [v for _, ws in out[b + 1:] for v in ws]
+        best, here = smallest_projection(matrix, [list(free_order) + before + c + after for c in candidates],
+                                         [",".join(c) for c in candidates], deadline, innermost)
+        tried.update(here)
+        if best is None:  # out of time: the remaining blocks keep Brown's order too
+            break
+        out[b] = (kind, candidates[best])
+    return out, tried
 
 
-__all__ = ["block_orders", "brown_order", "projection_sotd", "sotd_order", "MAX_PERMUTED"]
+__all__ = ["block_orders", "block_sotd_orders", "brown_order", "projection_sotd", "smallest_projection", "sotd_order",
+           "MAX_PERMUTED"]

@@ -50,7 +50,7 @@ from .lifting import Cell, InvalidProjection, Lifter
 from .monotone import MonotoneSplit, cylinder_beyond, deadline_for_cuts, formula_beyond
 from .onesided import OneSidedBounds
 from .options import Projection, QeOptions
-from .ordering import block_orders, brown_order, sotd_order
+from .ordering import block_orders, block_sotd_orders, brown_order, sotd_order
 from .output import Describer, output_cells, sample_entry, unbounded
 from .poly import Poly
 from .polyhedra import Polyhedron, linear_conjunction
@@ -207,8 +207,16 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         blocks, matrix, eliminated = eliminate_linear(blocks, matrix)
         bound = [v for _, vs in blocks for v in vs]
         matrix = simplify(matrix, set(params) | free | set(bound), deadline)
+    block_candidates: dict[str, Any] = {}
     if any(len(vs) > 1 for _, vs in blocks):
         blocks = block_orders(matrix, blocks)
+        if not isinstance(matrix, Const) and \
+                linear_conjunction(matrix, [kind for kind, vs in blocks for _ in vs]) is None:
+            # Brown's order within a block can be the costlier one (qepcad_app_forall_bx of classic.json:
+            # forall b, x builds 14,088 cells in Brown's order x, b and 4,635 in b, x, whose sotd is smaller)
+            names = sorted(free - set(params))
+            free_guess = params + (rest if variables is not None else brown_order(matrix, names))
+            blocks, block_candidates = block_sotd_orders(matrix, free_guess, blocks, deadline)
         bound = [v for _, vs in blocks for v in vs]
     seconds_pre = round(time.monotonic() - t_pre, 6)
     heuristic: str | None = None
@@ -238,6 +246,8 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         stats["eliminated_by_equations"] = eliminated
     if candidates:
         stats["order_candidates_sotd"] = candidates
+    if block_candidates:
+        stats["quantified_order_candidates_sotd"] = block_candidates
     stats["seconds_preprocessing"] = seconds_pre
     order = free_order + bound
     nfree = len(free_order)
@@ -303,6 +313,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         pruned = pruned or outside > 0
     open_set = all(r.op in ("<", ">", "!=") for r in _atoms(matrix)) and all(k == "exists" for k in quant_kinds)
     stats["open_set"] = open_set
+    closed_set = nfree < len(order) and _closed_answer(matrix, blocks)
     quant = [None] * (nfree + 1) + [kind for kind, vs in blocks for _ in vs]  # quant[level]
     lifter = Lifter(pset, budget, sections=not opts.full_dimensional_only, progress=progress,
                     well_oriented=operator == "mccallum", box=needless)
@@ -325,7 +336,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     root = Cell(0, None, None, "root")
     try:
         compiled = Matrix(matrix, atom_data)
-        build_tree(root, compiled, lifter, quant, len(order), nfree, open_set, inherit)
+        build_tree(root, compiled, lifter, quant, len(order), nfree, open_set, inherit, closed_set)
         if nfree and opts.solution_formula and len(lifter.skipped) <= 400:
             # sections skipped by the open-set rule are false, but their sign vectors are
             # needed for a short formula: lift them now (they stay false)
@@ -345,6 +356,8 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         return res, factors, tree
     stats["seconds_lifting"] = round(time.monotonic() - t_lift, 6)
     stats["cells_built"] = lifter.cells
+    if lifter.closure_true:
+        stats["sections_true_by_closure"] = lifter.closure_true
     if inherit is not None:
         stats["free_cells_inherited"] = inherit.cells
 
@@ -587,6 +600,22 @@ def _has_curtain(g: Any, n: int, deadline: float | None, context: Sequence[Formu
     except BudgetExceededError:
         return True
     return bool(sub.truth)
+
+
+def _closed_answer(matrix: Formula, blocks: Sequence[tuple[str, Sequence[str]]]) -> bool:
+    """Whether the free variables' set is closed: every relation is non-strict (<=, >=, =), and every
+    existential variable lies in a closed interval by the matrix's constant bounds (projecting a closed
+    set along a compact interval keeps it closed; a universal quantifier intersects closed sets)."""
+    if not all(r.op in ("<=", ">=", "=") for r in _atoms(matrix)):
+        return False
+    for kind, vs in blocks:
+        if kind != "exists":
+            continue
+        for v in vs:
+            b = _constant_bounds(matrix, v)
+            if b is None or b[0] is None or b[1] is None:
+                return False
+    return True
 
 
 def _constant_bounds(matrix: Formula, var: str) -> tuple[Fraction | None, Fraction | None] | None:

@@ -29,3 +29,11 @@ def test_qepcad_gets_the_quantified_order_flatcad_used_within_each_block():
     assert elim.splitlines()[3].startswith("(E x1)(E x2)")
     nested, _ = run.qepcad_input("p", "exists x1: exists x2: y = x1 + x2", ["y"], ["y", "x2", "x1"])
     assert nested.splitlines()[3].startswith("(E x2)(E x1)")
+
+
+def test_a_negation_reaches_qepcad_as_a_bracketed_formula():
+    # "~[x >= 0] /\\ ..." made QEPCAD B stop with RPFACTREAD (qepcad_app_metitarski); its own tests write [~[A]]
+    run = _script()
+    text, _ = run.qepcad_input("p", "exists x: x^2 < 2 and not (0 <= x) and not (x = 1 or x > 3)", [])
+    matrix = text.splitlines()[3]
+    assert "[~[x >= 0]]" in matrix and "[~[x - 1 = 0 \\/ x - 3 > 0]]" in matrix, matrix

@@ -144,6 +144,45 @@ def test_sentences() -> None:
     assert solved("term_rewrite_termination").truth is True
 
 
+# ---------------------------------------------------------------------------- QEPCAD B's application tests
+# regressiontests/applicationTestSet with QEPCAD B's own answers (applicationTestSet.out): another
+# system's output, independent of flatcad's
+
+
+def test_qepcad_application_strip() -> None:
+    # QEPCAD B's answer, and points on its boundary lines and corners
+    recorded = ("x + 1 >= 0 and 8*y + x^2 - 16 >= 0 and y + 2*x - 20 <= 0 and 2*y - x + 5 >= 0 and "
+                "4*y - x - 17 <= 0 and (2*y + x - 5 >= 0 or y - 2 >= 0 or (x - 1 >= 0 and x - 2 < 0) or "
+                "(x - 1 < 0 and x > 0))")
+    on = [{"x": F(x), "y": F(y)} for x, y in ((-1, 4), (0, 2), (1, 2), (2, F(3, 2)), (7, 6), (5, 0), (2, 2))]
+    on += [{"x": F(x), "y": (16 - F(x) ** 2) / 8} for x in (-1, 0, F(1, 2), 1, F(3, 2), 2)]
+    assert_answer("qepcad_app_strip", recorded, on)
+
+
+def test_qepcad_application_forall_bx() -> None:
+    assert_answer("qepcad_app_forall_bx", "x0 != 0 or y0 <= 0",
+                  [{"x0": F(0), "y0": F(y)} for y in (0, F(1, 7), 1, -1)] + [{"x0": F(1, 9), "y0": F(1)}])
+
+
+def test_qepcad_application_eta_xi() -> None:
+    # QEPCAD B: true wherever a2 != 0 and a1^2 + a2^2 > 1; the other points make the formula true as written
+    assert_answer("qepcad_app_eta_xi", "true", [{"a1": F(1), "a2": F(0)}, {"a1": F(0), "a2": F(1)}])
+    inner = parse_formula(CLASSIC["qepcad_app_eta_xi"]["formula"].replace(
+        "a2 = 0 or a1^2 + a2^2 - 1 <= 0 or ", ""))
+    pts = [p for p in random_points(box_of("qepcad_app_eta_xi"), 40, seed=2)
+           if p["a2"] != 0 and p["a1"] ** 2 + p["a2"] ** 2 > 1]
+    assert sum(decide(inner, p) is True for p in pts) >= len(pts) // 2 > 5
+
+
+def test_qepcad_application_sentences() -> None:
+    # the sextic form is nonnegative (QEPCAD B: FALSE, and z3); z3 decides the degree-15 MetiTarski sentence
+    assert decide(parse_formula(CLASSIC["qepcad_app_sextic_negative"]["formula"]), {}) is False
+    assert solved("qepcad_app_sextic_negative").truth is False
+    meti = parse_formula(CLASSIC["qepcad_app_metitarski"]["formula"])
+    assert decide(meti, {}) is False
+    assert solved("qepcad_app_metitarski").truth is False
+
+
 def test_every_classic_problem_cites_its_source() -> None:
     for name, p in CLASSIC.items():
         assert p.get("citation"), name

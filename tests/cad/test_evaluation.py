@@ -122,3 +122,48 @@ def test_inherited_truth_binds_only_alike_decompositions():
     assert not InheritedTruth(Cell(0, None, None, "root"), pset, ["a", "x"], 1, "mccallum", True).bind(
         pset, ["a", "x"], "mccallum", False)
     assert not t.bind(fewer, ["a", "x"], "mccallum", False)
+
+
+# ---------------------------------------------------------------------------- closed sets
+# closed answers with quantified levels: non-strict relations, existential variables bounded by constants
+CLOSED = [
+    # the strip family of QEPCAD B's application tests (classic.json qepcad_app_strip), in small
+    "exists t: 0 <= t and t <= 2 and y + t*x >= 2*(t^2 + 1) and y + t*x <= 4*(t^2 + 1)",
+    "exists t: -1 <= t and t <= 1 and x^2 + y^2 + t^2 <= 2 and x*t >= y",
+    "exists t: 0 <= t and t <= 1 and (y - t^2 >= x or y + t >= x^2) and x*y <= 1",
+    "forall t: x^2 + t^2 - 2*x*t*y >= 0 or t^2 <= 1",
+]
+
+
+@pytest.mark.parametrize("text", CLOSED)
+def test_closed_sets_decide_sections_beside_true_sectors(text, monkeypatch):
+    """Two ways: free leaf sections beside a true sector taken as true (the set is closed), and every
+    section lifted (the rule off); the same cells and formula, and the memberships against z3."""
+    import cad.qe as qe_module
+
+    ruled = qe(text, variables=["x", "y"])
+    monkeypatch.setattr(qe_module, "_closed_answer", lambda matrix, blocks: False)
+    lifted = qe(text, variables=["x", "y"])
+    assert "sections_true_by_closure" not in lifted.stats
+    assert _answer(ruled) == _answer(lifted)
+    if ruled.stats.get("sections_true_by_closure"):
+        assert ruled.stats["cells_built"] < lifted.stats["cells_built"]
+    rng = random.Random(3)
+    pts = [{"x": Fraction(rng.randint(-12, 12), rng.choice((1, 2, 4))),
+            "y": Fraction(rng.randint(-12, 12), rng.choice((1, 2, 3)))} for _ in range(60)]
+    assert checked_against_z3(parse_formula(text), pts, ruled.contains(pts), parse_formula(ruled.formula)) >= 50
+
+
+def test_the_closed_set_rule_applies_to_some_and_needs_bounded_existentials(monkeypatch):
+    import cad.qe as qe_module
+
+    assert sum(bool(qe(t, variables=["x", "y"]).stats.get("sections_true_by_closure")) for t in CLOSED) >= 3
+    # t unbounded: the projection {y > 0} of a closed set is open, so y = 0 (a section beside the true
+    # sector y > 0) is false; the rule would call it true, which the bound check prevents
+    text = "exists t: t*y >= 1 and t >= 0"
+    res = qe(text, variables=["y"])
+    assert "sections_true_by_closure" not in res.stats
+    at = [{"y": Fraction(0)}, {"y": Fraction(1, 100)}, {"y": Fraction(-1)}]
+    assert res.contains(at) == [False, True, False]
+    monkeypatch.setattr(qe_module, "_closed_answer", lambda matrix, blocks: True)
+    assert qe(text, variables=["y"]).contains(at)[0] is True  # the rule without its hypothesis is wrong

@@ -150,3 +150,35 @@ def test_quantifier_blocks_are_ordered_by_brown_and_the_answer_stays():
     _, m = prenex(to_nnf(parse_formula(davenport)))
     out = block_orders(m, two)
     assert out[0] == ("exists", ["c"]) and out[1][0] == "forall" and sorted(out[1][1]) == ["a", "b"]
+
+
+def test_a_quantifier_block_takes_the_order_of_smallest_sotd(monkeypatch):
+    """QEPCAD B's application test 3 (classic.json qepcad_app_forall_bx): Brown's order x, b of the block
+    forall b, x projects a larger set than b, x; the block takes b, x, and the answer is the one of
+    Brown's order."""
+    import json
+    from pathlib import Path
+
+    from cad.ordering import block_sotd_orders, projection_sotd
+    from cad.preprocess import prenex, simplify, to_nnf
+
+    problems = json.loads((Path(__file__).resolve().parents[2] / "benchmarks" / "classic.json").read_text())
+    text = next(p["formula"] for p in problems if p["name"] == "qepcad_app_forall_bx")
+    res = qe_module.qe(text, variables=["x0", "y0"])
+    tried = res.stats["quantified_order_candidates_sotd"]
+    assert res.stats["variable_order"] == ["x0", "y0", "b", "x"] and tried["b,x"] < tried["x,b"]
+    blocks, matrix = prenex(to_nnf(parse_formula(text)))
+    matrix = simplify(matrix, {"x0", "y0", "b", "x"})
+    for label, score in tried.items():
+        assert projection_sotd(matrix, ["x0", "y0", *label.split(",")], None, innermost="forall") == score
+    # the free order stays as given, and a block of one variable is left alone
+    out, here = block_sotd_orders(matrix, ["x0", "y0"], [("forall", ["x", "b"])], None)
+    assert out == [("forall", ["b", "x"])] and here == tried
+    assert block_sotd_orders(matrix, ["x0", "y0"], [("forall", ["b"]), ("forall", ["x"])], None) == (
+        [("forall", ["b"]), ("forall", ["x"])], {})
+    monkeypatch.setattr(qe_module, "block_sotd_orders", lambda m, free, bl, deadline: (bl, {}))
+    brown = qe_module.qe(text, variables=["x0", "y0"])
+    assert brown.stats["variable_order"] == ["x0", "y0", "x", "b"]
+    pts = [{"x0": Fraction(i, 3), "y0": Fraction(j, 2)} for i in range(-7, 8) for j in range(-5, 6)]
+    assert res.contains(pts) == brown.contains(pts)
+    assert res.stats["cells_built"] < brown.stats["cells_built"]
