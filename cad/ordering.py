@@ -4,8 +4,8 @@
 predicts the cost of the lifting better than the degrees of the input. For at most
 ``MAX_PERMUTED`` free variables (after the parameters, which stay first) every order is projected,
 the quantified variables staying innermost in their block order, and the smallest sotd wins. The
-variables of a quantifier block commute, so each block of at most ``MAX_PERMUTED`` is ordered the
-same way (innermost block first, the free order fixed). Brown's order is projected first; each later
+variables of a quantifier block commute, so each block of at most ``MAX_PERMUTED`` is then ordered
+the same way (innermost block first, the chosen free order fixed). Brown's order is projected first; each later
 candidate gets at most ``SLACK`` times the time the best one so far needed (at least
 ``MIN_CANDIDATE_SECONDS``), so a bad order costs little.
 """
@@ -18,7 +18,7 @@ from typing import Any, Sequence
 
 from .errors import BudgetExceededError
 from .flintbridge import make_context
-from .formula import And, Formula, Rel, atoms
+from .formula import And, Formula, Rel, atoms, to_text
 from .onesided import OneSidedBounds
 from .projection import BoxPruner, ProjectionSet, project
 
@@ -92,58 +92,85 @@ def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | Non
     return None if above is not None and pset.sotd() > above else pset.sotd()
 
 
+class ProjectionMemo:
+    """Candidate orders already projected, per formula: the rounds of one elimination (Brown's derivative
+    augmentation) project the same matrix again, and replaying the first round's outcomes makes them choose
+    the same orders at no cost (a candidate cut by time in one round could finish in another, and a changed
+    order would keep the later round from inheriting the earlier one's truth). The winner of one choice is
+    also the reference of the next (the free order's, then each quantifier block's)."""
+
+    def __init__(self) -> None:
+        self._seen: dict[tuple[str, tuple[str, ...], str | None], tuple[int | str, float]] = {}
+
+    def get(self, text: str, order: Sequence[str], innermost: str | None) -> tuple[int | str, float] | None:
+        """(sotd or the reason it has none, seconds it took) of this order, if projected before."""
+        return self._seen.get((text, tuple(order), innermost))
+
+    def put(self, text: str, order: Sequence[str], innermost: str | None, outcome: tuple[int | str, float]) -> None:
+        self._seen[(text, tuple(order), innermost)] = outcome
+
+
 def smallest_projection(matrix: Formula, orders: Sequence[Sequence[str]], labels: Sequence[str],
-                        deadline: float | None, innermost: str | None = None) -> tuple[int | None, dict[str, Any]]:
+                        deadline: float | None, innermost: str | None = None, memo: ProjectionMemo | None = None
+                        ) -> tuple[int | None, dict[str, Any]]:
     """(index of the order whose projection has the smallest sotd, sotd or reason per label tried).
 
     ``orders[0]`` is the reference (Brown's), projected within ``deadline`` only: None when the budget
     runs out on it. Each later order stops at the best sum so far and at ``SLACK`` times the best one's
     time."""
+    text = to_text(matrix) if memo is not None else ""
     best: tuple[int, int] | None = None  # (sotd, index)
     best_seconds = 0.0
     tried: dict[str, Any] = {}
     for i, (order, label) in enumerate(zip(orders, labels, strict=True)):
-        start = time.monotonic()
-        cap = None if best is None else start + max(MIN_CANDIDATE_SECONDS, SLACK * best_seconds)
-        if deadline is not None:
-            cap = deadline if cap is None else min(cap, deadline)
-        try:
-            score = projection_sotd(matrix, list(order), cap, above=None if best is None else best[0],
-                                    innermost=innermost)
-        except BudgetExceededError:
-            if best is None:  # the budget ran out on the reference order: keep it, the CAD reports the budget
-                return None, {label: "over the time budget"}
-            tried[label] = "over its time share"
-            continue
-        if score is None:
-            tried[label] = f"above {best[0] if best else '?'} (stopped early)"
-            continue
-        tried[label] = score
-        if best is None or score < best[0]:
-            best, best_seconds = (score, i), time.monotonic() - start
+        seen = memo.get(text, order, innermost) if memo is not None else None
+        if seen is None:
+            start = time.monotonic()
+            cap = None if best is None else start + max(MIN_CANDIDATE_SECONDS, SLACK * best_seconds)
+            if deadline is not None:
+                cap = deadline if cap is None else min(cap, deadline)
+            outcome: int | str
+            try:
+                score = projection_sotd(matrix, list(order), cap, above=None if best is None else best[0],
+                                        innermost=innermost)
+            except BudgetExceededError:
+                if best is None:  # the budget ran out on the reference order: keep it, the CAD reports the budget
+                    return None, {label: "over the time budget"}
+                outcome = "over its time share"
+            else:
+                outcome = score if score is not None else f"above {best[0] if best else '?'} (stopped early)"
+            seen = (outcome, time.monotonic() - start)
+            if memo is not None:
+                memo.put(text, order, innermost, seen)
+        outcome, seconds = seen
+        tried[label] = outcome
+        if isinstance(outcome, int) and (best is None or outcome < best[0]):
+            best, best_seconds = (outcome, i), seconds
     assert best is not None
     return best[1], tried
 
 
 def sotd_order(matrix: Formula, params: Sequence[str], brown: Sequence[str], bound: Sequence[str],
-               deadline: float | None, innermost: str | None = None) -> tuple[list[str], str, dict[str, Any]]:
+               deadline: float | None, innermost: str | None = None, memo: ProjectionMemo | None = None
+               ) -> tuple[list[str], str, dict[str, Any]]:
     """(order of the free non-parameter variables, heuristic name, sotd per candidate tried);
     ``innermost`` is the kind of the last quantifier block (None without one)."""
     if len(brown) > MAX_PERMUTED:
         return list(brown), "brown", {}
     candidates = [list(brown)] + [list(p) for p in permutations(brown) if list(p) != list(brown)]
     best, tried = smallest_projection(matrix, [list(params) + c + list(bound) for c in candidates],
-                                      [",".join(c) for c in candidates], deadline, innermost)
+                                      [",".join(c) for c in candidates], deadline, innermost, memo)
     if best is None:
         return list(brown), "brown", tried
     return candidates[best], ("sotd" if best else "brown (smallest sotd)"), tried
 
 
 def block_sotd_orders(matrix: Formula, free_order: Sequence[str], blocks: Sequence[tuple[str, Sequence[str]]],
-                      deadline: float | None) -> tuple[list[tuple[str, list[str]]], dict[str, Any]]:
+                      deadline: float | None, memo: ProjectionMemo | None = None
+                      ) -> tuple[list[tuple[str, list[str]]], dict[str, Any]]:
     """The quantifier blocks, each of 2 to ``MAX_PERMUTED`` variables in the order (of its block, the
-    others fixed) whose projection has the smallest sotd, innermost block first; and the sotd per
-    block order tried. The given blocks' orders (Brown's) are the reference."""
+    free order and the other blocks fixed) whose projection has the smallest sotd, innermost block first;
+    and the sotd per block order tried. The given blocks' orders (Brown's) are the reference."""
     out = [(kind, list(vs)) for kind, vs in blocks]
     tried: dict[str, Any] = {}
     innermost = out[-1][0] if out else None
@@ -155,7 +182,7 @@ def block_sotd_orders(matrix: Formula, free_order: Sequence[str], blocks: Sequen
         before = [v for _, ws in out[:b] for v in ws]
         after = [v for _, ws in out[b + 1:] for v in ws]
         best, here = smallest_projection(matrix, [list(free_order) + before + c + after for c in candidates],
-                                         [",".join(c) for c in candidates], deadline, innermost)
+                                         [",".join(c) for c in candidates], deadline, innermost, memo)
         tried.update(here)
         if best is None:  # out of time: the remaining blocks keep Brown's order too
             break
@@ -164,4 +191,4 @@ def block_sotd_orders(matrix: Formula, free_order: Sequence[str], blocks: Sequen
 
 
 __all__ = ["block_orders", "block_sotd_orders", "brown_order", "projection_sotd", "smallest_projection", "sotd_order",
-           "MAX_PERMUTED"]
+           "ProjectionMemo", "MAX_PERMUTED"]

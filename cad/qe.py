@@ -50,7 +50,7 @@ from .lifting import Cell, InvalidProjection, Lifter
 from .monotone import MonotoneSplit, cylinder_beyond, deadline_for_cuts, formula_beyond
 from .onesided import OneSidedBounds
 from .options import Projection, QeOptions
-from .ordering import block_orders, block_sotd_orders, brown_order, sotd_order
+from .ordering import MAX_PERMUTED, ProjectionMemo, block_orders, block_sotd_orders, brown_order, sotd_order
 from .output import Describer, output_cells, sample_entry, unbounded
 from .poly import Poly
 from .polyhedra import Polyhedron, linear_conjunction
@@ -120,8 +120,9 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
     """
     opts = QeOptions.coerce(options)
     t0 = time.monotonic()
+    memo = ProjectionMemo()  # every round projects the same matrix: its order choices are made once
     try:
-        res, factors, tree = _solve(formula, variables, parameters, opts, progress, ())
+        res, factors, tree = _solve(formula, variables, parameters, opts, progress, (), None, memo)
     except BudgetExceededError as e:
         # a step that got what was left of the budget names that remainder: the caller gave the whole
         if e.limit != "time_budget" or opts.time_budget is None or e.value == opts.time_budget:
@@ -145,7 +146,7 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
                 res.formula_status += "; derivative augmentation ran out of time"
                 break
         try:
-            res, factors, tree = _solve(formula, variables, parameters, again, progress, tuple(extra), tree)
+            res, factors, tree = _solve(formula, variables, parameters, again, progress, tuple(extra), tree, memo)
         except BudgetExceededError:
             res.formula_status += "; derivative augmentation ran out of time"
             break
@@ -171,10 +172,14 @@ def _derivatives(factors: list[tuple[int, Any]]) -> list[Poly]:
 
 def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: Sequence[str] | None,
            opts: QeOptions, progress: Callable[[dict], None] | None, extra: tuple[Poly, ...],
-           inherit: InheritedTruth | None = None) -> tuple[QeResult, list[tuple[int, Any]], InheritedTruth | None]:
+           inherit: InheritedTruth | None = None, memo: ProjectionMemo | None = None
+           ) -> tuple[QeResult, list[tuple[int, Any]], InheritedTruth | None]:
     """One decomposition, with the polynomials ``extra`` added to the projection set; also returns
     the free-variable projection factors as (level, polynomial) and, when it has quantified levels,
-    its free cells' truth for a refinement (``inherit`` is the one of an earlier round)."""
+    its free cells' truth for a refinement (``inherit`` is the one of an earlier round; ``memo`` the
+    order candidates the earlier rounds projected)."""
+    if memo is None:
+        memo = ProjectionMemo()
     t0 = time.monotonic()
     budget = Budget(opts.time_budget, opts.cell_budget, start=t0)
     deadline = budget.deadline
@@ -207,16 +212,8 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         blocks, matrix, eliminated = eliminate_linear(blocks, matrix)
         bound = [v for _, vs in blocks for v in vs]
         matrix = simplify(matrix, set(params) | free | set(bound), deadline)
-    block_candidates: dict[str, Any] = {}
     if any(len(vs) > 1 for _, vs in blocks):
         blocks = block_orders(matrix, blocks)
-        if not isinstance(matrix, Const) and \
-                linear_conjunction(matrix, [kind for kind, vs in blocks for _ in vs]) is None:
-            # Brown's order within a block can be the costlier one (qepcad_app_forall_bx of classic.json:
-            # forall b, x builds 14,088 cells in Brown's order x, b and 4,635 in b, x, whose sotd is smaller)
-            names = sorted(free - set(params))
-            free_guess = params + (rest if variables is not None else brown_order(matrix, names))
-            blocks, block_candidates = block_sotd_orders(matrix, free_guess, blocks, deadline)
         bound = [v for _, vs in blocks for v in vs]
     seconds_pre = round(time.monotonic() - t_pre, 6)
     heuristic: str | None = None
@@ -224,7 +221,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     choose_later = False  # the order is chosen between a monotone split's cuts
 
     def smallest_sotd() -> tuple[list[str], str, dict[str, Any]]:
-        return sotd_order(matrix, params, rest, bound, deadline, blocks[-1][0] if blocks else None)
+        return sotd_order(matrix, params, rest, bound, deadline, blocks[-1][0] if blocks else None, memo)
 
     if variables is None:
         names = sorted(free - set(params))
@@ -246,8 +243,6 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         stats["eliminated_by_equations"] = eliminated
     if candidates:
         stats["order_candidates_sotd"] = candidates
-    if block_candidates:
-        stats["quantified_order_candidates_sotd"] = block_candidates
     stats["seconds_preprocessing"] = seconds_pre
     order = free_order + bound
     nfree = len(free_order)
@@ -267,7 +262,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     split = MonotoneSplit.of(matrix, blocks, free_order[0]) if opts.monotone_split and nfree >= 2 else None
     if split is not None:
         done = _split_solve(split, free_order, params, opts, progress, extra, input_text, stats, budget, t0,
-                            choose_later)
+                            choose_later, memo)
         if done is not None:
             return (*done, None)
     if choose_later:  # no split after all: choose the order of the whole set
@@ -277,6 +272,16 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         stats.update(variable_order=order, heuristic=heuristic)
         if candidates:
             stats["order_candidates_sotd"] = candidates
+    if opts.simplify and any(1 < len(vs) <= MAX_PERMUTED for _, vs in blocks):
+        # Brown's order within a block can be the costlier one (qepcad_app_forall_bx of classic.json: forall
+        # b, x builds 14,088 cells in Brown's order x, b and 4,635 in b, x, whose sotd is smaller); chosen
+        # once the free order is, for the set decomposed here (a monotone split's parts choose their own)
+        blocks, block_candidates = block_sotd_orders(matrix, free_order, blocks, deadline, memo)
+        bound = [v for _, vs in blocks for v in vs]
+        order = free_order + bound
+        stats["variable_order"] = order
+        if block_candidates:
+            stats["quantified_order_candidates_sotd"] = block_candidates
 
     ctx = make_context(order)
     t_proj = time.monotonic()
@@ -348,7 +353,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         again = QeOptions(**{**asdict(opts), **e.fallback})
         if budget.deadline is not None:
             again.time_budget = budget.remaining()
-        res, factors, tree = _solve(formula, variables, parameters, again, progress, extra, inherit)
+        res, factors, tree = _solve(formula, variables, parameters, again, progress, extra, inherit, memo)
         note = f"{e}; recomputed with " + ", ".join(f"{k}={v!r}" for k, v in e.fallback.items())
         res.stats.setdefault("recomputed", []).insert(0, note)
         if "equational_constraints" in e.fallback:
@@ -391,7 +396,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
 
 def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str], opts: QeOptions,
                  progress: Callable[[dict], None] | None, extra: tuple[Poly, ...], input_text: str, stats: dict,
-                 budget: Budget, t0: float, choose_order: bool = False
+                 budget: Budget, t0: float, choose_order: bool = False, memo: ProjectionMemo | None = None
                  ) -> tuple[QeResult, list[tuple[int, Any]]] | None:
     """The set of a formula monotone in its leading variable (:mod:`cad.monotone`): the decomposition
     between the cuts, and the cylinder over the p-free part's beyond the upper cut; None when no
@@ -421,7 +426,7 @@ def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str],
     if budget.deadline is not None:
         sub.time_budget = budget.remaining()
     between, factors, _ = _solve(split.between(lo, hi), None if choose_order else free_order[len(params):], params,
-                                 sub, progress, extra)
+                                 sub, progress, extra, None, memo)
     if choose_order:
         free_order = list(between.free_variables)
         stats = {k: v for k, v in stats.items() if k not in ("variable_order", "heuristic")}  # between's say it
@@ -431,7 +436,7 @@ def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str],
     built = int(between.stats.get("cells_built", 0))
     if opts.cell_budget is not None:
         rest_opts.cell_budget = max(1, opts.cell_budget - built)
-    rest, _, _ = _solve(split.rest_formula(), free_order[1:], [], rest_opts, progress, ())
+    rest, _, _ = _solve(split.rest_formula(), free_order[1:], [], rest_opts, progress, (), None, memo)
     info["cells_built_beyond"] = int(rest.stats.get("cells_built", 0))
     cells = cylinder_beyond(var, hi, split.direction, rest.cells, opts.merge)
     cells = between.cells + cells if split.direction > 0 else cells + between.cells
@@ -440,6 +445,9 @@ def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str],
     status = "exact" if exact else f"{between.formula_status}; beyond the cut: {rest.formula_status}"
     out = {**between.stats, **stats, "monotone_split": info, "cells_built": built + info["cells_built_beyond"],
            "cells_true": len(cells), "seconds_total": round(time.monotonic() - t0, 6)}
+    closure = sum(int(part.stats.get("sections_true_by_closure", 0)) for part in (between, rest))
+    if closure:
+        out["sections_true_by_closure"] = closure
     if not cells and not opts.full_dimensional_only:
         formula, status = "false", "exact"
     return QeResult(free_order, params, None, cells, formula, status, out, input_text), factors

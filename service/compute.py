@@ -125,6 +125,7 @@ class Computations:
         self.store = store
         self.pool = pool
         self._inflight: dict[tuple[str, float], _Inflight] = {}
+        self._finished = 0  # computations that left _inflight (see result)
         self._jobs: dict[str, Job] = {}
         self._tasks: set[asyncio.Task[None]] = set()
         self._bodies: OrderedDict[bytes, str] = OrderedDict()
@@ -256,23 +257,22 @@ class Computations:
     # -- one computation
     async def result(self, plan: Plan, progress: ProgressSink | None = None) -> tuple[str, bool]:
         """(result JSON text, cached?) for the plan."""
-        stored = await self.lookup(plan.id)
-        if stored is not None:
-            return stored.result_json, True
         key = (plan.id, plan.budget)
         entry = self._inflight.get(key)
+        for _ in range(2):
+            if entry is not None:
+                break
+            # a computation stores its result before it leaves _inflight: if one finished while the store
+            # was read (a miss), this plan's may be stored by now, so the store is read once more
+            finished = self._finished
+            stored = await self.lookup(plan.id)
+            if stored is not None:
+                return stored.result_json, True
+            entry = self._inflight.get(key)
+            if self._finished == finished:
+                break
         if entry is None:
-            entry = _Inflight()
-            entry.task = asyncio.get_running_loop().create_task(self._compute(plan, entry))
-            self._inflight[key] = entry
-
-            def done(task: asyncio.Task[str], entry: _Inflight = entry) -> None:
-                if self._inflight.get(key) is entry:
-                    del self._inflight[key]
-                if not task.cancelled():
-                    task.exception()  # retrieved: nobody may be left to await it
-
-            entry.task.add_done_callback(done)
+            entry = self._start(plan, key)
         task = entry.task
         assert task is not None
         entry.join(progress)
@@ -294,6 +294,22 @@ class Computations:
             raise
         entry.leave(progress)
         return text, False
+
+    def _start(self, plan: Plan, key: tuple[str, float]) -> _Inflight:
+        """A new shared computation of the plan, in _inflight until its task is done."""
+        entry = _Inflight()
+        entry.task = asyncio.get_running_loop().create_task(self._compute(plan, entry))
+        self._inflight[key] = entry
+
+        def done(task: asyncio.Task[str], entry: _Inflight = entry) -> None:
+            if self._inflight.get(key) is entry:
+                del self._inflight[key]
+            self._finished += 1
+            if not task.cancelled():
+                task.exception()  # retrieved: nobody may be left to await it
+
+        entry.task.add_done_callback(done)
+        return entry
 
     async def _compute(self, plan: Plan, entry: _Inflight) -> str:
         text = await self.pool.run(plan.task, plan.payload, plan.budget, entry.report, entry.worker_started)

@@ -132,6 +132,8 @@ CLOSED = [
     "exists t: -1 <= t and t <= 1 and x^2 + y^2 + t^2 <= 2 and x*t >= y",
     "exists t: 0 <= t and t <= 1 and (y - t^2 >= x or y + t >= x^2) and x*y <= 1",
     "forall t: x^2 + t^2 - 2*x*t*y >= 0 or t^2 <= 1",
+    # an existential block outside a universal one: s stays bounded by the top-level conjuncts
+    "exists s: 0 <= s and s <= 1 and (forall t: t^2 + s*x*t + y >= 0 or t >= 2)",
 ]
 
 

@@ -162,6 +162,7 @@ def test_a_quantifier_block_takes_the_order_of_smallest_sotd(monkeypatch):
     from cad.ordering import block_sotd_orders, projection_sotd
     from cad.preprocess import prenex, simplify, to_nnf
 
+    monkeypatch.setattr("cad.ordering.MIN_CANDIDATE_SECONDS", 1e9)  # no candidate cut by time on a busy machine
     problems = json.loads((Path(__file__).resolve().parents[2] / "benchmarks" / "classic.json").read_text())
     text = next(p["formula"] for p in problems if p["name"] == "qepcad_app_forall_bx")
     res = qe_module.qe(text, variables=["x0", "y0"])
@@ -176,9 +177,40 @@ def test_a_quantifier_block_takes_the_order_of_smallest_sotd(monkeypatch):
     assert out == [("forall", ["b", "x"])] and here == tried
     assert block_sotd_orders(matrix, ["x0", "y0"], [("forall", ["b"]), ("forall", ["x"])], None) == (
         [("forall", ["b"]), ("forall", ["x"])], {})
-    monkeypatch.setattr(qe_module, "block_sotd_orders", lambda m, free, bl, deadline: (bl, {}))
+    monkeypatch.setattr(qe_module, "block_sotd_orders", lambda m, free, bl, deadline, memo=None: (bl, {}))
     brown = qe_module.qe(text, variables=["x0", "y0"])
     assert brown.stats["variable_order"] == ["x0", "y0", "x", "b"]
     pts = [{"x0": Fraction(i, 3), "y0": Fraction(j, 2)} for i in range(-7, 8) for j in range(-5, 6)]
     assert res.contains(pts) == brown.contains(pts)
     assert res.stats["cells_built"] < brown.stats["cells_built"]
+
+
+def test_order_choices_are_made_once_per_elimination(monkeypatch):
+    """Brown's derivative augmentation projects the same matrix in every round: the rounds replay the first
+    round's order candidates from the memo (the same orders, so the later rounds can inherit the earlier
+    truth), and a block choice's reference, the free order's winner, is not projected twice."""
+    from cad import ordering
+
+    calls: list[tuple[str, ...]] = []
+    real = ordering.projection_sotd
+
+    def counted(matrix, order, *args, **kwargs):
+        calls.append(tuple(order))
+        return real(matrix, order, *args, **kwargs)
+
+    monkeypatch.setattr(ordering, "projection_sotd", counted)
+    res = qe_module.qe("forall x: x^4 + p*x^2 + q*x + r >= 0")
+    assert res.stats["derivatives_added"] >= 1 and res.stats["free_cells_inherited"] > 0
+    assert len(calls) == len(set(calls)) == len(res.stats["order_candidates_sotd"])
+    # a quantifier block after the free order: its reference is the free order's winner, from the memo
+    calls.clear()
+    res = qe_module.qe("exists a, b: x*b - y*a > 0 and a^2 + b^2 < 1 and a*b > x")
+    free_tried, blocks_tried = res.stats["order_candidates_sotd"], res.stats["quantified_order_candidates_sotd"]
+    assert len(free_tried) == len(blocks_tried) == 2
+    assert len(calls) == len(set(calls)) == 3
+    memo = ordering.ProjectionMemo()
+    matrix = parse_formula("x*b - y*a > 0 and a^2 + b^2 < 1")
+    first = ordering.block_sotd_orders(matrix, ["x", "y"], [("exists", ["a", "b"])], None, memo)
+    calls.clear()
+    assert ordering.block_sotd_orders(matrix, ["x", "y"], [("exists", ["a", "b"])], None, memo) == first
+    assert calls == []

@@ -31,6 +31,20 @@ def benchmark(name: str) -> dict[str, Any]:
     raise AssertionError(f"benchmark {name!r} missing from {PROBLEMS_PATH}")
 
 
+def hard_problem() -> dict[str, Any]:
+    """Formula and variables of a computation still running when a test acts on it: vehicle_deg5_project_2 of
+    the repository's planner.json (neither flatcad nor QEPCAD B answers it within the benchmark's 120 s; its
+    projection alone takes over a minute on the development machine). vehicle_chapter_3d, used before, now
+    takes about a second, so a cancellation could race its end."""
+    from models.builder import build_problem
+
+    requests = json.loads((ROOT / "benchmarks" / "planner.json").read_text())
+    request = next(p["request"] for p in requests if p["name"] == "vehicle_deg5_project_2")
+    built = build_problem(request)
+    assert not built.parameters  # the kept control points are all its free variables
+    return {"formula": built.formula, "variables": list(request["keep"])}
+
+
 QUADRATIC = benchmark("quadratic_forall")["formula"]  # forall x: x^2 + b*x + c > 0
 # The reference chapter's vehicle problem (degree 3): about half a second of CAD.
 VEHICLE_2D = benchmark("vehicle_chapter_deg3_2d")["formula"]

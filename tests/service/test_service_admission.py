@@ -25,7 +25,7 @@ from service.app import create_app
 from service.compute import Computations
 from service.errors import ServiceError
 from service.workers import WorkerPool
-from tests.service.helpers import QUADRATIC, TEST_WORKER_START_TIMEOUT, benchmark, error_of, make_settings
+from tests.service.helpers import QUADRATIC, TEST_WORKER_START_TIMEOUT, error_of, hard_problem, make_settings
 
 SLEEP = "tests.service.tasks:sleep_task"
 # Hang guard of every wait below: far above what a loaded machine needs; nothing asserts a duration.
@@ -316,7 +316,7 @@ def test_a_client_that_leaves_cancels_its_computation(small: TestClient) -> None
     pool = compute_of(small).pool
     small.post("/v1/qe", json={"formula": "x > 0"})  # the worker is ready
     before = pool.stats()
-    hard = benchmark("vehicle_chapter_3d")  # tens of seconds of CAD
+    hard = hard_problem()
     body = {"formula": hard["formula"], "variables": hard["variables"], "options": {"time_budget": 3600}}
     sent = _post_then_disconnect(small, "/v1/qe", body,
                                  lambda: pool.stats()["tasks_started"] > before["tasks_started"])

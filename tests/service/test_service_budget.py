@@ -17,7 +17,7 @@ from fastapi.testclient import TestClient
 from service.app import create_app
 from service.errors import ServiceError
 from service.workers import WorkerPool
-from tests.service.helpers import QUADRATIC, TEST_WORKER_START_TIMEOUT, benchmark, error_of, make_settings
+from tests.service.helpers import QUADRATIC, TEST_WORKER_START_TIMEOUT, error_of, hard_problem, make_settings
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +30,7 @@ def tight(tmp_path_factory: pytest.TempPathFactory) -> Iterator[TestClient]:
 
 
 def test_budget_overrun_then_next_request_works(tight: TestClient) -> None:
-    hard = benchmark("vehicle_chapter_3d")  # tens of seconds of CAD
+    hard = hard_problem()
     r = tight.post("/v1/qe", json={"formula": hard["formula"], "variables": hard["variables"],
                                    "options": {"time_budget": 0.3}})
     assert r.status_code == 422, r.text
@@ -50,7 +50,7 @@ def test_budget_overrun_then_next_request_works(tight: TestClient) -> None:
 
 def test_time_budget_is_capped_by_the_setting(tmp_path: Path) -> None:
     settings = make_settings(tmp_path, workers=1, kill_grace=0.0, time_budget=0.3)
-    hard = benchmark("vehicle_chapter_3d")
+    hard = hard_problem()
     with TestClient(create_app(settings)) as c:
         r = c.post("/v1/qe", json={"formula": hard["formula"], "variables": hard["variables"],
                                    "options": {"time_budget": 3600}})

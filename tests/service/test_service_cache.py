@@ -81,3 +81,47 @@ def test_concurrent_identical_requests_compute_once(tmp_path: Path) -> None:
         assert len({r.json()["id"] for r in responses}) == 1
         after = c.get("/healthz").json()["workers"]["tasks_started"]
         assert after - before == 1
+
+
+def test_a_store_read_that_spans_a_finished_computation_is_repeated(tmp_path: Path) -> None:
+    """Regression (test_concurrent_identical_requests_compute_once failed now and then): request B read the
+    store (a miss) while request A's computation of the same plan stored its result and left the in-flight
+    table; B then found neither and computed the plan again. B reads the store once more instead."""
+    import asyncio
+
+    from service.compute import Computations, Plan
+
+    class Pool:
+        runs = 0
+
+        async def run(self, task, payload, budget, report, started):
+            Pool.runs += 1
+            return '{"answer": 1}'
+
+    comp = Computations(make_settings(tmp_path, workers=1), SqliteStore(tmp_path / "r.sqlite3"), Pool())  # type: ignore[arg-type]
+    plan = Plan("qe", "p" * 64, "canonical", "qe", {}, 10.0)
+    real_lookup = comp.lookup
+
+    async def scenario() -> list[tuple[str, bool]]:
+        a_done = asyncio.Event()
+        reads = 0
+
+        async def lookup(id: str):  # B's first read misses, and returns only after A is done
+            nonlocal reads
+            reads += 1
+            if reads == 2:
+                await a_done.wait()
+                return None
+            return await real_lookup(id)
+
+        comp.lookup = lookup  # type: ignore[method-assign]
+        a = asyncio.create_task(comp.result(plan))
+        await asyncio.sleep(0)  # A has read the store and started its computation
+        b = asyncio.create_task(comp.result(plan))
+        first = await a
+        await asyncio.sleep(0.05)  # A's task has left the in-flight table
+        a_done.set()
+        return [first, await b]
+
+    (text_a, cached_a), (text_b, cached_b) = asyncio.run(scenario())
+    assert Pool.runs == 1 and text_a == text_b and (cached_a, cached_b) == (False, True)

@@ -12,7 +12,7 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from tests.service.helpers import VEHICLE_2D, benchmark, error_of
+from tests.service.helpers import VEHICLE_2D, error_of, hard_problem
 
 POLL_TIMEOUT = 600.0
 
@@ -57,7 +57,7 @@ def test_async_job_flow(client: TestClient) -> None:
 
 
 def test_async_job_failure_is_reported(client: TestClient) -> None:
-    hard = benchmark("vehicle_chapter_3d")
+    hard = hard_problem()
     r = client.post("/v1/qe", json={"formula": hard["formula"], "variables": hard["variables"],
                                     "options": {"time_budget": 0.2}, "async": True})
     assert r.status_code == 202
@@ -84,10 +84,10 @@ def test_unknown_job(client: TestClient) -> None:
 def test_a_running_computation_blocks_neither_health_nor_cached_reads(client: TestClient) -> None:
     # No clock: health and the cached read are answered while the computation still runs, which shows that
     # they did not wait for it (the job is still "running" after both answers).  The budget only has to
-    # outlast two GETs; whether the computation then finishes or runs out of budget depends on the machine.
+    # outlast two GETs; the computation (hard_problem) then runs out of it.
     cached = client.post("/v1/qe", json={"formula": "forall x: x^2 + b*x + c > 0", "variables": ["b", "c"]})
-    hard = benchmark("vehicle_chapter_3d")  # tens of seconds of CAD
-    r = client.post("/v1/qe", json={"formula": hard["formula"], "variables": ["a3", "a2", "a1"],
+    hard = hard_problem()
+    r = client.post("/v1/qe", json={"formula": hard["formula"], "variables": hard["variables"],
                                     "options": {"time_budget": 10}, "async": True})
     url = r.json()["url"]
     deadline = time.monotonic() + POLL_TIMEOUT
@@ -97,4 +97,4 @@ def test_a_running_computation_blocks_neither_health_nor_cached_reads(client: Te
     assert client.get(f"/v1/qe/{cached.json()['id']}").status_code == 200
     assert client.get(url).json()["status"] == "running"
     job, _ = _wait(client, url)
-    assert job["status"] == "done" or (job["status"] == "failed" and job["error"]["code"] == "budget_exceeded"), job
+    assert job["status"] == "failed" and job["error"]["code"] == "budget_exceeded", job
