@@ -13,9 +13,9 @@ import time
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cmp_to_key
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, cast
 
-from flint import fmpq_mpoly, fmpq_poly, fmpz_poly
+from flint import fmpq, fmpq_mpoly, fmpq_poly, fmpz_poly
 
 from .algebraic import (
     Coordinate,
@@ -157,6 +157,18 @@ def _rational_residue(f: fmpq_mpoly, names: tuple[str, ...], values: list[Fracti
             order += 1
         nu.append(order)
     return to_univariate(g, k - 1), tuple(nu)
+
+
+def _rational_residue_by_coefficients(coefficients: list[fmpq_mpoly], f: fmpq_mpoly, names: tuple[str, ...],
+                                      values: list[Fraction], point: list[fmpq], k: int
+                                      ) -> tuple[fmpq_poly, tuple[int, ...]]:
+    """The Lazard residue of f = sum_j c_j x_k^j at a rational point of level k-1 (``point``: its
+    coordinates as fmpq, padded with zeros to every generator) as sum_j c_j(point) x_k^j, each coefficient
+    evaluated once; where all of them vanish (f nullified there) as _rational_residue computes it."""
+    residue = fmpq_poly([c(*point) for c in coefficients])
+    if not residue.is_zero():
+        return residue, (0,) * len(values)
+    return _rational_residue(f, names, values, k)
 
 
 def _field_residue(f: fmpq_mpoly, K: NumberField, reps: list[Rep], k: int,
@@ -362,6 +374,7 @@ class Lifter:
         # McCallum's projection (reduced to leading coefficients) is in use: check its hypotheses
         self.well_oriented = well_oriented
         self._floors: dict[tuple[int, int], int] = {}
+        self._coefficient_lists: dict[tuple[int, int], list[fmpq_mpoly]] = {}  # (level, factor id) -> c_0..c_d
         # outside the bounding box of the linear conjuncts every point is false, so the stacks
         # there need not be valid (see BoxPruner): the checks are skipped for samples outside it
         self.box = box
@@ -415,6 +428,16 @@ class Lifter:
         derivative: under McCallum's projection over a point below the top level (over a cell of
         positive dimension the lifting refuses it; at the top level only signs matter)."""
         return self.well_oriented and k < self.pset.n and cell.dimension == 0
+
+    def _coefficients(self, k: int, fac: ProjectionFactor) -> list[fmpq_mpoly]:
+        """fac's coefficients c_0..c_d as a polynomial in x_k, polynomials in x_1..x_{k-1}."""
+        key = (k, fac.id)
+        out = self._coefficient_lists.get(key)
+        if out is None:
+            by_power = coefficients_in(fac.poly, k - 1)
+            zero = fac.poly.context().from_dict({})
+            out = self._coefficient_lists[key] = [by_power.get(j, zero) for j in range(max(by_power, default=0) + 1)]
+        return out
 
     def _floor(self, k: int, fac: ProjectionFactor) -> int:
         """The least degree of fac over a sample at which it is degree-invariant on the cell: that
@@ -511,9 +534,12 @@ class Lifter:
         values: dict[tuple, Coordinate] = {}
         degrees: list[int] = []
         plus_infinity: list[int | None] = []  # over a field: sign at +infinity of a square-free residue
+        if rational:
+            point = [to_fmpq(cast(Fraction, v)) for v in coords] + [fmpq(0)] * (len(self.names) - len(coords))
         for fac in factors:
             if rational:
-                R, nu = _rational_residue(fac.poly, self.names, coords, k)  # type: ignore[arg-type]
+                R, nu = _rational_residue_by_coefficients(self._coefficients(k, fac), fac.poly, self.names,
+                                                          coords, point, k)  # type: ignore[arg-type]
                 if any(nu) and self._delineate(cell, k):
                     R, nu = _delineating_residue(
                         fac.poly, k, lambda d: _rational_residue(d, self.names, coords, k))  # type: ignore[arg-type]
