@@ -41,7 +41,8 @@ class QeOptions:
     simplify: bool = _option(
         True, "Preprocess the input: eliminate innermost quantified variables by equations linear in them "
         "(Gauss elimination), merge relations on the same polynomial and drop relations implied by the others "
-        "(exact LP, Bernstein).", answer=True)
+        "(exact LP, Bernstein); order the free variables (when no order is given) and each quantifier block of up to "
+        "three variables by the smallest projection.", answer=True)
     solution_formula: bool = _option(True, "Construct an equivalent quantifier-free formula.", answer=True)
     merge: bool = _option(True, "Merge adjacent true cells into larger cylindrical cells.", answer=True)
     monotone_split: bool = _option(

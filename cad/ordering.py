@@ -124,6 +124,8 @@ def smallest_projection(matrix: Formula, orders: Sequence[Sequence[str]], labels
     tried: dict[str, Any] = {}
     for i, (order, label) in enumerate(zip(orders, labels, strict=True)):
         seen = memo.get(text, order, innermost) if memo is not None else None
+        if seen is not None and best is None and not isinstance(seen[0], int):
+            seen = None  # a reference without a sum (cut elsewhere) is projected within this choice's budget
         if seen is None:
             start = time.monotonic()
             cap = None if best is None else start + max(MIN_CANDIDATE_SECONDS, SLACK * best_seconds)

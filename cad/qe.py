@@ -427,9 +427,11 @@ def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str],
         sub.time_budget = budget.remaining()
     between, factors, _ = _solve(split.between(lo, hi), None if choose_order else free_order[len(params):], params,
                                  sub, progress, extra, None, memo)
+    # the part between the cuts chose the quantifier blocks' orders (and with choose_order the free one,
+    # its heuristic too): its stats say which
+    stats = {k: v for k, v in stats.items() if k != "variable_order" and not (choose_order and k == "heuristic")}
     if choose_order:
         free_order = list(between.free_variables)
-        stats = {k: v for k, v in stats.items() if k not in ("variable_order", "heuristic")}  # between's say it
     rest_opts = QeOptions(**asdict(sub))
     if budget.deadline is not None:
         rest_opts.time_budget = budget.remaining()

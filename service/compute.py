@@ -119,13 +119,17 @@ class Job:
                 "error": self.error, "created": self.created}
 
 
+FINISHED_MEMORY = 4096  # plan ids whose finished computations are counted (a store read outlasts far fewer)
+
+
 class Computations:
     def __init__(self, settings: Settings, store: SqliteStore, pool: WorkerPool):
         self.settings = settings
         self.store = store
         self.pool = pool
         self._inflight: dict[tuple[str, float], _Inflight] = {}
-        self._finished = 0  # computations that left _inflight (see result)
+        # computations per plan id that left _inflight, for the latest FINISHED_MEMORY ids (see result)
+        self._finished: OrderedDict[str, int] = OrderedDict()
         self._jobs: dict[str, Job] = {}
         self._tasks: set[asyncio.Task[None]] = set()
         self._bodies: OrderedDict[bytes, str] = OrderedDict()
@@ -258,18 +262,15 @@ class Computations:
     async def result(self, plan: Plan, progress: ProgressSink | None = None) -> tuple[str, bool]:
         """(result JSON text, cached?) for the plan."""
         key = (plan.id, plan.budget)
-        entry = self._inflight.get(key)
-        for _ in range(2):
-            if entry is not None:
-                break
-            # a computation stores its result before it leaves _inflight: if one finished while the store
-            # was read (a miss), this plan's may be stored by now, so the store is read once more
-            finished = self._finished
+        while True:
+            # a computation stores its result before it leaves _inflight: if one of this plan's (under any
+            # budget) finished while the store was read (a miss), its result may be stored by now
+            finished = self._finished.get(plan.id, 0)
             stored = await self.lookup(plan.id)
             if stored is not None:
                 return stored.result_json, True
             entry = self._inflight.get(key)
-            if self._finished == finished:
+            if entry is not None or self._finished.get(plan.id, 0) == finished:
                 break
         if entry is None:
             entry = self._start(plan, key)
@@ -304,7 +305,10 @@ class Computations:
         def done(task: asyncio.Task[str], entry: _Inflight = entry) -> None:
             if self._inflight.get(key) is entry:
                 del self._inflight[key]
-            self._finished += 1
+            self._finished[plan.id] = self._finished.get(plan.id, 0) + 1
+            self._finished.move_to_end(plan.id)
+            while len(self._finished) > FINISHED_MEMORY:
+                self._finished.popitem(last=False)
             if not task.cancelled():
                 task.exception()  # retrieved: nobody may be left to await it
 

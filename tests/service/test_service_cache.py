@@ -116,7 +116,7 @@ def test_a_store_read_that_spans_a_finished_computation_is_repeated(tmp_path: Pa
 
         comp.lookup = lookup  # type: ignore[method-assign]
         a = asyncio.create_task(comp.result(plan))
-        await asyncio.sleep(0)  # A has read the store and started its computation
+        await asyncio.sleep(0)  # A is reading the store (in a thread): B reads it too before A starts
         b = asyncio.create_task(comp.result(plan))
         first = await a
         await asyncio.sleep(0.05)  # A's task has left the in-flight table
@@ -125,3 +125,29 @@ def test_a_store_read_that_spans_a_finished_computation_is_repeated(tmp_path: Pa
 
     (text_a, cached_a), (text_b, cached_b) = asyncio.run(scenario())
     assert Pool.runs == 1 and text_a == text_b and (cached_a, cached_b) == (False, True)
+
+
+def test_a_stored_answer_is_served_while_the_plan_runs_under_another_budget(tmp_path: Path) -> None:
+    """The store is read before the in-flight table: a request is not made to wait for a run of its plan
+    (which may still run out of its budget) when a run under another budget has stored the answer."""
+    import asyncio
+
+    from service.compute import Computations, Plan
+
+    class Pool:
+        async def run(self, task, payload, budget, report, started):
+            await asyncio.Event().wait()  # never finishes
+            return ""
+
+    comp = Computations(make_settings(tmp_path, workers=1), SqliteStore(tmp_path / "r.sqlite3"), Pool())  # type: ignore[arg-type]
+    slow = Plan("qe", "q" * 64, "canonical", "qe", {}, 10.0)
+
+    async def scenario() -> tuple[str, bool]:
+        running = asyncio.create_task(comp.result(slow))
+        await asyncio.sleep(0.05)  # the budget-10 run is in flight
+        await comp.put("qe", slow.id, "canonical", '{"answer": 2}')  # a budget-20 run's answer, stored
+        got = await asyncio.wait_for(comp.result(slow), 5)
+        running.cancel()
+        return got
+
+    assert asyncio.run(scenario()) == ('{"answer": 2}', True)
