@@ -383,7 +383,9 @@ def test_cell_budget():
 
 
 def test_time_budget():
-    p = problem("vehicle_chapter_3d")
+    # Kahan's ellipse problem (classic.json): neither flatcad nor QEPCAD B answers it in 120 s
+    # (vehicle_chapter_3d, used before, now takes about a second: too close to a budget on a fast machine)
+    p = next(q for q in json.loads((ROOT / "benchmarks" / "classic.json").read_text()) if q["name"] == "kahan_ellipse")
     with pytest.raises(BudgetExceededError) as info:
         qe(p["formula"], variables=p["variables"], options={"time_budget": 0.05})
     assert info.value.limit == "time_budget"
