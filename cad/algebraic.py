@@ -14,7 +14,7 @@ polynomials and zero means the zero polynomial.
 from __future__ import annotations
 
 from fractions import Fraction
-from functools import lru_cache
+from functools import cmp_to_key, lru_cache
 from typing import Callable, Iterator, Sequence, Union
 
 from flint import arb, arb_poly, fmpq, fmpq_mat, fmpq_mpoly_ctx, fmpq_poly, fmpz_poly
@@ -244,6 +244,22 @@ def compare(a: Coordinate, b: Coordinate) -> int:
         if a.lo > b:
             return 1
         a.refine(4)
+
+
+def sort_exactly(values: list[Coordinate]) -> None:
+    """Sort real algebraic numbers ascending, in place: by the lower ends of their isolating intervals when
+    that order separates them (each interval strictly below the next), else by exact comparison."""
+    def low(c: Coordinate) -> Fraction:
+        return c if isinstance(c, Fraction) else c.lo
+
+    def high(c: Coordinate) -> Fraction:
+        return c if isinstance(c, Fraction) else c.hi
+
+    values.sort(key=low)
+    for a, b in zip(values, values[1:]):
+        if not high(a) < low(b):
+            values.sort(key=cmp_to_key(compare))
+            return
 
 
 def simplest_between(lo: Fraction | None, hi: Fraction | None) -> Fraction:

@@ -17,7 +17,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .algebraic import Coordinate, compare, real_roots
+from .algebraic import Coordinate, compare, real_roots, sort_exactly
 from .approx import root_values
 from .errors import FormulaSyntaxError, InvalidInputError, NumberError
 from .flintbridge import make_context, to_flint, to_fmpq, to_univariate, univariate_factors
@@ -54,7 +54,7 @@ def _roots_cached(poly_text: str, var: str, prefix: tuple[tuple[str, Fraction], 
     roots: list[Coordinate] = []
     for h in univariate_factors(uni):
         roots.extend(real_roots(h))
-    roots.sort(key=cmp_to_key(compare))
+    sort_exactly(roots)
     return roots
 
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from fractions import Fraction
-from functools import cmp_to_key
 from typing import Any, Callable, Mapping, cast
 
 from flint import fmpq, fmpq_mpoly, fmpq_poly, fmpz_poly
@@ -25,7 +24,6 @@ from .algebraic import (
     Rep,
     between,
     certified_sign,
-    compare,
     extend_field,
     is_root_exact,
     kpoly_ball,
@@ -34,6 +32,7 @@ from .algebraic import (
     kpoly_real_root_count,
     kpoly_trim,
     real_roots,
+    sort_exactly,
 )
 from .budget import Budget
 from .flintbridge import (
@@ -581,7 +580,7 @@ class Lifter:
         self._guard(k, nullified, cell, degrees)
         # order the distinct roots
         distinct = list(values.values())
-        distinct.sort(key=cmp_to_key(compare))
+        sort_exactly(distinct)
         infos: list[RootInfo] = []
         pos = {_key(r): i for i, r in enumerate(distinct)}
         for r in distinct:

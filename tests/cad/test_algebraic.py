@@ -6,6 +6,8 @@ from fractions import Fraction
 
 import pytest
 from flint import fmpq, fmpq_poly, fmpz_poly
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cad.algebraic import NumberField, real_roots
 
@@ -40,3 +42,27 @@ def test_sign_reduces_modulo_the_minimal_polynomial():
     assert K.sign(m) == 0  # theta^2 + 14*theta - 31 is zero
     assert K.sign(m * fmpq_poly([5, 1]) + fmpq_poly([0, 1])) == 1  # theta > 0
     assert K.sign(m - 1) == -1
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.lists(st.integers(-6, 6), min_size=2, max_size=5), min_size=1, max_size=4),
+       st.lists(st.fractions(min_value=-4, max_value=4, max_denominator=8), max_size=4))
+def test_sort_exactly_is_the_exact_order(polys, rationals):
+    """Two ways: the order of the isolating intervals (certified when they separate) and exact comparison,
+    on the real roots of random integer polynomials (close and shared roots included) and rationals."""
+    from functools import cmp_to_key
+
+    from cad.algebraic import compare, sort_exactly
+
+    values: list = list(rationals)
+    for c in polys:
+        p = fmpz_poly(c)
+        if p.degree() < 1:
+            continue
+        for h, _ in p.factor()[1]:
+            if h.degree() >= 1:
+                values.extend(real_roots(h))
+    mine = list(values)
+    sort_exactly(mine)
+    exact = sorted(values, key=cmp_to_key(compare))
+    assert all(compare(a, b) == 0 for a, b in zip(mine, exact, strict=True))
