@@ -122,7 +122,7 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
     t0 = time.monotonic()
     memo = ProjectionMemo()  # every round projects the same matrix: its order choices are made once
     try:
-        res, factors, tree = _solve(formula, variables, parameters, opts, progress, (), None, memo)
+        res, factors, tree = _solve(formula, variables, parameters, opts, progress, (), memo)
     except BudgetExceededError as e:
         # a step that got what was left of the budget names that remainder: the caller gave the whole
         if e.limit != "time_budget" or opts.time_budget is None or e.value == opts.time_budget:
@@ -146,7 +146,7 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
                 res.formula_status += "; derivative augmentation ran out of time"
                 break
         try:
-            res, factors, tree = _solve(formula, variables, parameters, again, progress, tuple(extra), tree, memo)
+            res, factors, tree = _solve(formula, variables, parameters, again, progress, tuple(extra), memo, tree)
         except BudgetExceededError:
             res.formula_status += "; derivative augmentation ran out of time"
             break
@@ -172,14 +172,12 @@ def _derivatives(factors: list[tuple[int, Any]]) -> list[Poly]:
 
 def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: Sequence[str] | None,
            opts: QeOptions, progress: Callable[[dict], None] | None, extra: tuple[Poly, ...],
-           inherit: InheritedTruth | None = None, memo: ProjectionMemo | None = None
+           memo: ProjectionMemo, inherit: InheritedTruth | None = None
            ) -> tuple[QeResult, list[tuple[int, Any]], InheritedTruth | None]:
     """One decomposition, with the polynomials ``extra`` added to the projection set; also returns
     the free-variable projection factors as (level, polynomial) and, when it has quantified levels,
-    its free cells' truth for a refinement (``inherit`` is the one of an earlier round; ``memo`` the
-    order candidates the earlier rounds projected)."""
-    if memo is None:
-        memo = ProjectionMemo()
+    its free cells' truth for a refinement (``inherit`` is the one of an earlier round; ``memo`` holds
+    the order candidates this elimination projected before)."""
     t0 = time.monotonic()
     budget = Budget(opts.time_budget, opts.cell_budget, start=t0)
     deadline = budget.deadline
@@ -353,7 +351,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         again = QeOptions(**{**asdict(opts), **e.fallback})
         if budget.deadline is not None:
             again.time_budget = budget.remaining()
-        res, factors, tree = _solve(formula, variables, parameters, again, progress, extra, inherit, memo)
+        res, factors, tree = _solve(formula, variables, parameters, again, progress, extra, memo, inherit)
         note = f"{e}; recomputed with " + ", ".join(f"{k}={v!r}" for k, v in e.fallback.items())
         res.stats.setdefault("recomputed", []).insert(0, note)
         if "equational_constraints" in e.fallback:
@@ -396,7 +394,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
 
 def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str], opts: QeOptions,
                  progress: Callable[[dict], None] | None, extra: tuple[Poly, ...], input_text: str, stats: dict,
-                 budget: Budget, t0: float, choose_order: bool = False, memo: ProjectionMemo | None = None
+                 budget: Budget, t0: float, choose_order: bool, memo: ProjectionMemo
                  ) -> tuple[QeResult, list[tuple[int, Any]]] | None:
     """The set of a formula monotone in its leading variable (:mod:`cad.monotone`): the decomposition
     between the cuts, and the cylinder over the p-free part's beyond the upper cut; None when no
@@ -426,7 +424,7 @@ def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str],
     if budget.deadline is not None:
         sub.time_budget = budget.remaining()
     between, factors, _ = _solve(split.between(lo, hi), None if choose_order else free_order[len(params):], params,
-                                 sub, progress, extra, None, memo)
+                                 sub, progress, extra, memo)
     # the part between the cuts chose the quantifier blocks' orders (and with choose_order the free one,
     # its heuristic too): its stats say which
     stats = {k: v for k, v in stats.items() if k != "variable_order" and not (choose_order and k == "heuristic")}
@@ -438,7 +436,7 @@ def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str],
     built = int(between.stats.get("cells_built", 0))
     if opts.cell_budget is not None:
         rest_opts.cell_budget = max(1, opts.cell_budget - built)
-    rest, _, _ = _solve(split.rest_formula(), free_order[1:], [], rest_opts, progress, (), None, memo)
+    rest, _, _ = _solve(split.rest_formula(), free_order[1:], [], rest_opts, progress, (), memo)
     info["cells_built_beyond"] = int(rest.stats.get("cells_built", 0))
     cells = cylinder_beyond(var, hi, split.direction, rest.cells, opts.merge)
     cells = between.cells + cells if split.direction > 0 else cells + between.cells
