@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from fractions import Fraction
 from functools import cmp_to_key, lru_cache
+from math import isqrt
 from typing import Callable, Iterator, Sequence, Union
 
 from flint import arb, arb_poly, fmpq, fmpq_mat, fmpq_mpoly_ctx, fmpq_poly, fmpz_poly
@@ -36,11 +37,18 @@ def _sign_at(h: fmpz_poly, x: Fraction) -> int:
 @lru_cache(maxsize=20000)
 def _isolate_irreducible(coeffs: tuple[int, ...]) -> tuple[tuple[Fraction, Fraction], ...]:
     """Disjoint rational isolating intervals of the real roots of an irreducible h, ascending."""
-    h = fmpz_poly(list(coeffs))
-    if h.degree() == 1:
-        a, b = coeffs[0], coeffs[1]
-        r = Fraction(-a, b)
+    if len(coeffs) == 2:
+        r = Fraction(-coeffs[0], coeffs[1])
         return ((r, r),)
+    if len(coeffs) == 3:
+        return _isolate_quadratic(*coeffs)
+    return _isolate_by_balls(coeffs)
+
+
+def _isolate_by_balls(coeffs: tuple[int, ...]) -> tuple[tuple[Fraction, Fraction], ...]:
+    """Disjoint isolating intervals of the real roots of an irreducible h of degree >= 2, ascending,
+    from flint's certified complex root balls."""
+    h = fmpz_poly(list(coeffs))
     roots: list = h.complex_roots()  # [(acb ball, multiplicity)]
     out: list[tuple[Fraction, Fraction]] = []
     for z, _mult in roots:
@@ -58,6 +66,27 @@ def _isolate_irreducible(coeffs: tuple[int, ...]) -> tuple[tuple[Fraction, Fract
     return tuple(out)
 
 
+QUADRATIC_BITS = 128  # isolating intervals of quadratic roots have width 2^-128 / |2a|, as narrow as arb's
+
+
+def _isolate_quadratic(c: int, b: int, a: int) -> tuple[tuple[Fraction, Fraction], ...]:
+    """Isolating intervals of the real roots (-b -+ sqrt(D)) / 2a of an irreducible a x^2 + b x + c,
+    D = b^2 - 4ac, from the integer square root s of D 4^p: s < sqrt(D) 2^p < s + 1 (D is no square)."""
+    D = b * b - 4 * a * c
+    if D < 0:
+        return ()
+    p = QUADRATIC_BITS
+    s = isqrt(D << (2 * p))
+    den = 2 * a << p
+    mid = -b << p
+    # sqrt(D) 2^p lies strictly between s and s + 1, and s >= 2^p > 0 separates the two roots
+    lows = (Fraction(mid - s - 1, den), Fraction(mid - s, den))
+    highs = (Fraction(mid + s, den), Fraction(mid + s + 1, den))
+    if a < 0:
+        lows, highs = (highs[1], highs[0]), (lows[1], lows[0])
+    return (lows, highs)
+
+
 def _fallback_widen(h: fmpz_poly, lo: Fraction, hi: Fraction) -> tuple[Fraction, Fraction]:
     # only reached if an endpoint hit the root exactly (impossible for degree >= 2) or rounding
     w = hi - lo or Fraction(1, 2**40)
@@ -73,9 +102,9 @@ def _fallback_widen(h: fmpz_poly, lo: Fraction, hi: Fraction) -> tuple[Fraction,
 def real_roots(h: fmpz_poly) -> list[Coordinate]:
     """The real roots of an irreducible integer polynomial, ascending, as exact numbers."""
     coeffs = tuple(int(c) for c in h.coeffs())
+    if len(coeffs) == 2:
+        return [Fraction(-coeffs[0], coeffs[1])]
     ivs = _isolate_irreducible(coeffs)
-    if h.degree() == 1:
-        return [ivs[0][0]]
     return [RealAlgebraic(coeffs, i + 1, lo, hi) for i, (lo, hi) in enumerate(ivs)]
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any, Callable, Mapping, cast
 
-from flint import fmpq, fmpq_mpoly, fmpq_poly, fmpz_poly
+from flint import fmpq, fmpq_mpoly, fmpq_mpoly_ctx, fmpq_poly, fmpz_poly
 
 from .algebraic import (
     Coordinate,
@@ -168,6 +168,45 @@ def _rational_residue_by_coefficients(coefficients: list[fmpq_mpoly], f: fmpq_mp
     if not residue.is_zero():
         return residue, (0,) * len(values)
     return _rational_residue(f, names, values, k)
+
+
+# measured on the classic set: composition is 2-3x faster over fields of degree 2 to 7, up to 8x slower
+# over degree 16 to 64 (hong_liska_steinberg_5_14), mixed at 8 to 12
+COMPOSED_FIELD_DEGREE = 7
+_THETA = fmpq_mpoly_ctx.get(("t",), "lex")  # Q[t]: a number field's elements before reduction mod m(t)
+
+
+def field_point(reps: list[Rep], nvars: int) -> list[fmpq_mpoly]:
+    """The coordinates of a point of Q(theta) as polynomials in t (composition arguments for every
+    generator of a context with ``nvars`` generators; those past the point are zero)."""
+    out = []
+    for r in reps:
+        if isinstance(r, Fraction):
+            out.append(_THETA.from_dict({(0,): to_fmpq(r)} if r else {}))
+        else:
+            out.append(_THETA.from_dict({(j,): c for j, c in enumerate(r.coeffs()) if c}))
+    zero = _THETA.from_dict({})
+    return out + [zero] * (nvars - len(reps))
+
+
+def _field_residue_by_coefficients(coefficients: list[fmpq_mpoly], f: fmpq_mpoly, K: NumberField,
+                                   reps: list[Rep], point: list[fmpq_mpoly], k: int,
+                                   powers: dict[tuple[int, int], fmpq_poly]) -> tuple[KPoly, tuple[int, ...]]:
+    """The Lazard residue of f = sum_j c_j x_k^j at a point of Q(theta) (``point``: field_point of its
+    coordinates) as sum_j (c_j(point) mod m) x_k^j, each coefficient composed once in C; where all of
+    them vanish (f nullified there) as _field_residue computes it. Over fields of degree above
+    COMPOSED_FIELD_DEGREE the unreduced compositions grow too large: _field_residue reduces every product."""
+    if K.degree > COMPOSED_FIELD_DEGREE:
+        return _field_residue(f, K, reps, k, powers)
+    out: KPoly = []
+    for c in coefficients:
+        d = c.compose(*point, ctx=_THETA).to_dict()
+        out.append(K.reduce(fmpq_poly([d.get((e,), 0) for e in range(max(e for (e,) in d) + 1)]))
+                   if d else fmpq_poly(0))
+    kpoly_trim(out)
+    if out:
+        return out, (0,) * len(reps)
+    return _field_residue(f, K, reps, k, powers)
 
 
 def _field_residue(f: fmpq_mpoly, K: NumberField, reps: list[Rep], k: int,
@@ -520,7 +559,9 @@ class Lifter:
                 # certified balls first: a section's exact coordinate (a norm and its real roots) is
                 # computed only for the sections that are lifted or output (Cell.coords); these
                 # residues serve both paths
-                known = [_field_residue(fac.poly, K, reps, k, powers) for fac in factors]
+                at = field_point(reps, len(self.names))
+                known = [_field_residue_by_coefficients(self._coefficients(k, fac), fac.poly, K, reps, at, k, powers)
+                         for fac in factors]
                 # below the top level a nullified factor may need a delineating derivative: norms then
                 if keep is not None or not (self._delineate(cell, k) and any(any(nu) for _, nu in known)):
                     by_balls = self._stack_over_field(cell, K, known, keep, stop_at_true, stop_at_false)
@@ -557,7 +598,7 @@ class Lifter:
                 multiplicities.append(mult)
             else:
                 assert K is not None
-                KR, nu = known[fac.id] if known else _field_residue(fac.poly, K, reps, k, powers)
+                KR, nu = known[fac.id]
                 if any(nu) and self._delineate(cell, k):
                     KR, nu = _delineating_residue(fac.poly, k, lambda d: _field_residue(d, K, reps, k, powers))
                 residues.append(KR)

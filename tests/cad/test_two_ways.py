@@ -82,3 +82,88 @@ def test_minimal_polynomials_are_irreducible():
         assert len(facs) == 1 and facs[0][1] == 1
         assert real_roots(fmpz_poly(coeffs))
 
+
+
+# ---------------------------------------------------------------------------- quadratic roots
+def _irreducible_quadratic(a: int, b: int, c: int) -> bool:
+    _, facs = fmpz_poly([c, b, a]).factor()
+    return len(facs) == 1 and facs[0][1] == 1 and facs[0][0].degree() == 2
+
+
+# biased to corner cases: discriminants 1 above a square (nearly double roots), huge coefficients,
+# negative leading coefficients, and no real roots
+_quadratic = st.one_of(
+    st.tuples(st.integers(-9, 9), st.integers(-20, 20), st.integers(-20, 20)),
+    st.tuples(st.integers(-2**90, 2**90), st.integers(-2**90, 2**90), st.integers(-2**90, 2**90)),
+    st.builds(lambda a, r, e: (a, 2 * a * r, a * r * r - e), st.integers(-5, 5), st.integers(-2**40, 2**40),
+              st.sampled_from([1, 2, 3, -1])),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(_quadratic)
+def test_quadratic_isolation_two_ways(abc):
+    """Two ways: the integer square root of the discriminant against flint's certified root balls; each
+    interval isolates a root of its own (exact sign change at rational ends), in the same ascending order."""
+    from cad.algebraic import _isolate_by_balls, _isolate_quadratic
+
+    a, b, c = abc
+    assume(a != 0 and _irreducible_quadratic(a, b, c))
+    got = _isolate_quadratic(c, b, a)
+    want = _isolate_by_balls((c, b, a))
+    assert len(got) == len(want)
+    h = fmpz_poly([c, b, a])
+    for (lo, hi), (wlo, whi) in zip(got, want, strict=True):
+        assert lo < hi and lo <= whi and wlo <= hi  # the same root: the intervals meet
+        assert h(fmpq(lo.numerator, lo.denominator)) * h(fmpq(hi.numerator, hi.denominator)) < 0
+    assert all(g[1] < n[0] for g, n in zip(got, got[1:], strict=False))
+
+
+# ---------------------------------------------------------------------------- residues over a field
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(st.integers(0, len(MINIMAL) - 1), st.integers(0, 3), st.lists(_elem, min_size=2, max_size=2),
+       st.lists(st.tuples(st.integers(0, 2), st.integers(0, 2), st.integers(0, 3), st.integers(-5, 5)),
+                min_size=1, max_size=8),
+       st.sampled_from(["none", "x1", "x2", "both"]))
+def test_field_residue_two_ways(i, j, raw, terms, vanish):
+    """Two ways: each coefficient in x3 composed with the point in C (used) against the term-by-term
+    substitution in Q(theta), at points of Q(theta)^2, with f multiplied by factors vanishing on the
+    point's fibre (Lazard valuations) in a share of the cases."""
+    from flint import fmpq_mpoly_ctx
+
+    from cad.flintbridge import coefficients_in
+    from cad.lifting import _field_residue, _field_residue_by_coefficients, field_point
+
+    K = _field(i, j)
+    reps: list = [K.reduce(fmpq_poly([fmpq(c) for c in r])) for r in raw]
+    if j == 3:  # a rational first coordinate
+        reps[0] = Fraction(raw[0][0], 2)
+    if vanish in ("x2", "both"):  # theta itself, whose minimal polynomial vanishes there
+        reps[1] = fmpq_poly([0, 1])
+    ctx = fmpq_mpoly_ctx.get(("x1", "x2", "x3", "x4"), "lex")
+    f = ctx.from_dict({})
+    for e1, e2, e3, c in terms:
+        f += c * ctx.gens()[0] ** e1 * ctx.gens()[1] ** e2 * ctx.gens()[2] ** e3
+    assume(not f.is_zero())
+    # polynomials of Q[x1, x2] vanishing at the point: minimal polynomials of its coordinates, in terms of
+    # theta only where the coordinate is theta itself
+    x1, x2 = ctx.gens()[0], ctx.gens()[1]
+    zero_at = []
+    for xi, r in ((x1, reps[0]), (x2, reps[1])):
+        if isinstance(r, Fraction):
+            zero_at.append(xi - fmpq(r.numerator, r.denominator))
+        elif r.degree() <= 0:
+            zero_at.append(xi - r.coeffs()[0] if r.coeffs() else xi)
+        elif r == fmpq_poly([0, 1]):
+            zero_at.append(sum(fmpq(int(c)) * xi ** e for e, c in enumerate(K.theta.coeffs)))
+        else:
+            zero_at.append(None)
+    if vanish in ("x1", "both") and zero_at[0] is not None:
+        f *= zero_at[0]
+    if vanish in ("x2", "both") and zero_at[1] is not None:
+        f *= zero_at[1] ** 2
+    by_power = coefficients_in(f, 2)
+    coefficients = [by_power.get(d, ctx.from_dict({})) for d in range(max(by_power) + 1)]
+    got = _field_residue_by_coefficients(coefficients, f, K, reps, field_point(reps, 4), 3, {})
+    want = _field_residue(f, K, reps, 3, {})
+    assert got == want  # the same valuations and the same reduced coefficients
