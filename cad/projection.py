@@ -104,10 +104,20 @@ class ProjectionSet:
         """The sum of the total degrees of all factors (Dolzmann, Seidl, Sturm 2004)."""
         return sum(int(f.poly.total_degree()) for level in self.levels for f in level)
 
-    def drop(self, level: int, needless: Callable[[ProjectionFactor], bool]) -> int:
+    def drop(self, level: int, needless: Callable[[ProjectionFactor], bool],
+             check: Callable[[], None] | None = None) -> int:
         """Remove the derived factors of ``level`` that ``needless`` rejects; input factors stay and
-        keep their ids (they come first), the others are renumbered. Returns how many went."""
-        kept = [f for f in self.levels[level] if f.origin == "input" or not needless(f)]
+        keep their ids (they come first), the others are renumbered. Returns how many went. ``check``
+        runs before each test (a box test of a high-degree factor can take a while, and a level can
+        hold thousands)."""
+        def kept_one(f: ProjectionFactor) -> bool:
+            if f.origin == "input":
+                return True
+            if check is not None:
+                check()
+            return not needless(f)
+
+        kept = [f for f in self.levels[level] if kept_one(f)]
         dropped = len(self.levels[level]) - len(kept)
         if dropped:
             for i, fac in enumerate(kept):
@@ -299,7 +309,7 @@ def project(pset: ProjectionSet, deadline: float | None = None,
         raise ValueError(f"unknown projection operator {operator!r}")
     for k in range(pset.n, 1, -1):
         if needless is not None:
-            pset.drop(k, needless)
+            pset.drop(k, needless, check)
         if progress:  # levels k..n are final here: nothing is added to them or dropped from them again
             progress({"phase": "projection", "level": k, "factors": pset.count()})
         polys = [f.poly for f in pset.levels[k]]
@@ -309,7 +319,7 @@ def project(pset: ProjectionSet, deadline: float | None = None,
             for q in irreducible_factors(p):
                 pset.add(q, origin)
     if needless is not None:
-        pset.drop(1, needless)
+        pset.drop(1, needless, check)
     return pset
 
 

@@ -31,6 +31,45 @@ def test_drop_keeps_input_ids_and_renumbers_the_rest():
     assert [f.id for f in inputs] == list(range(len(inputs)))
 
 
+def test_box_pruning_checks_the_budget_before_each_test():
+    # regression: the box tests of a level ran without a deadline check; vehicle_deg5_project_2 of
+    # planner.json spent 33 s past a 40 s budget in the last level's tests (about a thousand
+    # high-degree factors in V_1 tested by Bernstein coefficients) inside an order choice
+    from cad.projection import BoxPruner
+
+    ctx = make_context(["x", "y"])
+    pset = ProjectionSet(ctx, 2)
+    for text in ("x^2 + y^2 - 1", "y - x", "y - x^2 + 3"):
+        pset.add(canonical(to_flint(parse_polynomial(text), ctx)))
+    checks: list[int] = []
+    tests_after: list[int] = []
+
+    class Counting(BoxPruner):
+        def __call__(self, fac):
+            tests_after.append(len(checks))
+            return super().__call__(fac)
+
+    project(pset, check=lambda: checks.append(1), needless=Counting({"x": (Fraction(-2), Fraction(2)),
+                                                                      "y": (Fraction(-2), Fraction(2))}))
+    assert tests_after, "the pruner was never asked"
+    # a check ran before every box test, and no two tests share one
+    assert all(b > a for a, b in zip([0, *tests_after], tests_after, strict=False))
+
+    class Spent(Exception):
+        pass
+
+    def spent() -> None:
+        raise Spent
+
+    fresh = ProjectionSet(ctx, 2)
+    for f in pset.levels[2]:
+        fresh.add(f.poly)
+    for f in pset.levels[1]:
+        fresh.add(f.poly, "derived")
+    with pytest.raises(Spent):
+        fresh.drop(1, lambda f: True, spent)
+
+
 _coef = st.sampled_from([1, -1, 2, -3])
 
 
