@@ -176,7 +176,7 @@ COMPOSED_FIELD_DEGREE = 7
 _THETA = fmpq_mpoly_ctx.get(("t",), "lex")  # Q[t]: a number field's elements before reduction mod m(t)
 
 
-def field_point(reps: list[Rep], nvars: int) -> list[fmpq_mpoly]:
+def _field_point(reps: list[Rep], nvars: int) -> list[fmpq_mpoly]:
     """The coordinates of a point of Q(theta) as polynomials in t (composition arguments for every
     generator of a context with ``nvars`` generators; those past the point are zero)."""
     out = []
@@ -192,7 +192,7 @@ def field_point(reps: list[Rep], nvars: int) -> list[fmpq_mpoly]:
 def _field_residue_by_coefficients(coefficients: list[fmpq_mpoly], f: fmpq_mpoly, K: NumberField,
                                    reps: list[Rep], point: list[fmpq_mpoly], k: int,
                                    powers: dict[tuple[int, int], fmpq_poly]) -> tuple[KPoly, tuple[int, ...]]:
-    """The Lazard residue of f = sum_j c_j x_k^j at a point of Q(theta) (``point``: field_point of its
+    """The Lazard residue of f = sum_j c_j x_k^j at a point of Q(theta) (``point``: _field_point of its
     coordinates) as sum_j (c_j(point) mod m) x_k^j, each coefficient composed once in C; where all of
     them vanish (f nullified there) as _field_residue computes it. Over fields of degree above
     COMPOSED_FIELD_DEGREE the unreduced compositions grow too large: _field_residue reduces every product."""
@@ -559,7 +559,7 @@ class Lifter:
                 # certified balls first: a section's exact coordinate (a norm and its real roots) is
                 # computed only for the sections that are lifted or output (Cell.coords); these
                 # residues serve both paths
-                at = field_point(reps, len(self.names))
+                at = _field_point(reps, len(self.names))
                 known = [_field_residue_by_coefficients(self._coefficients(k, fac), fac.poly, K, reps, at, k, powers)
                          for fac in factors]
                 # below the top level a nullified factor may need a delineating derivative: norms then

@@ -132,7 +132,7 @@ def test_field_residue_two_ways(i, j, raw, terms, vanish):
     from flint import fmpq_mpoly_ctx
 
     from cad.flintbridge import coefficients_in
-    from cad.lifting import _field_residue, _field_residue_by_coefficients, field_point
+    from cad.lifting import _field_point, _field_residue, _field_residue_by_coefficients
 
     K = _field(i, j)
     reps: list = [K.reduce(fmpq_poly([fmpq(c) for c in r])) for r in raw]
@@ -164,6 +164,6 @@ def test_field_residue_two_ways(i, j, raw, terms, vanish):
         f *= zero_at[1] ** 2
     by_power = coefficients_in(f, 2)
     coefficients = [by_power.get(d, ctx.from_dict({})) for d in range(max(by_power) + 1)]
-    got = _field_residue_by_coefficients(coefficients, f, K, reps, field_point(reps, 4), 3, {})
+    got = _field_residue_by_coefficients(coefficients, f, K, reps, _field_point(reps, 4), 3, {})
     want = _field_residue(f, K, reps, 3, {})
     assert got == want  # the same valuations and the same reduced coefficients
