@@ -66,17 +66,22 @@ def _isolate_by_balls(coeffs: tuple[int, ...]) -> tuple[tuple[Fraction, Fraction
     return tuple(out)
 
 
-QUADRATIC_BITS = 128  # isolating intervals of quadratic roots have width 2^-128 / |2a|, as narrow as arb's
+QUADRATIC_BITS = 128  # isolating intervals of quadratic roots are narrower than 2^-128 |root|, as arb's
 
 
 def _isolate_quadratic(c: int, b: int, a: int) -> tuple[tuple[Fraction, Fraction], ...]:
     """Isolating intervals of the real roots (-b -+ sqrt(D)) / 2a of an irreducible a x^2 + b x + c,
-    D = b^2 - 4ac, from the integer square root s of D 4^p: s < sqrt(D) 2^p < s + 1 (D is no square)."""
+    D = b^2 - 4ac, from the integer square root s of D 4^p: s < sqrt(D) 2^p < s + 1 (D is no square).
+
+    The width 1 / (|2a| 2^p) is below 2^-QUADRATIC_BITS |x| for both roots x: p adds the bits by which
+    |x| >= |c| / (|c| + max(|a|, |b|)) can fall below 1 (c != 0 for an irreducible quadratic)."""
     D = b * b - 4 * a * c
     if D < 0:
         return ()
-    p = QUADRATIC_BITS
+    p = QUADRATIC_BITS + max(0, max(abs(a).bit_length(), abs(b).bit_length()) + 2 - abs(c).bit_length())
     s = isqrt(D << (2 * p))
+    if s * s == D << (2 * p):  # a square: reducible, not for this kernel
+        return _isolate_by_balls((c, b, a))
     den = 2 * a << p
     mid = -b << p
     # sqrt(D) 2^p lies strictly between s and s + 1, and s >= 2^p > 0 separates the two roots

@@ -129,8 +129,9 @@ class ProjectionSet:
                 self.index[str(fac.poly)] = (level, fac.id)
         return dropped
 
-    def drop_rootless(self, lo: Fraction | None, hi: Fraction | None) -> int:
-        """Remove the derived level-1 factors without a real root in the closed interval [lo, hi].
+    def drop_rootless(self, lo: Fraction | None, hi: Fraction | None, check: Callable[[], None] | None = None) -> int:
+        """Remove the derived level-1 factors without a real root in the closed interval [lo, hi]
+        (``check`` before each, as in drop).
 
         Sound when every level-1 cell outside the interval falsifies a relation of the top-level
         conjunction, so that it is decided there and roots outside never matter.
@@ -139,7 +140,7 @@ class ProjectionSet:
             return not any((lo is None or compare(r, lo) >= 0) and (hi is None or compare(r, hi) <= 0)
                            for h in univariate_factors(to_univariate(fac.poly, 0)) for r in real_roots(h))
 
-        return self.drop(1, rootless)
+        return self.drop(1, rootless, check)
 
 
 class BoxPruner:

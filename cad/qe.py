@@ -311,7 +311,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     bounds = _constant_bounds(matrix, order[0])
     pruned = pruned_in_box[chosen] > 0
     if bounds is not None:
-        outside = pset.drop_rootless(*bounds)
+        outside = pset.drop_rootless(*bounds, budget.checker("projection"))
         stats["level1_factors_outside_bounds"] = outside
         pruned = pruned or outside > 0
     open_set = all(r.op in ("<", ">", "!=") for r in _atoms(matrix)) and all(k == "exists" for k in quant_kinds)

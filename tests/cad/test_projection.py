@@ -37,21 +37,23 @@ def test_box_pruning_checks_the_budget_before_each_test():
     # high-degree factors in V_1 tested by Bernstein coefficients) inside an order choice
     from cad.projection import BoxPruner
 
-    ctx = make_context(["x", "y"])
-    pset = ProjectionSet(ctx, 2)
-    for text in ("x^2 + y^2 - 1", "y - x", "y - x^2 + 3"):
+    ctx = make_context(["x", "y", "z"])
+    pset = ProjectionSet(ctx, 3)
+    for text in ("x^2 + y^2 + z^2 - 1", "z - x*y", "z - y^2 + 3*x"):
         pset.add(canonical(to_flint(parse_polynomial(text), ctx)))
     checks: list[int] = []
     tests_after: list[int] = []
+    tested_levels: set[int] = set()
 
     class Counting(BoxPruner):
         def __call__(self, fac):
             tests_after.append(len(checks))
+            tested_levels.add(fac.level)
             return super().__call__(fac)
 
-    project(pset, check=lambda: checks.append(1), needless=Counting({"x": (Fraction(-2), Fraction(2)),
-                                                                      "y": (Fraction(-2), Fraction(2))}))
-    assert tests_after, "the pruner was never asked"
+    box = {v: (Fraction(-2), Fraction(2)) for v in ("x", "y", "z")}
+    project(pset, check=lambda: checks.append(1), needless=Counting(box))
+    assert tested_levels == {1, 2}, "derived factors of both lower levels are box-tested"
     # a check ran before every box test, and no two tests share one
     assert all(b > a for a, b in zip([0, *tests_after], tests_after, strict=False))
 
@@ -61,13 +63,11 @@ def test_box_pruning_checks_the_budget_before_each_test():
     def spent() -> None:
         raise Spent
 
-    fresh = ProjectionSet(ctx, 2)
-    for f in pset.levels[2]:
-        fresh.add(f.poly)
-    for f in pset.levels[1]:
-        fresh.add(f.poly, "derived")
+    assert any(f.origin != "input" for f in pset.levels[1])
     with pytest.raises(Spent):
-        fresh.drop(1, lambda f: True, spent)
+        pset.drop(1, lambda f: True, spent)
+    with pytest.raises(Spent):  # the monotone split's pruning of level 1 checks too
+        pset.drop_rootless(Fraction(0), Fraction(1), spent)
 
 
 _coef = st.sampled_from([1, -1, 2, -3])

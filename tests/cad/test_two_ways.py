@@ -90,13 +90,15 @@ def _irreducible_quadratic(a: int, b: int, c: int) -> bool:
     return len(facs) == 1 and facs[0][1] == 1 and facs[0][0].degree() == 2
 
 
-# biased to corner cases: discriminants 1 above a square (nearly double roots), huge coefficients,
-# negative leading coefficients, and no real roots
+# biased to corner cases: nearly double roots (a large a times a square, minus a small e), tiny and huge
+# roots beside each other (x^2 + 2^k x + c), huge and negative coefficients, and no real roots
 _quadratic = st.one_of(
     st.tuples(st.integers(-9, 9), st.integers(-20, 20), st.integers(-20, 20)),
     st.tuples(st.integers(-2**90, 2**90), st.integers(-2**90, 2**90), st.integers(-2**90, 2**90)),
-    st.builds(lambda a, r, e: (a, 2 * a * r, a * r * r - e), st.integers(-5, 5), st.integers(-2**40, 2**40),
-              st.sampled_from([1, 2, 3, -1])),
+    st.builds(lambda a, r, e: (a, 2 * a * r, a * r * r - e), st.integers(2**60, 2**90) | st.integers(-2**90, -2**60),
+              st.integers(-2**20, 2**20), st.sampled_from([1, 2, 3, -1])),
+    st.builds(lambda k, sign, c: (1, sign * 2**k, c), st.integers(1, 200), st.sampled_from([1, -1]),
+              st.integers(-5, 5)),
 )
 
 
@@ -105,7 +107,7 @@ _quadratic = st.one_of(
 def test_quadratic_isolation_two_ways(abc):
     """Two ways: the integer square root of the discriminant against flint's certified root balls; each
     interval isolates a root of its own (exact sign change at rational ends), in the same ascending order."""
-    from cad.algebraic import _isolate_by_balls, _isolate_quadratic
+    from cad.algebraic import QUADRATIC_BITS, _isolate_by_balls, _isolate_quadratic
 
     a, b, c = abc
     assume(a != 0 and _irreducible_quadratic(a, b, c))
@@ -116,6 +118,9 @@ def test_quadratic_isolation_two_ways(abc):
     for (lo, hi), (wlo, whi) in zip(got, want, strict=True):
         assert lo < hi and lo <= whi and wlo <= hi  # the same root: the intervals meet
         assert h(fmpq(lo.numerator, lo.denominator)) * h(fmpq(hi.numerator, hi.denominator)) < 0
+        # narrow relative to the root, tiny roots included (an absolute width put 0 inside the interval of a
+        # root near -1e-40, so the sample beside it and its float label changed)
+        assert (hi - lo) * 2**QUADRATIC_BITS <= min(abs(lo), abs(hi))
     assert all(g[1] < n[0] for g, n in zip(got, got[1:], strict=False))
 
 
@@ -124,7 +129,7 @@ def test_quadratic_isolation_two_ways(abc):
 @given(st.integers(0, len(MINIMAL) - 1), st.integers(0, 3), st.lists(_elem, min_size=2, max_size=2),
        st.lists(st.tuples(st.integers(0, 2), st.integers(0, 2), st.integers(0, 3), st.integers(-5, 5)),
                 min_size=1, max_size=8),
-       st.sampled_from(["none", "x1", "x2", "both"]))
+       st.sampled_from(["none", "x1", "x2", "both", "lead"]))
 def test_field_residue_two_ways(i, j, raw, terms, vanish):
     """Two ways: each coefficient in x3 composed with the point in C (used) against the term-by-term
     substitution in Q(theta), at points of Q(theta)^2, with f multiplied by factors vanishing on the
@@ -138,7 +143,7 @@ def test_field_residue_two_ways(i, j, raw, terms, vanish):
     reps: list = [K.reduce(fmpq_poly([fmpq(c) for c in r])) for r in raw]
     if j == 3:  # a rational first coordinate
         reps[0] = Fraction(raw[0][0], 2)
-    if vanish in ("x2", "both"):  # theta itself, whose minimal polynomial vanishes there
+    if vanish in ("x2", "both", "lead"):  # theta itself, whose minimal polynomial vanishes there
         reps[1] = fmpq_poly([0, 1])
     ctx = fmpq_mpoly_ctx.get(("x1", "x2", "x3", "x4"), "lex")
     f = ctx.from_dict({})
@@ -162,6 +167,10 @@ def test_field_residue_two_ways(i, j, raw, terms, vanish):
         f *= zero_at[0]
     if vanish in ("x2", "both") and zero_at[1] is not None:
         f *= zero_at[1] ** 2
+    if vanish == "lead" and zero_at[1] is not None:
+        # leading coefficients in x3 that vanish at the point while a lower one does not: the residue's
+        # degree drops (the composition must trim them), no valuation
+        f = zero_at[1] * ctx.gens()[2] ** (f.degrees()[2] + 1) + f
     by_power = coefficients_in(f, 2)
     coefficients = [by_power.get(d, ctx.from_dict({})) for d in range(max(by_power) + 1)]
     got = _field_residue_by_coefficients(coefficients, f, K, reps, _field_point(reps, 4), 3, {})
