@@ -12,7 +12,8 @@ from __future__ import annotations
 import itertools
 import time
 from fractions import Fraction
-from typing import Mapping
+from functools import lru_cache
+from typing import Mapping, Sequence
 
 from .formula import (
     FALSE,
@@ -255,16 +256,23 @@ def drop_implied_linear(rels: list[Rel], deadline: float | None = None) -> list[
     return [r for k, r in enumerate(rels) if k not in drop]
 
 
-def linear_bounding_box(rels: list[Rel]) -> dict[str, tuple[Fraction | None, Fraction | None]]:
+def linear_bounding_box(rels: Sequence[Rel]) -> dict[str, tuple[Fraction | None, Fraction | None]]:
     """Tightest closed bounds lo <= x <= hi implied by the linear relations (exact LP duality).
 
     The bound on x is min y.c over y >= 0 with sum y_j a_j = +-e_x (the Farkas dual of max x).
     """
-    lin = _as_upper_bounds(rels)
+    return dict(_linear_bounding_box(tuple(rels)))
+
+
+# the box of one matrix is asked for by every order candidate's projection and by the decomposition (three
+# times on most inputs, each a few exact LPs: about 30 ms of solotareff_cubic's 70 ms before this cache)
+@lru_cache(maxsize=512)
+def _linear_bounding_box(rels: tuple[Rel, ...]) -> tuple[tuple[str, tuple[Fraction | None, Fraction | None]], ...]:
+    lin = _as_upper_bounds(list(rels))
     names = sorted({k for _, a, _, _ in lin for k in a})
     box: dict[str, tuple[Fraction | None, Fraction | None]] = {}
     if not lin:
-        return box
+        return ()
     A = [[lin[j][1].get(v, Fraction(0)) for j in range(len(lin))] for v in names]
     cost = [c for _, _, c, _ in lin]
     for v in names:
@@ -274,7 +282,7 @@ def linear_bounding_box(rels: list[Rel]) -> dict[str, tuple[Fraction | None, Fra
             sol = simplex_min(A, rhs, cost)
             bounds.append(None if sol is None else sign * sol[1])
         box[v] = (bounds[0], bounds[1])
-    return box
+    return tuple(box.items())
 
 
 def _as_upper_bounds(rels: list[Rel]) -> list[tuple[int, dict[str, Fraction], Fraction, bool]]:

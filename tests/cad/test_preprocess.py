@@ -35,6 +35,17 @@ def test_vehicle_bounding_box_is_exact():
     assert box == {"a1": (F(0), F(5, 2)), "a2": (F(-5, 3), F(5, 3)), "a3": (F(-5, 4), F(5, 4))}
 
 
+def test_the_bounding_box_is_remembered_without_sharing_its_dict():
+    # the box of one matrix is asked for several times per decomposition and computed once; a caller
+    # changing the dict it got changes nobody else's
+    rels = _rels(simplify(parse_formula(VEHICLE_3D), set()))
+    first = linear_bounding_box(rels)
+    first["a1"] = (F(-100), F(100))
+    del first["a2"]
+    assert linear_bounding_box(rels) == {"a1": (F(0), F(5, 2)), "a2": (F(-5, 3), F(5, 3)), "a3": (F(-5, 4), F(5, 4))}
+    assert linear_bounding_box(list(reversed(rels))) == linear_bounding_box(rels)  # a different key, the same box
+
+
 def test_vehicle_upper_bounds_are_dropped_and_meaning_kept():
     f = parse_formula(VEHICLE_3D)
     g = simplify(f, set())
