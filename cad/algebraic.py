@@ -298,34 +298,33 @@ def sort_exactly(values: list[Coordinate]) -> None:
 
 def simplest_between(lo: Fraction | None, hi: Fraction | None) -> Fraction:
     """The simplest rational strictly between lo and hi (None is unbounded)."""
-    if lo is None and hi is None:
-        return Fraction(0)
+    # on numerators and denominators (positive): a stack's samples are thousands of these, and Fraction's
+    # comparisons were a tenth of the lifting on x_axis_ellipse
     if lo is None:
-        assert hi is not None
-        if hi > 0:
+        if hi is None:
             return Fraction(0)
-        f = Fraction(int(hi // 1))
-        return f - 1 if f >= hi else f
+        hn, hd = hi.numerator, hi.denominator
+        if hn > 0:
+            return Fraction(0)
+        f = hn // hd
+        return Fraction(f - 1 if f * hd == hn else f)  # the largest integer below hi
+    ln, ld = lo.numerator, lo.denominator
     if hi is None:
-        if lo < 0:
-            return Fraction(0)
-        f = Fraction(int(lo // 1) + 1)
-        return f
-    if lo < 0 < hi:
+        return Fraction(0) if ln < 0 else Fraction(ln // ld + 1)
+    hn, hd = hi.numerator, hi.denominator
+    if ln < 0 < hn:
         return Fraction(0)
-    if hi <= 0:
-        return -simplest_between(-hi, -lo)
-    return _stern_brocot(lo, hi)
+    if hn <= 0:
+        return -_stern_brocot(-hn, hd, -ln, ld)
+    return _stern_brocot(ln, ld, hn, hd)
 
 
-def _stern_brocot(lo: Fraction, hi: Fraction | None) -> Fraction:
-    """The simplest fraction in the open interval (lo, hi), 0 <= lo < hi (hi None: +infinity).
+def _stern_brocot(p: int, q: int, r: int, s: int) -> Fraction:
+    """The simplest fraction in the open interval (p/q, r/s), 0 <= p/q < r/s, q and s > 0.
 
-    The common prefix of the continued fractions of lo and hi, then the least next term that
-    stays inside (the Stern-Brocot descent), on integers: (p/q, r/s), s = 0 meaning infinity.
+    The common prefix of the continued fractions of the ends, then the least next term that stays
+    inside (the Stern-Brocot descent), on integers: (p/q, r/s), s = 0 meaning infinity.
     """
-    p, q = lo.numerator, lo.denominator
-    r, s = (1, 0) if hi is None else (hi.numerator, hi.denominator)
     terms = []
     while True:
         fl = p // q
@@ -346,7 +345,7 @@ def between(a: Coordinate | None, b: Coordinate | None) -> Fraction:
     while True:
         lo = None if a is None else (a if isinstance(a, Fraction) else a.hi)
         hi = None if b is None else (b if isinstance(b, Fraction) else b.lo)
-        if lo is None or hi is None or lo < hi:
+        if lo is None or hi is None or lo.numerator * hi.denominator < hi.numerator * lo.denominator:
             return simplest_between(lo, hi)
         if isinstance(a, RealAlgebraic):
             a.refine(4)
