@@ -176,3 +176,12 @@ def test_field_residue_two_ways(i, j, raw, terms, vanish):
     got = _field_residue_by_coefficients(coefficients, f, K, reps, _field_point(reps, 4), 3, {})
     want = _field_residue(f, K, reps, 3, {})
     assert got == want  # the same valuations and the same reduced coefficients
+
+
+def test_a_square_discriminant_goes_to_the_balls():
+    # the kernel's guard for a square-free reducible input (its callers pass irreducible factors): without
+    # it the ends of x^2 - 1's intervals would be its roots; a double root is outside both kernels' contract
+    from cad.algebraic import _isolate_by_balls, _isolate_quadratic
+
+    assert _isolate_quadratic(-1, 0, 1) == _isolate_by_balls((-1, 0, 1))
+    assert all(lo < r < hi for (lo, hi), r in zip(_isolate_quadratic(-1, 0, 1), (-1, 1), strict=True))
