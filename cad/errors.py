@@ -57,13 +57,17 @@ class CannotDecideError(CadError):
 
 class BudgetExceededError(CadError):
     """A computation exceeded a limit; ``limit`` names it ('time_budget' or 'cell_budget'), ``phase`` the
-    step that found it spent (None when the message says it)."""
+    step that found it spent (None when the message says it). ``forecast`` says why, when the step
+    stopped early because its own rate predicted that it would overrun the limit."""
 
-    def __init__(self, limit: str, value: float, message: str | None = None, phase: str | None = None):
+    def __init__(self, limit: str, value: float, message: str | None = None, phase: str | None = None,
+                 forecast: str | None = None):
         self.limit = limit
         self.value = value
         self.phase = phase
-        super().__init__(message or f"{limit} of {value} exceeded")
+        self.forecast = forecast
+        super().__init__(message or (f"{limit} of {value} would be exceeded: {forecast}" if forecast
+                                     else f"{limit} of {value} exceeded"))
 
 
 class ParseLimitError(CadError, ValueError):

@@ -86,7 +86,7 @@ def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | Non
             raise _OverBound
 
     try:
-        project(pset, progress=level_done, check=check, needless=box, operator=operator, pair_filter=pairs)
+        project(pset, deadline, progress=level_done, check=check, needless=box, operator=operator, pair_filter=pairs)
     except _OverBound:
         return None
     return None if above is not None and pset.sotd() > above else pset.sotd()

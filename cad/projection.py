@@ -13,18 +13,26 @@ For a set F of irreducible polynomials of level k (main variable x_k):
   ``well_oriented``) and the engine falls back to Lazard's projection when one fails.
 
 The irreducible factors of a projection populate the lower levels.
+
+A level's resultants are computed in an evenly spread order (:func:`spread_order`), so that the
+rate of the first ones predicts the rest: :class:`Pace` stops a level that would take far longer
+than the time left (3.6 million resultants at level 2 of the degree-4 vehicle with a symbolic
+torque bound) before it spends that time.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from fractions import Fraction
 from itertools import combinations
+from math import gcd
 from typing import Any, Callable, Mapping
 
 from flint import fmpq_mpoly, fmpq_mpoly_ctx
 
 from .algebraic import compare, real_roots
+from .errors import BudgetExceededError
 from .flintbridge import (
     coefficients_in,
     degree_in,
@@ -251,8 +259,8 @@ def lazard_projection(polys: list[fmpq_mpoly], k: int,
                       check: Callable[[], None] | None = None,
                       pair_filter: Callable[[int, fmpq_mpoly, fmpq_mpoly], bool] | None = None,
                       discriminant_filter: Callable[[int, fmpq_mpoly], bool] | None = None,
-                      trailing: bool = True, may_vanish: Callable[[fmpq_mpoly], bool] | None = None
-                      ) -> list[tuple[fmpq_mpoly, str]]:
+                      trailing: bool = True, may_vanish: Callable[[fmpq_mpoly], bool] | None = None,
+                      pace: Callable[[int, int], None] | None = None) -> list[tuple[fmpq_mpoly, str]]:
     """Lazard's projection of irreducible polynomials of level k (generator k-1), with origins;
     without the trailing coefficients (``trailing=False``) it is McCallum's projection reduced to
     the coefficients that keep f degree-invariant: the leading one, then the next ones while the
@@ -262,7 +270,8 @@ def lazard_projection(polys: list[fmpq_mpoly], k: int,
 
     Leading (and trailing) coefficients and discriminants of every f, resultants of every pair
     (minus the pairs that ``pair_filter`` and the discriminants that ``discriminant_filter``
-    prove irrelevant).
+    prove irrelevant), the resultants computed in :func:`spread_order` and listed in pair order;
+    ``pace(done, total)`` is called after each of them.
     """
     g = k - 1
     out: list[tuple[fmpq_mpoly, str]] = []
@@ -277,13 +286,65 @@ def lazard_projection(polys: list[fmpq_mpoly], k: int,
             out += [(co[d], f"coefficient of level {k}") for d in invariance_degrees(co, may_vanish)]
         if degree_in(f, g) >= 2 and (discriminant_filter is None or discriminant_filter(k, f)):
             out.append((discriminant(f, g), f"discriminant of level {k}"))
-    for f, h in combinations(polys, 2):
+    pairs = [(f, h) for f, h in combinations(polys, 2) if pair_filter is None or pair_filter(k, f, h)]
+    results: dict[int, fmpq_mpoly] = {}
+    if pace is not None:
+        pace(0, len(pairs))
+    for done, i in enumerate(spread_order(len(pairs)), 1):
         if check:
             check()
-        if pair_filter is not None and not pair_filter(k, f, h):
-            continue
-        out.append((resultant(f, h, g), f"resultant of level {k}"))
+        f, h = pairs[i]
+        results[i] = resultant(f, h, g)
+        if pace is not None:
+            pace(done, len(pairs))
+    out += [(results[i], f"resultant of level {k}") for i in range(len(pairs))]
     return out
+
+
+def spread_order(n: int) -> list[int]:
+    """A permutation of 0..n-1 whose every prefix samples the whole range evenly: i * s mod n, for
+    the step s coprime to n nearest above n / golden ratio."""
+    if n < 3:
+        return list(range(n))
+    step = round(n * 0.6180339887)
+    while gcd(step, n) != 1:
+        step += 1
+    return [i * step % n for i in range(n)]
+
+
+#: seconds of one level's resultants after which their rate predicts the level's cost
+FORECAST_AFTER_SECONDS = 2.0
+#: a level predicted to need more than this many times the time left stops at once
+FORECAST_MARGIN = 3.0
+
+
+class Pace:
+    """Stops the resultants of ``level`` when, at the rate of those done, the rest would take more
+    than FORECAST_MARGIN times the time left before ``deadline`` (a ``clock`` time)."""
+
+    def __init__(self, level: int, deadline: float, clock: Callable[[], float] = time.monotonic):
+        self.level = level
+        self.deadline = deadline
+        self.clock = clock
+        self.start = clock()
+
+    def __call__(self, done: int, total: int) -> None:
+        """Called before the level's ``total`` resultants (``done`` = 0: the rate is measured from
+        here) and after each of them."""
+        now = self.clock()
+        if done == 0:
+            self.start = now
+            return
+        spent = now - self.start
+        if spent < FORECAST_AFTER_SECONDS or done >= total:
+            return
+        need = spent / done * (total - done)
+        left = max(0.0, self.deadline - now)
+        if need > FORECAST_MARGIN * left:
+            raise BudgetExceededError(
+                "time_budget", left, phase="projection",
+                forecast=f"the projection of level {self.level} needs {total:,} resultants: about {need:,.0f} s "
+                         f"more at the rate of the first {done:,}, with {left:,.0f} s left")
 
 
 def _anywhere(poly: fmpq_mpoly) -> bool:
@@ -305,7 +366,8 @@ def project(pset: ProjectionSet, deadline: float | None = None,
             operator: str = "lazard") -> ProjectionSet:
     """Close pset under the projection ``operator`` (one of OPERATORS), from level n down to level
     2; derived factors that ``needless`` rejects are dropped before their level is projected (and
-    at level 1)."""
+    at level 1). With a ``deadline`` (time.monotonic) a level whose resultants would take far longer
+    than the time left raises BudgetExceededError as soon as their rate says so (:class:`Pace`)."""
     if operator not in OPERATORS:
         raise ValueError(f"unknown projection operator {operator!r}")
     for k in range(pset.n, 1, -1):
@@ -314,9 +376,10 @@ def project(pset: ProjectionSet, deadline: float | None = None,
         if progress:  # levels k..n are final here: nothing is added to them or dropped from them again
             progress({"phase": "projection", "level": k, "factors": pset.count()})
         polys = [f.poly for f in pset.levels[k]]
+        pace = Pace(k, deadline) if deadline is not None else None
         for p, origin in lazard_projection(polys, k, check, pair_filter, discriminant_filter,
                                            trailing=operator == "lazard",
-                                           may_vanish=may_vanish_on(needless)):
+                                           may_vanish=may_vanish_on(needless), pace=pace):
             for q in irreducible_factors(p):
                 pset.add(q, origin)
     if needless is not None:
@@ -324,5 +387,5 @@ def project(pset: ProjectionSet, deadline: float | None = None,
     return pset
 
 
-__all__ = ["OPERATORS", "BoxPruner", "ProjectionFactor", "ProjectionSet", "invariance_degrees", "lazard_projection",
-           "may_vanish_on", "project"]
+__all__ = ["FORECAST_AFTER_SECONDS", "FORECAST_MARGIN", "OPERATORS", "BoxPruner", "Pace", "ProjectionFactor",
+           "ProjectionSet", "invariance_degrees", "lazard_projection", "may_vanish_on", "project", "spread_order"]

@@ -128,8 +128,13 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
         if e.limit != "time_budget" or opts.time_budget is None or e.value == opts.time_budget:
             raise
         given = opts.time_budget
-        raise BudgetExceededError("time_budget", given, f"time_budget of {given} s exceeded during {e.phase}"
-                                  if e.phase else f"time_budget of {given} s exceeded: {e}", e.phase) from e
+        if e.forecast:
+            message = f"time_budget of {given} s would be exceeded: {e.forecast}"
+        elif e.phase:
+            message = f"time_budget of {given} s exceeded during {e.phase}"
+        else:
+            message = f"time_budget of {given} s exceeded: {e}"
+        raise BudgetExceededError("time_budget", given, message, e.phase, e.forecast) from e
     extra: list[Poly] = []
     for _ in range(AUGMENTATION_ROUNDS):
         if res.formula is not None or not res.formula_status.startswith(_CLASH):

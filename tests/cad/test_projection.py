@@ -253,3 +253,111 @@ def test_order_choices_are_made_once_per_elimination(monkeypatch):
     calls.clear()
     assert ordering.block_sotd_orders(matrix, ["x", "y"], [("exists", ["a", "b"])], None, memo) == first
     assert calls == []
+
+
+# ---------------------------------------------------------------------------- pace of a level's resultants
+@given(st.integers(min_value=0, max_value=4000))
+def test_spread_order_is_a_permutation_whose_prefixes_sample_every_third(n):
+    from cad.projection import spread_order
+
+    order = spread_order(n)
+    assert sorted(order) == list(range(n))
+    if n >= 3:
+        # the rate of the first resultants stands for the whole level only if they come from all of it
+        assert {3 * i // n for i in order[:max(4, n // 10)]} == {0, 1, 2}
+
+
+def test_resultants_come_out_in_pair_order_whatever_order_computes_them():
+    from itertools import combinations
+
+    from cad.flintbridge import resultant
+    from cad.projection import lazard_projection
+
+    ctx = make_context(["x", "y"])
+    texts = ["x^2 + y^2 - 1", "y - x", "y^3 - x", "x*y - 2", "y^2 + x - 3", "2*y - x^2 + 1", "y + x^3"]
+    polys = [canonical(to_flint(parse_polynomial(t), ctx)) for t in texts]
+    seen: list[tuple[int, int]] = []
+    out = lazard_projection(polys, 2, pace=lambda done, total: seen.append((done, total)))
+    got = [str(p) for p, origin in out if origin.startswith("resultant")]
+    assert got == [str(resultant(f, h, 1)) for f, h in combinations(polys, 2)]
+    assert seen == [(i, 21) for i in range(22)]  # once before the resultants, then after each
+
+
+class _Clock:
+    """A clock that advances ``step`` seconds at each reading."""
+
+    def __init__(self, step: float, start: float = 1000.0):
+        self.now = start - step
+        self.step = step
+
+    def __call__(self) -> float:
+        self.now += self.step
+        return self.now
+
+
+def test_pace_stops_a_level_predicted_to_overrun_and_names_the_numbers():
+    from cad.errors import BudgetExceededError
+    from cad.projection import FORECAST_AFTER_SECONDS, FORECAST_MARGIN, Pace
+
+    clock = _Clock(1.0)
+    pace = Pace(2, deadline=1100.0, clock=clock)  # reads 1000
+    pace(0, 1000)  # 1001: the rate is measured from here, not from the pace's creation
+    for done in range(1, int(FORECAST_AFTER_SECONDS)):
+        pace(done, 1000)  # under FORECAST_AFTER_SECONDS spent: no forecast, however slow
+    with pytest.raises(BudgetExceededError) as err:
+        pace(int(FORECAST_AFTER_SECONDS), 1000)  # 1 s a resultant: 998 s more against 97 s left
+    e = err.value
+    assert e.limit == "time_budget" and e.phase == "projection"
+    assert e.forecast is not None and "level 2 needs 1,000 resultants" in e.forecast
+    assert "about 998 s more" in e.forecast and "with 97 s left" in e.forecast
+    assert 998 > FORECAST_MARGIN * 97
+
+
+def test_pace_lets_a_level_that_fits_finish_and_stops_one_that_overruns_once_its_margin_is_gone():
+    from cad.errors import BudgetExceededError
+    from cad.projection import FORECAST_MARGIN, Pace
+
+    total = 40
+    # 1 s a resultant, the deadline after the last one: never stopped
+    clock = _Clock(1.0)
+    pace = Pace(3, deadline=1001.0 + total + 1, clock=clock)
+    pace(0, total)
+    for done in range(1, total + 1):
+        pace(done, total)
+    # the deadline halfway: after d resultants the rest needs total - d seconds with total / 2 - d left,
+    # more than FORECAST_MARGIN times that once d > total / 4
+    clock = _Clock(1.0)
+    pace = Pace(3, deadline=1001.0 + total / 2, clock=clock)
+    pace(0, total)
+    stopped = None
+    for done in range(1, total + 1):
+        try:
+            pace(done, total)
+        except BudgetExceededError:
+            stopped = done
+            break
+    assert stopped is not None and stopped > total // 4
+    assert total - stopped > FORECAST_MARGIN * (total / 2 - stopped)
+    assert not total - (stopped - 1) > FORECAST_MARGIN * (total / 2 - (stopped - 1))
+
+
+def test_a_forecast_reaches_the_caller_of_qe_with_its_reason(monkeypatch):
+    # regression: the degree-4 vehicle with a symbolic torque bound spent its whole 300 s budget in
+    # a projection level of 3.6 million resultants, then answered budget_exceeded; the level's rate
+    # now stops it after FORECAST_AFTER_SECONDS (here a clock that runs 40 s a reading, independent
+    # of the machine's speed)
+    import time
+
+    import cad.projection as projection
+    from cad.errors import BudgetExceededError
+
+    real = projection.Pace
+    monkeypatch.setattr(projection, "Pace",
+                        lambda level, deadline: real(level, deadline, clock=_Clock(40.0, time.monotonic())))
+    text = "exists z: x^2 + y^2 + z^2 < 1 and x*y*z > 1/10 and x + y + z < 1 and z^3 - x*y > 0"
+    with pytest.raises(BudgetExceededError) as err:
+        qe_module.qe(text, variables=["x", "y"], options={"time_budget": 100})
+    assert str(err.value).startswith("time_budget of 100 s would be exceeded: the projection of level ")
+    assert err.value.forecast is not None and err.value.value == 100
+    # the same problem without a budget has no pace and completes
+    assert qe_module.qe(text, variables=["x", "y"]).cells is not None
