@@ -33,7 +33,7 @@ class Budget:
         """Raise if the deadline has passed."""
         if self.deadline is not None and time.monotonic() > self.deadline:
             raise BudgetExceededError("time_budget", self.time_budget or 0.0,
-                                      f"time_budget of {self.time_budget} s exceeded during {phase}", phase)
+                                      f"time_budget of {self.time_budget:g} s exceeded during {phase}", phase)
 
     def checker(self, phase: str) -> Callable[[], None]:
         """:meth:`check` for ``phase`` as a function of no arguments (for long loops in other modules)."""

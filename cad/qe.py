@@ -129,11 +129,11 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
             raise
         given = opts.time_budget
         if e.forecast:
-            message = f"time_budget of {given} s would be exceeded: {e.forecast}"
+            message = f"time_budget of {given:g} s would be exceeded: {e.forecast}"
         elif e.phase:
-            message = f"time_budget of {given} s exceeded during {e.phase}"
+            message = f"time_budget of {given:g} s exceeded during {e.phase}"
         else:
-            message = f"time_budget of {given} s exceeded: {e}"
+            message = f"time_budget of {given:g} s exceeded: {e}"
         raise BudgetExceededError("time_budget", given, message, e.phase, e.forecast) from e
     extra: list[Poly] = []
     for _ in range(AUGMENTATION_ROUNDS):

@@ -63,7 +63,8 @@ def test_auto_without_a_possible_fallback_gives_the_exact_route_the_whole_budget
     err = r.json()["error"]
     assert err["code"] == "budget_exceeded" and err["detail"]["missing"] == ["Umax", "V_1", "V_2", "V_3"]
     # the whole budget less the fallback box's LP (milliseconds), not half of it
-    given = float(re.match(r"time_budget of ([0-9.]+) s exceeded", err["message"]).group(1))
+    # (stopped at the deadline, or before it by a projection level's forecast)
+    given = float(re.match(r"time_budget of ([0-9.]+) s (?:would be )?exceeded", err["message"]).group(1))
     assert 2 < given <= 4 and err["detail"]["limit"] == "time_budget"
     assert "certified boxes need bounds of" in err["message"]
     # with a box the fallback exists again, after half the budget
@@ -71,4 +72,4 @@ def test_auto_without_a_possible_fallback_gives_the_exact_route_the_whole_budget
     r = client.post("/v1/trajectories/feasible-set", json=req)
     assert r.status_code == 200, r.text
     body = r.json()
-    assert body["exact"] is False and body["exact_stopped"].startswith("time_budget of 2.0 s exceeded")
+    assert body["exact"] is False and body["exact_stopped"].startswith("time_budget of 2 s exceeded")
