@@ -20,6 +20,9 @@ that shape, or a conjunct g > 0, g < 0 or g != 0, the last for even powers only)
 
 (where C is false, so are both sides), and under forall a matrix C and psi, with psi the only
 conjunct that mentions v, is C and forall v: psi, so that a disjunct a*v + b != 0 of psi serves.
+A disjunct D of psi without v fixes signs by its negation: forall v: (D or psi') is D or
+forall v: psi', and D is a disjunct of the result (qepcad_app_forall_bx of the classic set:
+y0 <= 0 is one, so 2*y0*b + ... != 0 eliminates b where y0 > 0).
 
 A variable that occurs in even powers only is first halved when that gives it such an equation
 (v^2 = w, w >= 0): exists v: phi(v^2) <=> exists w: (w >= 0 and phi(w)), and forall v: (C and
@@ -32,7 +35,7 @@ from __future__ import annotations
 from flint import fmpq_mpoly_ctx
 
 from .flintbridge import from_flint, make_context, signed_factorization, to_flint
-from .formula import FLIPPED, And, Const, Formula, Or, Rel, atoms, conj, disj, free_variables, map_relations
+from .formula import FLIPPED, NEGATED, And, Const, Formula, Or, Rel, atoms, conj, disj, free_variables, map_relations
 from .poly import Poly
 
 Blocks = list[tuple[str, list[str]]]
@@ -101,6 +104,11 @@ def _pivot(matrix: Formula, names: list[str], kind: str) -> tuple[str, Rel, Poly
         if split is None:
             continue
         context, parts = split
+        if kind == "forall":
+            # forall v: (D or psi) is D or forall v: psi for a disjunct D without v: where D is false
+            # its negation holds, so it fixes signs as a conjunct of the context does
+            context = context + [Rel(d.poly, NEGATED[d.op]) for d in parts
+                                 if isinstance(d, Rel) and v not in d.poly.variables()]
         known: dict[str, int] | None = None  # the context's factor signs, once per variable
         for r in parts:
             if not isinstance(r, Rel) or r.op != op or r.poly.degree(v) != 1:

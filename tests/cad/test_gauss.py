@@ -156,6 +156,15 @@ def test_a_coefficient_is_used_when_its_terms_fix_its_sign(a, used):
     ("exists x: y - x > 0 and y*x - z = 0 and x > 1", False),             # the context must not mention x
     ("forall x: y > 0 and (y*x - z != 0 or x^2 <= 1)", True),
     ("forall x: y > 0 and (y*x - z != 0 or x^2 <= 1) and (x > z or x < 1)", False),  # two conjuncts with x
+    # a disjunct without x fixes signs by its negation (forall x: (D or psi) is D or forall x: psi)
+    ("forall x: y <= 0 or y*x - z != 0 or x^2 <= 1", True),              # not (y <= 0): y > 0
+    ("forall x: y >= 0 or y*x - z != 0 or x^3 <= z", True),              # y < 0: odd degrees reversed
+    ("forall x: z > 0 and (y <= 0 or y*x - z != 0 or x^2 <= z)", True),  # with a conjunct of the context
+    ("forall x: y < 0 or y*x - z != 0 or x^2 <= 1", False),               # not (y < 0) leaves y = 0
+    ("forall x: y = 0 or y^2*x - z != 0 or x > 1", True),                 # y != 0: an even power
+    ("forall x: y = 0 or y*x - z != 0 or x > 1", False),                  # y != 0, an odd power
+    ("forall x: y - x <= 0 or y*x - z != 0 or x > 1", False),             # the disjunct mentions x
+    ("exists x: (y <= 0 or z > 0) and y*x - z = 0 and x > 1", False),     # exists: no disjunct serves
 ])
 def test_a_coefficient_whose_sign_the_other_conjuncts_fix(text: str, used: bool):
     blocks, matrix, gone = _eliminate(text)
@@ -194,3 +203,17 @@ def test_a_sign_is_not_forgotten_for_a_weaker_fact():
                  "exists x: y != 0 and y > 0 and y*x - 1 = 0 and x < z"):
         assert _eliminate(text)[2] == ["x"], text
         _agrees_with_z3(text, ["y", "z"], 12, n=30)
+
+
+def test_qepcad_app_forall_bx_eliminates_b_where_a_disjunct_fixes_its_coefficient():
+    # QEPCAD B's application test 3: forall b, x with the disjuncts y0 <= 0 and 2*b*y0 - x0^2 - y0^2 + 1 != 0;
+    # where y0 > 0 the second is linear in b with a positive coefficient. Its recorded answer:
+    # x0 /= 0 or y0 <= 0
+    text = ("forall b, x: b^2 - 2*b*y0 + x0^2 + y0^2 <= 0 or b*x^2 - 2*b*x*x0 + b*x0^2 - x^2*y0 + x*x0*y0 < 0 "
+            "or 2*b*y0 - x0^2 - y0^2 + 1 != 0 or x^2 - 2*x*x0 < 0 or y0 <= 0 "
+            "or (2*b*x*y0 - 2*b*x0*y0 + x^2*x0 - 2*x*x0^2 - 2*x*y0^2 + x0^3 + x0*y0^2 != 0 and x0 != 0)")
+    res = qe(text, variables=["x0", "y0"], options={"time_budget": 600})
+    assert res.stats["eliminated_by_equations"] == ["b"]
+    plain = qe(text, variables=["x0", "y0"], options={"time_budget": 600, "simplify": False})
+    pts = grid_points(["x0", "y0"], 40, 13) + [{"x0": F(0), "y0": F(k, 2)} for k in range(-3, 4)]
+    assert_same_set(parse_formula("x0 != 0 or y0 <= 0"), [res, plain], pts)
