@@ -276,8 +276,9 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         if candidates:
             stats["order_candidates_sotd"] = candidates
     if opts.simplify and any(1 < len(vs) <= MAX_PERMUTED for _, vs in blocks):
-        # Brown's order within a block can be the costlier one (qepcad_app_forall_bx of classic.json: forall
-        # b, x builds 14,088 cells in Brown's order x, b and 4,635 in b, x, whose sotd is smaller); chosen
+        # Brown's order within a block can be the costlier one (qepcad_app_forall_bx of classic.json without
+        # Gauss elimination: forall b, x builds 14,088 cells in Brown's order x, b and 4,635 in b, x, whose sotd
+        # is smaller); chosen
         # once the free order is, for the set decomposed here (a monotone split's parts choose their own)
         blocks, block_candidates = block_sotd_orders(matrix, free_order, blocks, deadline, memo)
         bound = [v for _, vs in blocks for v in vs]

@@ -202,6 +202,9 @@ def test_a_quantifier_block_takes_the_order_of_smallest_sotd(monkeypatch):
     from cad.preprocess import prenex, simplify, to_nnf
 
     monkeypatch.setattr("cad.ordering.MIN_CANDIDATE_SECONDS", 1e9)  # no candidate cut by time on a busy machine
+    # Gauss elimination removes b (its coefficient 2*y0 is positive where the disjunct y0 <= 0 is false):
+    # kept here, the block of two stays
+    monkeypatch.setattr(qe_module, "eliminate_linear", lambda blocks, matrix: (blocks, matrix, []))
     problems = json.loads((Path(__file__).resolve().parents[2] / "benchmarks" / "classic.json").read_text())
     text = next(p["formula"] for p in problems if p["name"] == "qepcad_app_forall_bx")
     res = qe_module.qe(text, variables=["x0", "y0"])
