@@ -66,7 +66,7 @@ class BudgetExceededError(CadError):
         self.value = value
         self.phase = phase
         self.forecast = forecast
-        super().__init__(message or (f"{limit} of {value} would be exceeded: {forecast}" if forecast
+        super().__init__(message or (f"{limit} would be exceeded: {forecast}" if forecast
                                      else f"{limit} of {value} exceeded"))
 
 

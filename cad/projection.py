@@ -23,11 +23,12 @@ torque bound) before it spends that time.
 from __future__ import annotations
 
 import time
+from array import array
 from dataclasses import dataclass, field
 from fractions import Fraction
 from itertools import combinations
 from math import gcd
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Iterator, Mapping, cast
 
 from flint import fmpq_mpoly, fmpq_mpoly_ctx
 
@@ -286,30 +287,43 @@ def lazard_projection(polys: list[fmpq_mpoly], k: int,
             out += [(co[d], f"coefficient of level {k}") for d in invariance_degrees(co, may_vanish)]
         if degree_in(f, g) >= 2 and (discriminant_filter is None or discriminant_filter(k, f)):
             out.append((discriminant(f, g), f"discriminant of level {k}"))
-    pairs = [(f, h) for f, h in combinations(polys, 2) if pair_filter is None or pair_filter(k, f, h)]
-    results: dict[int, fmpq_mpoly] = {}
+    # the kept pairs as two arrays of indices (a level can have millions of pairs), with a deadline
+    # check every PAIR_CHECK_STRIDE of them while the filter runs
+    left, right = array("i"), array("i")
+    for j, (a, b) in enumerate(combinations(range(len(polys)), 2)):
+        if check and not j % PAIR_CHECK_STRIDE:
+            check()
+        if pair_filter is None or pair_filter(k, polys[a], polys[b]):
+            left.append(a)
+            right.append(b)
+    n = len(left)
+    results: list[fmpq_mpoly | None] = [None] * n
     if pace is not None:
-        pace(0, len(pairs))
-    for done, i in enumerate(spread_order(len(pairs)), 1):
+        pace(0, n)
+    for done, i in enumerate(spread_order(n), 1):
         if check:
             check()
-        f, h = pairs[i]
-        results[i] = resultant(f, h, g)
+        results[i] = resultant(polys[left[i]], polys[right[i]], g)
         if pace is not None:
-            pace(done, len(pairs))
-    out += [(results[i], f"resultant of level {k}") for i in range(len(pairs))]
+            pace(done, n)
+    out += [(cast(fmpq_mpoly, r), f"resultant of level {k}") for r in results]
     return out
 
 
-def spread_order(n: int) -> list[int]:
+PAIR_CHECK_STRIDE = 4096
+
+
+def spread_order(n: int) -> Iterator[int]:
     """A permutation of 0..n-1 whose every prefix samples the whole range evenly: i * s mod n, for
-    the step s coprime to n nearest above n / golden ratio."""
+    the first step s coprime to n from round(n / golden ratio) up."""
     if n < 3:
-        return list(range(n))
+        yield from range(n)
+        return
     step = round(n * 0.6180339887)
     while gcd(step, n) != 1:
         step += 1
-    return [i * step % n for i in range(n)]
+    for i in range(n):
+        yield i * step % n
 
 
 #: seconds of one level's resultants after which their rate predicts the level's cost
@@ -336,13 +350,13 @@ class Pace:
             self.start = now
             return
         spent = now - self.start
-        if spent < FORECAST_AFTER_SECONDS or done >= total:
-            return
+        if spent < FORECAST_AFTER_SECONDS or done >= total or now >= self.deadline:
+            return  # past the deadline the budget's own check reports the overrun
         need = spent / done * (total - done)
         left = max(0.0, self.deadline - now)
         if need > FORECAST_MARGIN * left:
             raise BudgetExceededError(
-                "time_budget", left, phase="projection",
+                "time_budget", self.deadline - self.start, phase="projection",
                 forecast=f"the projection of level {self.level} needs {total:,} resultants: about {need:,.0f} s "
                          f"more at the rate of the first {done:,}, with {left:,.0f} s left")
 
@@ -387,5 +401,6 @@ def project(pset: ProjectionSet, deadline: float | None = None,
     return pset
 
 
-__all__ = ["FORECAST_AFTER_SECONDS", "FORECAST_MARGIN", "OPERATORS", "BoxPruner", "Pace", "ProjectionFactor",
+__all__ = ["FORECAST_AFTER_SECONDS", "FORECAST_MARGIN", "OPERATORS", "PAIR_CHECK_STRIDE", "BoxPruner", "Pace",
+           "ProjectionFactor",
            "ProjectionSet", "invariance_degrees", "lazard_projection", "may_vanish_on", "project", "spread_order"]

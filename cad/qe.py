@@ -128,12 +128,13 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
         if e.limit != "time_budget" or opts.time_budget is None or e.value == opts.time_budget:
             raise
         given = opts.time_budget
+        seconds = f"{float(given):g}"  # a Fraction has no 'g' format before Python 3.12
         if e.forecast:
-            message = f"time_budget of {given:g} s would be exceeded: {e.forecast}"
+            message = f"time_budget of {seconds} s would be exceeded: {e.forecast}"
         elif e.phase:
-            message = f"time_budget of {given:g} s exceeded during {e.phase}"
+            message = f"time_budget of {seconds} s exceeded during {e.phase}"
         else:
-            message = f"time_budget of {given:g} s exceeded: {e}"
+            message = f"time_budget of {seconds} s exceeded: {e}"
         raise BudgetExceededError("time_budget", given, message, e.phase, e.forecast) from e
     extra: list[Poly] = []
     for _ in range(AUGMENTATION_ROUNDS):
@@ -278,8 +279,8 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     if opts.simplify and any(1 < len(vs) <= MAX_PERMUTED for _, vs in blocks):
         # Brown's order within a block can be the costlier one (qepcad_app_forall_bx of classic.json without
         # Gauss elimination: forall b, x builds 14,088 cells in Brown's order x, b and 4,635 in b, x, whose sotd
-        # is smaller); chosen
-        # once the free order is, for the set decomposed here (a monotone split's parts choose their own)
+        # is smaller); chosen once the free order is, for the set decomposed here (a monotone split's parts
+        # choose their own)
         blocks, block_candidates = block_sotd_orders(matrix, free_order, blocks, deadline, memo)
         bound = [v for _, vs in blocks for v in vs]
         order = free_order + bound

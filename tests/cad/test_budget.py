@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import pytest
 
 from cad.budget import Budget
@@ -61,3 +63,16 @@ def test_qe_names_the_budget_its_caller_gave(monkeypatch):
         BudgetExceededError("time_budget", -0.1, "the cuts of a monotone parameter ran out of time")))
     with pytest.raises(BudgetExceededError, match=r"^time_budget of 2 s exceeded: the cuts of a monotone"):
         qe("x > 0", options={"time_budget": 2})
+    # an exact budget prints as its float (regression: format 'g' raised TypeError on a Fraction in
+    # Python 3.11), and a forecast keeps its reason
+    monkeypatch.setattr(qe_module, "_solve", lambda *a, **k: (_ for _ in ()).throw(
+        BudgetExceededError("time_budget", 0.5, phase="projection", forecast="the projection of level 2 needs ...")))
+    with pytest.raises(BudgetExceededError) as info:
+        qe("x > 0", options={"time_budget": Fraction(5, 2)})
+    assert str(info.value) == "time_budget of 2.5 s would be exceeded: the projection of level 2 needs ..."
+    assert info.value.forecast == "the projection of level 2 needs ..."
+
+
+def test_the_budget_names_an_exact_budget_as_its_float():
+    with pytest.raises(BudgetExceededError, match=r"^time_budget of 0\.25 s exceeded during lifting$"):
+        Budget(Fraction(1, 4), start=0.0).check("lifting")

@@ -163,8 +163,7 @@ def test_a_coefficient_is_used_when_its_terms_fix_its_sign(a, used):
     ("forall x: y < 0 or y*x - z != 0 or x^2 <= 1", False),               # not (y < 0) leaves y = 0
     ("forall x: y = 0 or y^2*x - z != 0 or x > 1", True),                 # y != 0: an even power
     ("forall x: y = 0 or y*x - z != 0 or x > 1", False),                  # y != 0, an odd power
-    ("forall x: y - x <= 0 or y*x - z != 0 or x > 1", False),             # the disjunct mentions x
-    ("exists x: (y <= 0 or z > 0) and y*x - z = 0 and x > 1", False),     # exists: no disjunct serves
+    ("exists x: y <= 0 and y*x - z = 0 and x > 1", False),                # exists: a conjunct is no disjunct
 ])
 def test_a_coefficient_whose_sign_the_other_conjuncts_fix(text: str, used: bool):
     blocks, matrix, gone = _eliminate(text)

@@ -263,7 +263,7 @@ def test_order_choices_are_made_once_per_elimination(monkeypatch):
 def test_spread_order_is_a_permutation_whose_prefixes_sample_every_third(n):
     from cad.projection import spread_order
 
-    order = spread_order(n)
+    order = list(spread_order(n))
     assert sorted(order) == list(range(n))
     if n >= 3:
         # the rate of the first resultants stands for the whole level only if they come from all of it
@@ -344,6 +344,17 @@ def test_pace_lets_a_level_that_fits_finish_and_stops_one_that_overruns_once_its
     assert not total - (stopped - 1) > FORECAST_MARGIN * (total / 2 - (stopped - 1))
 
 
+def test_pace_leaves_an_overrun_to_the_budget_check():
+    # past the deadline the rest is no forecast ("with 0 s left"): the budget's own check reports it
+    from cad.projection import Pace
+
+    clock = _Clock(10.0)
+    pace = Pace(2, deadline=1015.0, clock=clock)
+    pace(0, 100)  # 1010
+    pace(1, 100)  # 1020: past the deadline, 990 s more needed, and no forecast
+    assert clock.now == 1020.0
+
+
 def test_a_forecast_reaches_the_caller_of_qe_with_its_reason(monkeypatch):
     # regression: the degree-4 vehicle with a symbolic torque bound spent its whole 300 s budget in
     # a projection level of 3.6 million resultants, then answered budget_exceeded; the level's rate
@@ -362,5 +373,5 @@ def test_a_forecast_reaches_the_caller_of_qe_with_its_reason(monkeypatch):
         qe_module.qe(text, variables=["x", "y"], options={"time_budget": 100})
     assert str(err.value).startswith("time_budget of 100 s would be exceeded: the projection of level ")
     assert err.value.forecast is not None and err.value.value == 100
-    # the same problem without a budget has no pace and completes
+    # without a time budget the projection gets no deadline, so no pace, and the problem completes
     assert qe_module.qe(text, variables=["x", "y"]).cells is not None
