@@ -647,7 +647,8 @@ def main(argv: list[str] | None = None) -> int:
             f"- caps: every problem is capped at {args.timeout:g} s of wall-clock time per system (flatcad: "
             f"{flat}, its subprocess killed at the cap; QEPCAD B killed at the cap)"]
     notes = [
-        "Columns: `free/bound` is the number of free (parameters included) and quantified variables. "
+        "Columns: `free/bound` is the number of free (parameters included) and quantified variables as flatcad "
+        "kept them (after its Gauss elimination of quantified variables). "
         "`flatcad time` is the engine's wall time of the `qe` call; `flatcad process` the wall time of the "
         "whole subprocess (Python start-up and imports, about 1 s, included); `timeout` means killed at the cap. "
         "`cells out / built`: output cells (or the constant truth value) / cells built during lifting "

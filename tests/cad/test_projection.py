@@ -314,6 +314,8 @@ def test_pace_stops_a_level_predicted_to_overrun_and_names_the_numbers():
     assert e.forecast is not None and "level 2 needs 1,000 resultants" in e.forecast
     assert "about 998 s more" in e.forecast and "with 97 s left" in e.forecast
     assert 998 > FORECAST_MARGIN * 97
+    # the level's own share of the budget (qe names the caller's), and no value in the message
+    assert e.value == 99.0 and str(e) == f"time_budget would be exceeded: {e.forecast}"
 
 
 def test_pace_lets_a_level_that_fits_finish_and_stops_one_that_overruns_once_its_margin_is_gone():
@@ -360,14 +362,13 @@ def test_a_forecast_reaches_the_caller_of_qe_with_its_reason(monkeypatch):
     # a projection level of 3.6 million resultants, then answered budget_exceeded; the level's rate
     # now stops it after FORECAST_AFTER_SECONDS (here a clock that runs 40 s a reading, independent
     # of the machine's speed)
-    import time
-
     import cad.projection as projection
     from cad.errors import BudgetExceededError
 
     real = projection.Pace
+    # the clock starts 100 s before the level's deadline, whenever the level starts
     monkeypatch.setattr(projection, "Pace",
-                        lambda level, deadline: real(level, deadline, clock=_Clock(40.0, time.monotonic())))
+                        lambda level, deadline: real(level, deadline, clock=_Clock(40.0, deadline - 100)))
     text = "exists z: x^2 + y^2 + z^2 < 1 and x*y*z > 1/10 and x + y + z < 1 and z^3 - x*y > 0"
     with pytest.raises(BudgetExceededError) as err:
         qe_module.qe(text, variables=["x", "y"], options={"time_budget": 100})
@@ -375,3 +376,53 @@ def test_a_forecast_reaches_the_caller_of_qe_with_its_reason(monkeypatch):
     assert err.value.forecast is not None and err.value.value == 100
     # without a time budget the projection gets no deadline, so no pace, and the problem completes
     assert qe_module.qe(text, variables=["x", "y"]).cells is not None
+
+
+def test_the_pair_filter_checks_the_deadline_before_any_resultant(monkeypatch):
+    # regression: a level's pairs were all filtered (3.6 million on vehicle_deg4_symbolic_umax) before the
+    # first deadline check
+    import cad.projection as projection
+    from cad.errors import BudgetExceededError
+    from cad.projection import lazard_projection
+
+    monkeypatch.setattr(projection, "PAIR_CHECK_STRIDE", 10)
+    monkeypatch.setattr(projection, "resultant", lambda *a: pytest.fail("a resultant before the deadline check"))
+    ctx = make_context(["x", "y"])
+    polys = [canonical(to_flint(parse_polynomial(f"y - {k}*x - {k * k}"), ctx)) for k in range(1, 31)]  # 435 pairs
+    filtered: list[int] = []
+    checks: list[int] = []
+
+    def check() -> None:
+        checks.append(len(filtered))
+        if len(checks) == 33:  # the polynomials' own loop checks 30 times, then the filter every 10 pairs
+            raise BudgetExceededError("time_budget", 1.0)
+
+    with pytest.raises(BudgetExceededError):
+        lazard_projection(polys, 2, check=check, pair_filter=lambda k, f, h: filtered.append(1) or True)
+    assert checks[30:] == [0, 10, 20] and len(filtered) == 20
+
+
+def test_an_order_candidate_stopped_by_a_forecast_says_so(monkeypatch):
+    import cad.ordering as ordering
+    from cad.errors import BudgetExceededError
+
+    def forecast(*args, **kwargs):
+        raise BudgetExceededError("time_budget", 1.0, phase="projection",
+                                  forecast="the projection of level 2 needs ...")
+
+    matrix = parse_formula("x^2 + y^2 < 1")
+    monkeypatch.setattr(ordering, "projection_sotd", forecast)
+    assert ordering.smallest_projection(matrix, [["x", "y"]], ["x,y"], None) == (
+        None, {"x,y": "predicted over the time budget"})
+    # a later candidate: the reference keeps its sum
+    calls: list[int] = []
+
+    def second_forecasts(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 1:
+            return 7
+        return forecast()
+
+    monkeypatch.setattr(ordering, "projection_sotd", second_forecasts)
+    assert ordering.smallest_projection(matrix, [["x", "y"], ["y", "x"]], ["x,y", "y,x"], None) == (
+        0, {"x,y": 7, "y,x": "predicted over its time share"})
