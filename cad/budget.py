@@ -11,7 +11,13 @@ from typing import Callable
 
 from .errors import BudgetExceededError
 
-__all__ = ["Budget"]
+__all__ = ["Budget", "seconds_text"]
+
+
+def seconds_text(seconds: float) -> str:
+    """A number of seconds as budget messages print it (%g; through float: a Fraction has no 'g'
+    format before Python 3.12)."""
+    return f"{float(seconds):g}"
 
 
 class Budget:
@@ -32,9 +38,9 @@ class Budget:
     def check(self, phase: str) -> None:
         """Raise if the deadline has passed."""
         if self.deadline is not None and time.monotonic() > self.deadline:
-            seconds = f"{float(self.time_budget or 0):g}"  # a Fraction has no 'g' format before Python 3.12
             raise BudgetExceededError("time_budget", self.time_budget or 0.0,
-                                      f"time_budget of {seconds} s exceeded during {phase}", phase)
+                                      f"time_budget of {seconds_text(self.time_budget or 0)} s exceeded during {phase}",
+                                      phase)
 
     def checker(self, phase: str) -> Callable[[], None]:
         """:meth:`check` for ``phase`` as a function of no arguments (for long loops in other modules)."""

@@ -136,9 +136,10 @@ def smallest_projection(matrix: Formula, orders: Sequence[Sequence[str]], labels
                 score = projection_sotd(matrix, list(order), cap, above=None if best is None else best[0],
                                         innermost=innermost)
             except BudgetExceededError as e:
+                predicted = "predicted " if e.forecast else ""
                 if best is None:  # the budget ran out on the reference order: keep it, the CAD reports the budget
-                    return None, {label: "predicted over the time budget" if e.forecast else "over the time budget"}
-                outcome = "predicted over its time share" if e.forecast else "over its time share"
+                    return None, {label: f"{predicted}over the time budget"}
+                outcome = f"{predicted}over its time share"
             else:
                 outcome = score if score is not None else f"above {best[0] if best else '?'} (stopped early)"
             seen = (outcome, time.monotonic() - start)

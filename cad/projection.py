@@ -353,7 +353,7 @@ class Pace:
         if spent < FORECAST_AFTER_SECONDS or done >= total or now >= self.deadline:
             return  # past the deadline the budget's own check reports the overrun
         need = spent / done * (total - done)
-        left = max(0.0, self.deadline - now)
+        left = self.deadline - now  # positive: past the deadline there is no forecast
         if need > FORECAST_MARGIN * left:
             raise BudgetExceededError(
                 "time_budget", self.deadline - self.start, phase="projection",

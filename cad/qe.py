@@ -15,7 +15,7 @@ from fractions import Fraction
 from typing import Any, Callable, Mapping, Sequence
 
 from .approx import approx_float
-from .budget import Budget
+from .budget import Budget, seconds_text
 from .cells import coerce_point, exact_number
 from .cells import contains as cells_contain
 from .cells import contains_float as cells_contain_float
@@ -128,7 +128,7 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
         if e.limit != "time_budget" or opts.time_budget is None or e.value == opts.time_budget:
             raise
         given = opts.time_budget
-        seconds = f"{float(given):g}"  # a Fraction has no 'g' format before Python 3.12
+        seconds = seconds_text(given)
         if e.forecast:
             message = f"time_budget of {seconds} s would be exceeded: {e.forecast}"
         elif e.phase:
