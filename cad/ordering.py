@@ -17,6 +17,8 @@ from itertools import permutations
 from typing import Any, Sequence
 
 from .errors import BudgetExceededError
+from .estimate import plane_guard
+from .evaluation import Matrix
 from .flintbridge import make_context
 from .formula import And, Formula, Rel, atoms, to_text
 from .onesided import OneSidedBounds
@@ -25,6 +27,7 @@ from .projection import BoxPruner, ProjectionSet, project
 MAX_PERMUTED = 3
 SLACK = 3.0
 MIN_CANDIDATE_SECONDS = 0.5
+OVER_CELLS = "predicted over the cell budget"  # an order's plane estimate (cad.estimate) is too crowded
 
 
 def brown_order(formula: Formula, names: Sequence[str]) -> list[str]:
@@ -58,15 +61,17 @@ class _OverBound(Exception):
 
 
 def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | None,
-                    operator: str = "mccallum", above: int | None = None, innermost: str | None = None
-                    ) -> int | None:
+                    operator: str = "mccallum", above: int | None = None, innermost: str | None = None,
+                    cells: int | None = None, nfree: int = 0) -> int | None:
     """The sum of total degrees of the (box-pruned) projection set in this order, under ``operator``
     (McCallum's by default: the smaller and cheaper one on most inputs, and the default's choice);
     None as soon as the levels already final exceed ``above``. ``innermost`` is the kind of the
     last variable's quantifier (None when it is free): under ``exists``, and for a free last
-    variable, the one-sided bounds' same-side pairs are left out, as in the decomposition."""
+    variable, the one-sided bounds' same-side pairs are left out, as in the decomposition. With the
+    cell budget ``cells`` and ``nfree`` free variables the plane is estimated as in the
+    decomposition (cad.estimate), and BudgetExceededError says it is too crowded."""
     ctx = make_context(list(order))
-    pset, _ = ProjectionSet.of_atoms(matrix, ctx, len(order))
+    pset, atom_data = ProjectionSet.of_atoms(matrix, ctx, len(order))
     box = BoxPruner.of(matrix, {})
     pairs = None
     if innermost == "exists":
@@ -85,8 +90,10 @@ def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | Non
         if above is not None and sum(int(f.poly.total_degree()) for level in pset.levels[k:] for f in level) > above:
             raise _OverBound
 
+    plane = plane_guard(cells, nfree, len(order), Matrix(matrix, atom_data), box, check)
     try:
-        project(pset, deadline, progress=level_done, check=check, needless=box, operator=operator, pair_filter=pairs)
+        project(pset, deadline, progress=level_done, check=check, needless=box, operator=operator, pair_filter=pairs,
+                before_plane=plane)
     except _OverBound:
         return None
     return None if above is not None and pset.sotd() > above else pset.sotd()
@@ -111,20 +118,21 @@ class ProjectionMemo:
 
 
 def smallest_projection(matrix: Formula, orders: Sequence[Sequence[str]], labels: Sequence[str],
-                        deadline: float | None, innermost: str | None = None, memo: ProjectionMemo | None = None
-                        ) -> tuple[int | None, dict[str, Any]]:
+                        deadline: float | None, innermost: str | None = None, memo: ProjectionMemo | None = None,
+                        cells: int | None = None, nfree: int = 0) -> tuple[int | None, dict[str, Any]]:
     """(index of the order whose projection has the smallest sotd, sotd or reason per label tried).
 
     ``orders[0]`` is the reference (Brown's), projected within ``deadline`` only: None when the budget
-    runs out on it. Each later order stops at the best sum so far and at ``SLACK`` times the best one's
-    time."""
+    runs out on it, or when every order's plane is too crowded for the cell budget ``cells`` (with
+    ``nfree`` free variables, see projection_sotd). Each later order stops at the best sum so far and
+    at ``SLACK`` times the best one's time."""
     text = to_text(matrix) if memo is not None else ""
     best: tuple[int, int] | None = None  # (sotd, index)
     best_seconds = 0.0
     tried: dict[str, Any] = {}
     for i, (order, label) in enumerate(zip(orders, labels, strict=True)):
         seen = memo.get(text, order, innermost) if memo is not None else None
-        if seen is not None and best is None and not isinstance(seen[0], int):
+        if seen is not None and best is None and not isinstance(seen[0], int) and seen[0] != OVER_CELLS:
             seen = None  # a reference without a sum (cut elsewhere) is projected within this choice's budget
         if seen is None:
             start = time.monotonic()
@@ -134,12 +142,15 @@ def smallest_projection(matrix: Formula, orders: Sequence[Sequence[str]], labels
             outcome: int | str
             try:
                 score = projection_sotd(matrix, list(order), cap, above=None if best is None else best[0],
-                                        innermost=innermost)
+                                        innermost=innermost, cells=cells, nfree=nfree)
             except BudgetExceededError as e:
                 predicted = "predicted " if e.forecast else ""
-                if best is None:  # the budget ran out on the reference order: keep it, the CAD reports the budget
-                    return None, {label: f"{predicted}over the time budget"}
-                outcome = f"{predicted}over its time share"
+                if e.limit == "cell_budget":
+                    outcome = OVER_CELLS  # another order's plane may be less crowded
+                elif best is None:  # the budget ran out on the reference order: keep it, the CAD reports the budget
+                    return None, {**tried, label: f"{predicted}over the time budget"}
+                else:
+                    outcome = f"{predicted}over its time share"
             else:
                 outcome = score if score is not None else f"above {best[0] if best else '?'} (stopped early)"
             seen = (outcome, time.monotonic() - start)
@@ -149,31 +160,33 @@ def smallest_projection(matrix: Formula, orders: Sequence[Sequence[str]], labels
         tried[label] = outcome
         if isinstance(outcome, int) and (best is None or outcome < best[0]):
             best, best_seconds = (outcome, i), seconds
-    assert best is not None
-    return best[1], tried
+    return (None if best is None else best[1]), tried
 
 
 def sotd_order(matrix: Formula, params: Sequence[str], brown: Sequence[str], bound: Sequence[str],
-               deadline: float | None, innermost: str | None = None, memo: ProjectionMemo | None = None
-               ) -> tuple[list[str], str, dict[str, Any]]:
+               deadline: float | None, innermost: str | None = None, memo: ProjectionMemo | None = None,
+               cells: int | None = None) -> tuple[list[str], str, dict[str, Any]]:
     """(order of the free non-parameter variables, heuristic name, sotd per candidate tried);
-    ``innermost`` is the kind of the last quantifier block (None without one)."""
+    ``innermost`` is the kind of the last quantifier block (None without one), ``cells`` the cell
+    budget."""
     if len(brown) > MAX_PERMUTED:
         return list(brown), "brown", {}
     candidates = [list(brown)] + [list(p) for p in permutations(brown) if list(p) != list(brown)]
     best, tried = smallest_projection(matrix, [list(params) + c + list(bound) for c in candidates],
-                                      [",".join(c) for c in candidates], deadline, innermost, memo)
+                                      [",".join(c) for c in candidates], deadline, innermost, memo,
+                                      cells, len(params) + len(brown))
     if best is None:
         return list(brown), "brown", tried
     return candidates[best], ("sotd" if best else "brown (smallest sotd)"), tried
 
 
 def block_sotd_orders(matrix: Formula, free_order: Sequence[str], blocks: Sequence[tuple[str, Sequence[str]]],
-                      deadline: float | None, memo: ProjectionMemo | None = None
+                      deadline: float | None, memo: ProjectionMemo | None = None, cells: int | None = None
                       ) -> tuple[list[tuple[str, list[str]]], dict[str, Any]]:
     """The quantifier blocks, each of 2 to ``MAX_PERMUTED`` variables in the order (of its block, the
     free order and the other blocks fixed) whose projection has the smallest sotd, innermost block first;
-    and the sotd per block order tried. The given blocks' orders (Brown's) are the reference."""
+    and the sotd per block order tried. The given blocks' orders (Brown's) are the reference; ``cells``
+    is the cell budget."""
     out = [(kind, list(vs)) for kind, vs in blocks]
     tried: dict[str, Any] = {}
     innermost = out[-1][0] if out else None
@@ -185,7 +198,8 @@ def block_sotd_orders(matrix: Formula, free_order: Sequence[str], blocks: Sequen
         before = [v for _, ws in out[:b] for v in ws]
         after = [v for _, ws in out[b + 1:] for v in ws]
         best, here = smallest_projection(matrix, [list(free_order) + before + c + after for c in candidates],
-                                         [",".join(c) for c in candidates], deadline, innermost, memo)
+                                         [",".join(c) for c in candidates], deadline, innermost, memo,
+                                         cells, len(free_order))
         tried.update(here)
         if best is None:  # out of time: the remaining blocks keep Brown's order too
             break

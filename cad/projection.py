@@ -377,16 +377,20 @@ def project(pset: ProjectionSet, deadline: float | None = None,
             pair_filter: Callable[[int, fmpq_mpoly, fmpq_mpoly], bool] | None = None,
             discriminant_filter: Callable[[int, fmpq_mpoly], bool] | None = None,
             needless: BoxPruner | None = None,
-            operator: str = "lazard") -> ProjectionSet:
+            operator: str = "lazard",
+            before_plane: Callable[[ProjectionSet], None] | None = None) -> ProjectionSet:
     """Close pset under the projection ``operator`` (one of OPERATORS), from level n down to level
     2; derived factors that ``needless`` rejects are dropped before their level is projected (and
     at level 1). With a ``deadline`` (time.monotonic) a level whose resultants would take far longer
-    than the time left raises BudgetExceededError as soon as their rate says so (:class:`Pace`)."""
+    than the time left raises BudgetExceededError as soon as their rate says so (:class:`Pace`).
+    ``before_plane(pset)`` runs once level 2 is final, before its resultants (cad.estimate)."""
     if operator not in OPERATORS:
         raise ValueError(f"unknown projection operator {operator!r}")
     for k in range(pset.n, 1, -1):
         if needless is not None:
             pset.drop(k, needless, check)
+        if k == 2 and before_plane is not None:
+            before_plane(pset)
         if progress:  # levels k..n are final here: nothing is added to them or dropped from them again
             progress({"phase": "projection", "level": k, "factors": pset.count()})
         polys = [f.poly for f in pset.levels[k]]

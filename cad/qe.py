@@ -20,6 +20,7 @@ from .cells import coerce_point, exact_number
 from .cells import contains as cells_contain
 from .cells import contains_float as cells_contain_float
 from .errors import BudgetExceededError, InvalidInputError, NotSupportedError
+from .estimate import plane_guard
 from .evaluation import InheritedTruth, Matrix, build_tree
 from .flintbridge import (
     canonical,
@@ -225,7 +226,8 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     choose_later = False  # the order is chosen between a monotone split's cuts
 
     def smallest_sotd() -> tuple[list[str], str, dict[str, Any]]:
-        return sotd_order(matrix, params, rest, bound, deadline, blocks[-1][0] if blocks else None, memo)
+        return sotd_order(matrix, params, rest, bound, deadline, blocks[-1][0] if blocks else None, memo,
+                          opts.cell_budget)
 
     if variables is None:
         names = sorted(free - set(params))
@@ -281,7 +283,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         # Gauss elimination: forall b, x builds 14,088 cells in Brown's order x, b and 4,635 in b, x, whose sotd
         # is smaller); chosen once the free order is, for the set decomposed here (a monotone split's parts
         # choose their own)
-        blocks, block_candidates = block_sotd_orders(matrix, free_order, blocks, deadline, memo)
+        blocks, block_candidates = block_sotd_orders(matrix, free_order, blocks, deadline, memo, opts.cell_budget)
         bound = [v for _, vs in blocks for v in vs]
         order = free_order + bound
         stats["variable_order"] = order
@@ -511,8 +513,10 @@ def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[
 
         def discriminant_filter(level: int, f: Any) -> bool:
             return level != n_top or str(f) in keys
+    before_plane = plane_guard(opts.cell_budget, nfree, len(order), Matrix(matrix, atom_data), needless,
+                               budget.checker("projection"))
     project(pset, budget.deadline, progress, check=budget.checker("projection"), pair_filter=pair_filter,
-            discriminant_filter=discriminant_filter, needless=needless, operator=operator)
+            discriminant_filter=discriminant_filter, needless=needless, operator=operator, before_plane=before_plane)
     return pset, atom_data, constraint, extremes
 
 

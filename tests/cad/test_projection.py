@@ -219,7 +219,7 @@ def test_a_quantifier_block_takes_the_order_of_smallest_sotd(monkeypatch):
     assert out == [("forall", ["b", "x"])] and here == tried
     assert block_sotd_orders(matrix, ["x0", "y0"], [("forall", ["b"]), ("forall", ["x"])], None) == (
         [("forall", ["b"]), ("forall", ["x"])], {})
-    monkeypatch.setattr(qe_module, "block_sotd_orders", lambda m, free, bl, deadline, memo=None: (bl, {}))
+    monkeypatch.setattr(qe_module, "block_sotd_orders", lambda m, free, bl, deadline, memo=None, cells=None: (bl, {}))
     brown = qe_module.qe(text, variables=["x0", "y0"])
     assert brown.stats["variable_order"] == ["x0", "y0", "x", "b"]
     pts = [{"x0": Fraction(i, 3), "y0": Fraction(j, 2)} for i in range(-7, 8) for j in range(-5, 6)]
@@ -426,3 +426,30 @@ def test_an_order_candidate_stopped_by_a_forecast_says_so(monkeypatch):
     monkeypatch.setattr(ordering, "projection_sotd", second_forecasts)
     assert ordering.smallest_projection(matrix, [["x", "y"], ["y", "x"]], ["x,y", "y,x"], None) == (
         0, {"x,y": 7, "y,x": "predicted over its time share"})
+
+
+def test_an_order_whose_plane_is_too_crowded_gives_way_to_the_next(monkeypatch):
+    import cad.ordering as ordering
+    from cad.errors import BudgetExceededError
+
+    def crowded(matrix, order, *args, **kwargs):
+        if order[0] == "x":
+            raise BudgetExceededError("cell_budget", 10, phase="projection", forecast="the 9 curves ...")
+        return 5
+
+    matrix = parse_formula("x^2 + y^2 < 1")
+    monkeypatch.setattr(ordering, "projection_sotd", crowded)
+    # the reference over the cell budget: the next order is projected within the deadline alone, and wins
+    assert ordering.smallest_projection(matrix, [["x", "y"], ["y", "x"]], ["x,y", "y,x"], None, cells=10) == (
+        1, {"x,y": ordering.OVER_CELLS, "y,x": 5})
+    # every order over it: none is chosen (the decomposition then stops in the reference's plane itself)
+    monkeypatch.setattr(ordering, "projection_sotd", lambda *a, **k: crowded(["x"], ["x"]))
+    assert ordering.smallest_projection(matrix, [["x", "y"], ["y", "x"]], ["x,y", "y,x"], None, cells=10) == (
+        None, {"x,y": ordering.OVER_CELLS, "y,x": ordering.OVER_CELLS})
+    memo = ordering.ProjectionMemo()
+    assert ordering.smallest_projection(matrix, [["x", "y"]], ["x,y"], None, memo=memo, cells=10) == (
+        None, {"x,y": ordering.OVER_CELLS})
+    # the memo keeps that outcome: the reference is not projected again
+    monkeypatch.setattr(ordering, "projection_sotd", lambda *a, **k: pytest.fail("projected again"))
+    assert ordering.smallest_projection(matrix, [["x", "y"]], ["x,y"], None, memo=memo, cells=10) == (
+        None, {"x,y": ordering.OVER_CELLS})

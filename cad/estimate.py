@@ -1,0 +1,173 @@
+"""How many cells the plane of the first two variables needs, read off the order of its curves.
+
+The resultants of level 2 (every pair of the plane's curves: 61,425 for the 351 curves of the
+degree-5 vehicle with two control points eliminated) and the roots of their factors are the
+costliest part of a decomposition whose plane is crowded, and the cells that follow are many more.
+The curves' real roots over a few sample abscissae tell beforehand how often the curves meet: a
+branch (a factor's j-th real root) whose vertical order against the others differs between two
+consecutive abscissae meets another branch in between, over a root of level 1.
+
+Counting those meetings: where several branches meet in one point they swap as a block (they
+reverse, by their slopes), and a block reversal removes at most two *breakpoints* of the
+permutation between the two orders (Kececioglu and Sankoff 1995, the lower bound of sorting by
+reversals), so half the breakpoints bound the meetings below, pencils of curves through one point
+included (the number of inverted pairs would count a pencil of k curves k(k-1)/2 times). In
+general position each meeting has its own abscissa, a section column of the plane and a sector
+column beside it: a column with r roots holds 2r + 1 cells, one where two of them meet 2r - 1, so
+each meeting adds 4r cells.
+
+That makes a *lower estimate*, not a bound: branches are matched by their index (a factor whose
+number of real roots differs between the two abscissae is left out), a root may pass through
+infinity where a leading coefficient vanishes, and the roots between two abscissae are taken as the
+smaller of their two counts. It decides nothing about the answer; it only lets a decomposition that
+would run far past its cell budget stop before the work.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+from functools import cmp_to_key
+from typing import Callable, Sequence
+
+from flint import fmpq_mpoly
+
+from .algebraic import Coordinate, compare, real_roots
+from .errors import BudgetExceededError
+from .evaluation import Matrix
+from .flintbridge import substitute_rationals, to_fmpq, to_univariate, univariate_factors
+from .projection import BoxPruner, ProjectionSet
+
+__all__ = ["CELLS_MARGIN", "PlaneEstimate", "breakpoints", "plane_estimate", "plane_guard", "sample_abscissae"]
+
+# The decomposition stops when the estimate exceeds this many times the cell budget: the estimate is
+# low in general position, but the partial lifting builds fewer cells than the whole plane holds
+# where the formula is decided early.
+CELLS_MARGIN = 4
+
+
+@dataclass(frozen=True)
+class PlaneEstimate:
+    """Meetings of the plane's branches between ``abscissae`` sample abscissae of the range [lo, hi]
+    of the first variable, the fewest roots over one of them, and the cells that makes."""
+
+    curves: int
+    abscissae: int
+    meetings: int
+    least_roots: int
+    cells: int
+
+    def text(self, name: str, lo: Fraction, hi: Fraction) -> str:
+        """The estimate in words, for a budget message."""
+        return (f"the {self.curves:,} curves of the plane meet at least about {self.meetings:,} times over "
+                f"{name} in [{lo}, {hi}] (their order at {self.abscissae} abscissae), for about "
+                f"{self.cells:,} cells or more")
+
+
+def sample_abscissae(lo: Fraction, hi: Fraction, count: int) -> list[Fraction]:
+    """``count`` rationals inside (lo, hi), evenly spread and offset off the simple fractions a
+    problem's own roots tend to be."""
+    return [lo + (hi - lo) * (Fraction(2 * i + 1, 2 * count) + Fraction(1, 9973 * count)) for i in range(count)]
+
+
+def breakpoints(seq: Sequence[int]) -> int:
+    """The breakpoints of the permutation of distinct ``seq``: neighbours, the two ends included
+    (as -1 and len), whose ranks are not consecutive."""
+    rank = {v: i for i, v in enumerate(sorted(seq))}
+    framed = [-1] + [rank[v] for v in seq] + [len(seq)]
+    return sum(abs(a - b) != 1 for a, b in zip(framed, framed[1:]))
+
+
+def _branches(polys: Sequence[fmpq_mpoly], a: Fraction) -> list[tuple[int, int, int]]:
+    """The branches over x_1 = a, bottom to top: (factor index, root index, roots of the factor)."""
+    found: list[tuple[Coordinate, tuple[int, int, int]]] = []
+    for i, f in enumerate(polys):
+        u = to_univariate(substitute_rationals(f, {0: to_fmpq(a)}), 1)
+        if u.degree() <= 0:
+            continue
+        roots: list[Coordinate] = [r for h in univariate_factors(u) for r in real_roots(h)]
+        roots.sort(key=cmp_to_key(compare))
+        found += [(r, (i, j, len(roots))) for j, r in enumerate(roots)]
+    found.sort(key=cmp_to_key(_by_root))
+    return [label for _, label in found]
+
+
+def _by_root(x: tuple[Coordinate, tuple[int, int, int]], y: tuple[Coordinate, tuple[int, int, int]]) -> int:
+    return compare(x[0], y[0])
+
+
+def plane_estimate(polys: Sequence[fmpq_mpoly], lo: Fraction, hi: Fraction, abscissae: int = 9,
+                   lifted: Callable[[Fraction], bool] | None = None,
+                   check: Callable[[], None] | None = None) -> PlaneEstimate:
+    """The lower estimate of the cells over x_1 in (lo, hi) of the decomposition of the curves
+    ``polys`` (of level 2), from their branches over ``abscissae`` sample abscissae; a gap between
+    two abscissae counts only if ``lifted`` says the columns over both are lifted."""
+    columns = []
+    for a in sample_abscissae(lo, hi, abscissae):
+        if check is not None:
+            check()
+        columns.append((a, _branches(polys, a)))
+    meetings = cells = 0
+    least: int | None = None
+    for (a0, low), (a1, high) in zip(columns, columns[1:]):
+        if lifted is not None and not (lifted(a0) and lifted(a1)):
+            continue
+        where = {label: i for i, label in enumerate(high)}
+        here = (breakpoints([where[label] for label in low if label in where]) + 1) // 2
+        r = min(len(low), len(high))
+        least = r if least is None else min(least, r)
+        meetings += here
+        cells += 4 * here * r
+    return PlaneEstimate(len(polys), abscissae, meetings, least or 0, cells)
+
+
+def _lifted(matrix: Matrix, pset: ProjectionSet) -> Callable[[Fraction], bool]:
+    """Whether the columns over x_1 = a are lifted: the atoms of level 1 (their factors' signs at a)
+    leave the matrix undecided."""
+    n = len(pset.ctx.names())
+
+    def lifted(a: Fraction) -> bool:
+        point = [to_fmpq(a)] + [to_fmpq(0)] * (n - 1)
+        signs = [int((v > 0) - (v < 0)) for v in (f.poly(*point) for f in pset.levels[1])]
+
+        def sign_of(aid: int) -> int | None:
+            s, items = matrix.atoms[aid]
+            unknown = False
+            for lvl, fid, e in items:
+                if lvl > 1:
+                    unknown = True
+                    continue
+                if signs[fid] == 0:
+                    return 0
+                if signs[fid] < 0 and e % 2:
+                    s = -s
+            return None if unknown else s
+
+        return matrix.truth(sign_of) is None
+
+    return lifted
+
+
+def plane_guard(cell_budget: int | None, nfree: int, n: int, matrix: Matrix, box: BoxPruner | None,
+                check: Callable[[], None] | None = None) -> Callable[[ProjectionSet], None] | None:
+    """The check before the resultants of level 2 of a decomposition of ``n`` variables, the first
+    ``nfree`` free: BudgetExceededError when the plane's estimate inside the bounding box exceeds
+    CELLS_MARGIN times ``cell_budget``. None where it does not apply: no cell budget, a plane that
+    is not free or is the last level (whose cells the lifting builds only where true), or no bound
+    on the first variable."""
+    if cell_budget is None or nfree < 2 or n < 3 or box is None:
+        return None
+
+    def guard(pset: ProjectionSet) -> None:
+        name = pset.ctx.names()[0]
+        if name not in box.box or len(pset.levels[2]) < 2:
+            return
+        lo, hi = box.box[name]
+        # the level-1 factors of the atoms are all there before level 1 is projected, with their ids
+        est = plane_estimate([f.poly for f in pset.levels[2]], lo, hi, lifted=_lifted(matrix, pset), check=check)
+        if est.cells > CELLS_MARGIN * cell_budget:
+            raise BudgetExceededError("cell_budget", cell_budget,
+                                      f"cell_budget of {cell_budget} cells would be exceeded: "
+                                      f"{est.text(name, lo, hi)}", "projection", est.text(name, lo, hi))
+
+    return guard

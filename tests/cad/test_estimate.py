@@ -1,0 +1,145 @@
+"""cad.estimate: the plane's meetings against the crossings counted exactly, and the budget guard."""
+
+from __future__ import annotations
+
+import random
+from fractions import Fraction
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import cad.projection as projection
+import cad.qe as qe_module
+from cad.errors import BudgetExceededError
+from cad.estimate import CELLS_MARGIN, breakpoints, plane_estimate, plane_guard, sample_abscissae
+from cad.evaluation import Matrix
+from cad.flintbridge import canonical, make_context, to_flint
+from cad.formula import parse_formula, parse_polynomial
+from cad.projection import BoxPruner, ProjectionSet
+
+
+def _reversed_blocks(n: int, cuts: list[tuple[int, int]]) -> list[int]:
+    seq = list(range(n))
+    for i, j in cuts:
+        lo, hi = min(i, j), max(i, j) + 1
+        seq[lo:hi] = seq[lo:hi][::-1]
+    return seq
+
+
+@given(st.integers(1, 30), st.lists(st.tuples(st.integers(0, 29), st.integers(0, 29)), max_size=8))
+def test_half_the_breakpoints_never_exceed_the_block_reversals_that_made_the_permutation(n, cuts):
+    cuts = [(i % n, j % n) for i, j in cuts]
+    seq = _reversed_blocks(n, cuts)
+    assert (breakpoints(seq) + 1) // 2 <= sum(i != j for i, j in cuts)
+    assert breakpoints(seq) == 0 or seq != list(range(n))
+    # the ranks matter, not the values
+    assert breakpoints([10 * v + 3 for v in seq]) == breakpoints(seq)
+
+
+def test_sample_abscissae_lie_inside_and_increase():
+    xs = sample_abscissae(Fraction(0), Fraction(2), 9)
+    assert len(xs) == 9 and all(Fraction(0) < a < Fraction(2) for a in xs) and xs == sorted(xs)
+    assert all(a.denominator > 18 for a in xs)  # off the simple fractions
+
+
+def _lines(slopes_and_offsets, ctx):
+    return [canonical(to_flint(parse_polynomial(f"y - ({a})*x - ({b})"), ctx)) for a, b in slopes_and_offsets]
+
+
+def test_a_pencil_of_lines_meets_once_and_two_lines_once():
+    ctx = make_context(["x", "y"])
+    pencil = _lines([(k, -Fraction(k, 2)) for k in range(1, 9)], ctx)  # all through (1/2, 0)
+    est = plane_estimate(pencil, Fraction(0), Fraction(1))
+    assert est.meetings == 1 and est.least_roots == 8 and est.cells == 4 * 8
+    two = _lines([(1, 0), (-1, Fraction(2, 3))], ctx)  # cross at x = 1/3
+    assert plane_estimate(two, Fraction(0), Fraction(1)).meetings == 1
+    assert plane_estimate(two, Fraction(1, 2), Fraction(1)).meetings == 0
+
+
+def test_the_meetings_of_lines_in_general_position_bound_their_crossings_below():
+    # two ways: the crossings counted exactly (pairs whose common point has its abscissa inside),
+    # and the estimate from the lines' order at the sample abscissae
+    rng = random.Random(7)
+    ctx = make_context(["x", "y"])
+    for _ in range(25):
+        k = rng.randint(2, 12)
+        lines = [(Fraction(rng.randint(-10**6, 10**6), rng.randint(1, 10**4)),
+                  Fraction(rng.randint(-10**6, 10**6), rng.randint(1, 10**5))) for _ in range(k)]
+        lo, hi = Fraction(rng.randint(-50, 0)), Fraction(rng.randint(1, 50))
+        crossings = {(b2 - b1) / (a1 - a2) for i, (a1, b1) in enumerate(lines) for (a2, b2) in lines[i + 1:]
+                     if a1 != a2 and lo < (b2 - b1) / (a1 - a2) < hi}
+        est = plane_estimate(_lines(lines, ctx), lo, hi, abscissae=rng.choice([2, 5, 9, 17]))
+        assert est.meetings <= len(crossings)
+        # the plane over (lo, hi): sector columns with k roots, section columns with k - 1 (general position)
+        e = len(crossings)
+        assert est.cells <= (e + 1) * (2 * k + 1) + e * (2 * k - 1)
+        assert est.least_roots == k
+
+
+def test_dense_abscissae_find_every_crossing_of_lines_in_general_position():
+    ctx = make_context(["x", "y"])
+    lines = [(1, 0), (-1, Fraction(1, 2)), (3, -Fraction(7, 5)), (Fraction(1, 2), Fraction(1, 10))]
+    crossings = {(b2 - b1) / (a1 - a2) for i, (a1, b1) in enumerate(lines) for (a2, b2) in lines[i + 1:]
+                 if 0 < (b2 - b1) / (a1 - a2) < 1}
+    assert plane_estimate(_lines(lines, ctx), Fraction(0), Fraction(1), abscissae=200).meetings == len(crossings)
+
+
+def test_gaps_over_columns_the_atoms_of_level_one_decide_are_not_counted():
+    # 9x^2 < 1 (not linear: the bounding box keeps 0 <= x <= 1) decides every column right of 1/3
+    # false: the crossing at x = 1/2 is never lifted
+    text = "exists z: 0 < x and x < 1 and 9*x^2 < 1 and y - x > 0 and y + x - 1 > 0 and z^2 < 1"
+    matrix = parse_formula(text).body
+    ctx = make_context(["x", "y", "z"])
+    pset, atom_data = ProjectionSet.of_atoms(matrix, ctx, 3)
+    guard = plane_guard(1, 2, 3, Matrix(matrix, atom_data), BoxPruner.of(matrix, {}))
+    assert guard is not None
+    guard(pset)  # no crossing inside x < 1/3: nothing over the budget of one cell
+    wide = parse_formula(text.replace("9*x^2 < 1", "9*x^2 < 4")).body
+    pset, atom_data = ProjectionSet.of_atoms(wide, ctx, 3)
+    guard = plane_guard(1, 2, 3, Matrix(wide, atom_data), BoxPruner.of(wide, {}))
+    assert guard is not None
+    with pytest.raises(BudgetExceededError) as err:
+        guard(pset)
+    assert err.value.limit == "cell_budget" and err.value.phase == "projection"
+
+
+def test_the_guard_applies_only_to_a_free_bounded_plane_below_the_last_level():
+    matrix = parse_formula("0 < x and x < 1 and y > x and z > y").args
+    m = parse_formula("0 < x and x < 1 and y > x and z > y")
+    pset, atom_data = ProjectionSet.of_atoms(m, make_context(["x", "y", "z"]), 3)
+    compiled, box = Matrix(m, atom_data), BoxPruner.of(m, {})
+    assert matrix and box is not None
+    assert plane_guard(None, 3, 3, compiled, box) is None
+    assert plane_guard(10, 1, 3, compiled, box) is None  # y is quantified
+    assert plane_guard(10, 2, 2, compiled, box) is None  # the plane is the last level
+    assert plane_guard(10, 3, 3, compiled, None) is None  # no bound on x
+    assert plane_guard(10, 3, 3, compiled, box) is not None
+
+
+CROWDED = ("exists z: 0 < x and x < 1 and -1 < z and z < 1 and "
+           + " and ".join(f"(y - {a}*x + {b}) * z^2 + {c} > 0" for a, b, c in
+                          [(1, 0, 1), (-2, -1, 2), (3, 1, 3), (-5, -3, 1), (7, 2, 2), (-1, -1, 3)]))
+
+
+def test_a_crowded_plane_stops_the_decomposition_before_its_resultants(monkeypatch):
+    # regression: vehicle_deg5_project_2 spent its whole 150 s share in the plane's 61,425 resultants
+    # and the order choice (now 4 s to the box fallback through the API)
+    full = qe_module.qe(CROWDED, variables=["x", "y"])
+    built = full.stats["cells_built"]
+    levels: list[int] = []
+    real = projection.lazard_projection
+
+    def spy(polys, k, *args, **kwargs):
+        levels.append(k)
+        return real(polys, k, *args, **kwargs)
+
+    monkeypatch.setattr(projection, "lazard_projection", spy)
+    budget = 1
+    with pytest.raises(BudgetExceededError) as err:
+        qe_module.qe(CROWDED, variables=["x", "y"], options={"cell_budget": budget})
+    assert 2 not in levels and 3 in levels
+    assert str(err.value).startswith(f"cell_budget of {budget} cells would be exceeded: the ")
+    assert err.value.limit == "cell_budget" and err.value.forecast and built > budget * CELLS_MARGIN
+    # a budget the estimate fits lets it run
+    assert qe_module.qe(CROWDED, variables=["x", "y"], options={"cell_budget": built}).stats["cells_built"] == built
