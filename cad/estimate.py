@@ -78,10 +78,13 @@ def breakpoints(seq: Sequence[int]) -> int:
     return sum(abs(a - b) != 1 for a, b in zip(framed, framed[1:]))
 
 
-def _branches(polys: Sequence[fmpq_mpoly], a: Fraction) -> list[tuple[int, int, int]]:
+def _branches(polys: Sequence[fmpq_mpoly], a: Fraction,
+              check: Callable[[], None] | None = None) -> list[tuple[int, int, int]]:
     """The branches over x_1 = a, bottom to top: (factor index, root index, roots of the factor)."""
     found: list[tuple[Coordinate, tuple[int, int, int]]] = []
     for i, f in enumerate(polys):
+        if check is not None:
+            check()  # thousands of curves make one abscissa take seconds
         u = to_univariate(substitute_rationals(f, {0: to_fmpq(a)}), 1)
         if u.degree() <= 0:
             continue
@@ -104,9 +107,7 @@ def plane_estimate(polys: Sequence[fmpq_mpoly], lo: Fraction, hi: Fraction, absc
     two abscissae counts only if ``lifted`` says the columns over both are lifted."""
     columns = []
     for a in sample_abscissae(lo, hi, abscissae):
-        if check is not None:
-            check()
-        columns.append((a, _branches(polys, a)))
+        columns.append((a, _branches(polys, a, check)))
     meetings = cells = 0
     least: int | None = None
     for (a0, low), (a1, high) in zip(columns, columns[1:]):

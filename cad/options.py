@@ -33,7 +33,8 @@ class QeOptions:
 
     time_budget: float | None = _option(None, "Seconds of wall-clock time for this computation.",
                                         answer=False, gt=0)
-    cell_budget: int | None = _option(None, "Most CAD cells built during lifting.",
+    cell_budget: int | None = _option(None, "Most CAD cells built during lifting (a free plane estimated at more "
+                                      "than 4 times as many stops the decomposition before its resultants).",
                                       answer=False, ge=1)
     full_dimensional_only: bool = _option(
         False, "Return only full-dimensional cells (sectors, no lower-dimensional cells); formulas of strict "

@@ -143,3 +143,18 @@ def test_a_crowded_plane_stops_the_decomposition_before_its_resultants(monkeypat
     assert err.value.limit == "cell_budget" and err.value.forecast and built > budget * CELLS_MARGIN
     # a budget the estimate fits lets it run
     assert qe_module.qe(CROWDED, variables=["x", "y"], options={"cell_budget": built}).stats["cells_built"] == built
+
+
+def test_the_estimate_checks_the_budget_before_each_curve():
+    ctx = make_context(["x", "y"])
+    lines = _lines([(k, 0) for k in range(1, 6)], ctx)
+    calls: list[int] = []
+
+    def check() -> None:
+        calls.append(1)
+        if len(calls) == 7:
+            raise BudgetExceededError("time_budget", 1.0)
+
+    with pytest.raises(BudgetExceededError):
+        plane_estimate(lines, Fraction(0), Fraction(1), check=check)
+    assert len(calls) == 7  # the second abscissa's second curve: not after a whole abscissa
