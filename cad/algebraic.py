@@ -289,11 +289,17 @@ def sort_exactly(values: list[Coordinate]) -> None:
     def high(c: Coordinate) -> Fraction:
         return c if isinstance(c, Fraction) else c.hi
 
-    values.sort(key=low)
+    # floor(lower end * 2^SORT_BITS), an integer key: it orders the lower ends except among equal keys,
+    # whose misorder the separation test below catches (integer products, no Fraction comparisons)
+    values.sort(key=lambda c: (low(c).numerator << SORT_BITS) // low(c).denominator)
     for a, b in zip(values, values[1:]):
-        if not high(a) < low(b):
+        h, lo = high(a), low(b)
+        if not h.numerator * lo.denominator < lo.numerator * h.denominator:
             values.sort(key=cmp_to_key(compare))
             return
+
+
+SORT_BITS = 64
 
 
 def simplest_between(lo: Fraction | None, hi: Fraction | None) -> Fraction:
@@ -608,6 +614,9 @@ def extend_field(K: NumberField | None, reps: Sequence[Rep], beta: RealAlgebraic
     if K is None:
         K2 = NumberField(RealAlgebraic(beta.coeffs, beta.index, beta.lo, beta.hi))
         return K2, [*reps, fmpq_poly([0, 1])]
+    linear = kpoly_trim(list(relative)) if relative is not None else []
+    if len(linear) == 2:  # beta = -a_0 / a_1 lies in K itself
+        return K, [*reps, K.reduce(-K.mul(linear[0], K.inv(linear[1])))]
     if relative is None or len(relative) - 1 >= beta.degree:
         relative = kpoly_of_integer_poly(beta.poly)
     else:
@@ -717,6 +726,32 @@ def kpoly_squarefree(K: NumberField, a: KPoly) -> KPoly:
     if len(g) <= 1:
         return a
     return kpoly_quotient(K, a, g)
+
+
+def kpoly_squarefree_decomposition(K: NumberField, a: KPoly) -> list[tuple[KPoly, int]]:
+    """Yun's square-free decomposition a = c * prod_i s_i^i in K[x]: the monic, square-free, pairwise
+    coprime s_i of positive degree with their multiplicities i."""
+    a = kpoly_trim(list(a))
+    da = kpoly_derivative(K, a)
+    g = kpoly_gcd(K, a, da)
+    b, c = kpoly_quotient(K, a, g), kpoly_quotient(K, da, g)
+    out: list[tuple[KPoly, int]] = []
+    i = 1
+    while len(b) > 1:
+        d = kpoly_sub(c, kpoly_derivative(K, b))
+        s = kpoly_gcd(K, b, d)
+        if len(s) > 1:
+            out.append((s, i))
+        b, c = kpoly_quotient(K, b, s), kpoly_quotient(K, d, s)
+        i += 1
+    return out
+
+
+def kpoly_sub(a: KPoly, b: KPoly) -> KPoly:
+    """a - b in K[x] (differences of reduced elements stay reduced)."""
+    zero = fmpq_poly(0)
+    return kpoly_trim([(a[i] if i < len(a) else zero) - (b[i] if i < len(b) else zero)
+                       for i in range(max(len(a), len(b)))])
 
 
 def kpoly_quotient(K: NumberField, a: KPoly, b: KPoly) -> KPoly:

@@ -23,6 +23,7 @@ from .projection import ProjectionSet
 __all__ = ["InheritedTruth", "Matrix", "build_tree"]
 
 _ATOM, _AND, _OR, _CONST = 0, 1, 2, 3
+LEAF_VERDICTS = 4096  # bounds the memory of Matrix.leaf_verdicts
 
 
 def _mask(op: str) -> int:
@@ -39,7 +40,7 @@ class Matrix:
     exponent), ...)).
     """
 
-    __slots__ = ("root", "atoms")
+    __slots__ = ("root", "atoms", "_verdicts")
 
     def __init__(self, f: Formula, atom_data: dict[int, tuple[int, list[tuple[int, int, int]]]]):
         self.atoms: list[tuple[int, tuple[tuple[int, int, int], ...]]] = []
@@ -59,6 +60,17 @@ class Matrix:
             raise TypeError(f"unexpected node {type(g).__name__} in the matrix")
 
         self.root = compile_(f)
+        self._verdicts: dict[tuple[int, ...], dict[tuple[int, ...], bool]] = {}
+
+    def leaf_verdicts(self, below: tuple[int, ...]) -> dict[tuple[int, ...], bool]:
+        """The memo of leaf truths (by the top level's sign vector) under the atoms' signs ``below``
+        from the levels under the top one; emptied when it grows past LEAF_VERDICTS entries."""
+        memo = self._verdicts.get(below)
+        if memo is None or len(memo) > LEAF_VERDICTS:
+            if len(self._verdicts) > LEAF_VERDICTS:
+                self._verdicts.clear()
+            memo = self._verdicts[below] = {}
+        return memo
 
     def truth(self, sign_of: Callable[[int], int | None]) -> bool | None:
         """Three-valued truth from the atoms' signs (``sign_of(i)`` is None while unknown)."""
@@ -227,7 +239,18 @@ def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, 
             below.append(s)
             top.append(tuple(mine))
 
+        # a leaf's truth is a function of its stack's sign vector, given the signs below: leaf stacks
+        # over many cells see the same few vectors
+        verdicts = matrix.leaf_verdicts(tuple(below))
+
         def keep(signs: list[int], kind: str) -> bool:
+            key = tuple(signs)
+            t = verdicts.get(key)
+            if t is None:
+                t = verdicts[key] = evaluate(signs)
+            return t
+
+        def evaluate(signs: list[int]) -> bool:
             def leaf_sign(aid: int) -> int:
                 s = below[aid]
                 if s == 0:
@@ -245,11 +268,11 @@ def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, 
             return t
 
         if q == "forall":
-            got = lifter.lift(cell, keep, stop_at_false=True)
+            got = lifter.lift(cell, keep, stop_at_false=True, free=j < nfree)
             res = got is not None
             cell.children = None
         else:
-            got = lifter.lift(cell, keep, stop_at_true=(q == "exists"))
+            got = lifter.lift(cell, keep, stop_at_true=(q == "exists"), free=j < nfree)
             assert got is not None
             res = bool(got)
             cell.children = got if j < nfree else None

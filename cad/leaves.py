@@ -31,6 +31,7 @@ from .algebraic import (
     kpoly_norm,
     kpoly_positive_prem,
     kpoly_sign_variations,
+    kpoly_squarefree_decomposition,
     kpoly_sturm_sequence,
     kpoly_trim,
     real_roots,
@@ -54,25 +55,72 @@ def gcd_up_to_unit(K: NumberField, a: KPoly, b: KPoly) -> KPoly:
     return a
 
 
+_ZERO = Fraction(0)
+
+
 class KRoot:
     """The unique root of R over K in (lo, hi] (lo == hi: a rational root)."""
 
-    __slots__ = ("R", "lo", "hi", "owners", "K", "seq", "approx", "inner", "norm_roots")
+    __slots__ = ("R", "_lo", "_hi", "owners", "multiplicity", "K", "seq", "approx", "_inner", "_grid", "norm_roots")
 
     def __init__(self, R: KPoly, lo: Fraction, hi: Fraction, owner: int, seq: list[KPoly] | None = None):
         self.R = R
         self.seq = seq
-        self.lo = lo
-        self.hi = hi
+        self._lo = lo
+        self._hi = hi
+        # (lo, hi, inner lo, inner hi, e): the ends as integers over 3 * 2^e and 2^e, made Fractions when
+        # first read (most roots of a leaf stack never are)
+        self._grid: tuple[int, int, int, int, int] | None = None
         self.owners: list[tuple[int, int]] = [(owner, 0)]
+        # an owner's multiplicity of the root where above one (known only from ball_roots)
+        self.multiplicity: dict[int, int] = {}
         self.K: NumberField | None = None
         self.approx: float | None = None  # a float label known from the isolation, if narrow enough
         # the certified ball [a, b] inside (lo, hi] that isolated it (None: lo, hi): samples between
         # roots are the simplest rationals between these, as between arb's intervals over Q
-        self.inner: tuple[Fraction, Fraction] | None = None
+        self._inner: tuple[Fraction, Fraction] | None = None
         # shared by the roots of one stack: the real roots of each residue's norm (by id of R), so that
         # several sections of one residue cost one norm (coordinate_of)
         self.norm_roots: dict[int, list[Coordinate]] | None = None
+
+    @classmethod
+    def on_grid(cls, R: KPoly, lo: int, hi: int, inner_lo: int, inner_hi: int, scale: int, owner: int) -> KRoot:
+        """The root in (lo, hi] / (3 * 2^scale), certified in [inner_lo, inner_hi] / 2^scale."""
+        r = cls(R, _ZERO, _ZERO, owner)
+        r._grid = (lo, hi, inner_lo, inner_hi, scale)
+        return r
+
+    def _ends(self) -> None:
+        if self._grid is not None:
+            lo, hi, a, b, scale = self._grid
+            self._grid = None
+            self._lo, self._hi = Fraction(lo, 3 << scale), Fraction(hi, 3 << scale)
+            self._inner = (Fraction(a, 1 << scale), Fraction(b, 1 << scale))
+
+    @property
+    def lo(self) -> Fraction:
+        self._ends()
+        return self._lo
+
+    @lo.setter
+    def lo(self, value: Fraction) -> None:
+        self._ends()
+        self._lo = value
+
+    @property
+    def hi(self) -> Fraction:
+        self._ends()
+        return self._hi
+
+    @hi.setter
+    def hi(self, value: Fraction) -> None:
+        self._ends()
+        self._hi = value
+
+    @property
+    def inner(self) -> tuple[Fraction, Fraction] | None:
+        self._ends()
+        return self._inner
 
     @property
     def enclosure(self) -> tuple[Fraction, Fraction]:
@@ -234,67 +282,88 @@ def isolate_kroots(K: NumberField, R: KPoly, owner: int, check: Callable[[], Non
 BALL_ATTEMPTS = ((64, None), (160, 2.0**-48))  # (bits of theta, root radius wanted)
 
 
-def ball_roots(K: NumberField, residues: list[tuple[int, KPoly]], check: Callable[[], None] | None = None
-               ) -> list[KRoot] | None:
+def ball_roots(K: NumberField, residues: list[tuple[int, KPoly]], check: Callable[[], None] | None = None,
+               split: bool = False) -> list[KRoot] | None:
     """The distinct real roots of all residues over K, ascending, isolated from certified complex
     root balls (Strzebonski's validated numerics), exact arithmetic only to match shared roots and to
-    recognise a multiple one; None when a residue has a multiple root or the precision tried does not
-    separate the roots.
+    recognise a multiple one; None when a residue has a multiple root (unless ``split``) or the
+    precision tried does not separate the roots.
 
     Each residue's coefficients are balls at theta's ball; arb's root finder certifies that each
     output ball holds exactly one root of every polynomial inside the coefficient balls, so a
-    success means the residue is square-free over K with that many roots. A ball meeting the real
-    line whose mirror image meets no other ball holds a real root (the conjugate of its root is a
-    root in the mirror image, so it is the root itself); a ball missing the real line holds none.
-    Two residues whose real roots overlap get their gcd over K: each real root of the gcd is
-    matched to the one root of each residue whose interval meets it. Every other pair of roots
-    must fall in disjoint intervals.
+    success means the residue is square-free over K with that many roots. With ``split``, a residue
+    that fails and is not square-free is replaced by the factors s_i of its square-free
+    decomposition (exact, over K), which are square-free and pairwise coprime; its roots are theirs,
+    of multiplicity i (KRoot.multiplicity). A ball meeting the real line whose mirror image meets no
+    other ball holds a real root (the conjugate of its root is a root in the mirror image, so it is
+    the root itself); a ball missing the real line holds none. Two polynomials whose real roots overlap get their gcd
+    over K: each real root of the gcd is matched to the one root of each polynomial whose interval
+    meets it. Every other pair of roots must fall in disjoint intervals.
     """
-    todo = {fid: R for fid, R in residues if len(R) > 1}
-    if not todo:
+    # the polynomials whose roots are isolated, by part id: (residue id, multiplicity, polynomial)
+    parts: dict[int, tuple[int, int, KPoly]] = {fid: (fid, 1, R) for fid, R in residues if len(R) > 1}
+    if not parts:
         return []
+    fresh = max(parts) + 1  # the next part id
     gcds: dict[tuple[int, int], KPoly] = {}
-    square_free: dict[int, bool] = {}
-    for bits, tol in BALL_ATTEMPTS:
+    square_free: set[int] = set()  # part ids known square-free
+    attempt = 0
+    while attempt < len(BALL_ATTEMPTS):
+        bits, tol = BALL_ATTEMPTS[attempt]
         if check:
             check()
         K.theta.refine_to(Fraction(1, 2**bits) * (1 + abs(K.theta.lo)))
         clusters = None
+        failed: int | None = None
         # ends on the grid 2^-scale, finer than the balls of this attempt, compare as integers
         scale = 2 * (bits + 32) + 64
         with working_precision(bits + 32):
             th = K.theta.ball()
             points: list[_Point] = []
-            for fid, R in todo.items():
+            for pid, (_fid, _e, R) in parts.items():
                 found = _real_root_intervals(R, th, bits, tol, scale)
                 if found is None:
-                    if fid not in square_free:  # more precision cannot isolate a multiple root
-                        square_free[fid] = len(gcd_up_to_unit(K, R, kpoly_derivative(K, R))) <= 1
-                    if not square_free[fid]:
-                        return None
+                    failed = pid
                     break
-                points.extend(_Point(lo, hi, fid, label) for lo, hi, label in found)
+                points.extend(_Point(lo, hi, pid, label) for lo, hi, label in found)
             else:
-                clusters = _clusters(K, todo, points, gcds, th, bits, tol, scale)
+                clusters = _clusters(K, {pid: R for pid, (_f, _e, R) in parts.items()}, points, gcds, th, bits,
+                                     tol, scale)
+        if failed is not None and failed not in square_free:
+            fid, _e, R = parts[failed]
+            if len(gcd_up_to_unit(K, R, kpoly_derivative(K, R))) <= 1:
+                square_free.add(failed)
+            elif not split:
+                return None
+            else:
+                # more precision cannot isolate a multiple root: its square-free factors, at the same precision
+                del parts[failed]
+                for s, i in kpoly_squarefree_decomposition(K, R):
+                    parts[fresh] = (fid, i, s)
+                    square_free.add(fresh)
+                    fresh += 1
+                continue
+        attempt += 1
         if clusters is None:
             continue
         out: list[KRoot] = []
         counts: dict[int, int] = {}
         norm_roots: dict[int, list[Coordinate]] = {}
-        unit = 3 << scale
         for i, c in enumerate(clusters):
             # widen a third into the gaps, so that the ends are no roots and (lo, hi] holds the root
             left = clusters[i - 1].hi if i else c.lo - (1 << scale)
             right = clusters[i + 1].lo if i + 1 < len(clusters) else c.hi + (1 << scale)
-            R = min((todo[f] for f in c.owners), key=len)
-            r = KRoot(R, Fraction(2 * c.lo + left, unit), Fraction(2 * c.hi + right, unit), c.owners[0])
+            R = min((parts[p][2] for p in c.owners), key=len)
+            r = KRoot.on_grid(R, 2 * c.lo + left, 2 * c.hi + right, c.lo, c.hi, scale, parts[c.owners[0]][0])
             r.owners = []
-            for f in c.owners:
-                counts[f] = counts.get(f, 0) + 1
-                r.owners.append((f, counts[f]))
+            for p in c.owners:
+                fid, e, _s = parts[p]
+                counts[fid] = counts.get(fid, 0) + 1
+                r.owners.append((fid, counts[fid]))
+                if e > 1:
+                    r.multiplicity[fid] = e
             r.K = K
             r.approx = c.label
-            r.inner = (Fraction(c.lo, 1 << scale), Fraction(c.hi, 1 << scale))
             r.norm_roots = norm_roots
             out.append(r)
         return out
@@ -354,23 +423,52 @@ def _real_root_intervals(R: KPoly, th: arb, bits: int, tol: float | None, scale:
     balls = [eval_fmpq_poly_arb(c, th) for c in R]
     if 0 in balls[-1]:
         return None
-    try:
-        # one precision per attempt: a multiple root makes every doubling fail
-        zs = acb_poly(balls).roots(tol=tol, maxprec=2 * (bits + 32) if tol else bits + 32)
-    except ValueError:  # a multiple root, or balls too wide
+    reals = _low_degree_real_roots(balls)
+    if reals is None and len(balls) <= 3:
         return None
-    found = []
-    for z in zs:
-        if 0 not in z.imag:
-            continue
-        mirror = z.conjugate()
-        if any(w is not z and w.overlaps(mirror) for w in zs):
+    if reals is None:
+        try:
+            # one precision per attempt: a multiple root makes every doubling fail
+            zs = acb_poly(balls).roots(tol=tol, maxprec=2 * (bits + 32) if tol else bits + 32)
+        except ValueError:  # a multiple root, or balls too wide
             return None
-        lo, hi = ball_grid(z.real, scale)
+        reals = []
+        for z in zs:
+            if 0 not in z.imag:
+                continue
+            mirror = z.conjugate()
+            if any(w is not z and w.overlaps(mirror) for w in zs):
+                return None
+            reals.append(z.real)
+    found = []
+    for x in reals:
+        lo, hi = ball_grid(x, scale)
         # a label when the ball is narrower than 2^-50 (1 + |lo|)
-        label = float(z.real.mid()) if (hi - lo) << 50 <= (1 << scale) + abs(lo) else None
+        label = float(x.mid()) if (hi - lo) << 50 <= (1 << scale) + abs(lo) else None
         found.append((lo, hi, label))
     return found
+
+
+def _low_degree_real_roots(balls: list[arb]) -> list[arb] | None:
+    """Disjoint balls of the real roots, each holding one root of every polynomial of degree 1 or 2
+    inside the coefficient balls (the leading one without 0): -a0/a1, and (-b -+ sqrt(D)) / 2a when
+    the ball of D = b^2 - 4ac is positive (none when negative); None for a higher degree or when
+    D's ball holds 0 or the two roots' balls overlap."""
+    if len(balls) == 2:
+        return [-balls[0] / balls[1]]
+    if len(balls) != 3:
+        return None
+    c, b, a = balls
+    D = b * b - 4 * a * c
+    if D < 0:
+        return []
+    if not D > 0:
+        return None
+    s = D.sqrt()
+    roots = [(-b - s) / (2 * a), (-b + s) / (2 * a)]
+    if roots[0].overlaps(roots[1]):
+        return None
+    return roots if a > 0 else roots[::-1]
 
 
 def _same_root(K: NumberField, a: KRoot, b: KRoot, common: tuple[KPoly, list[KPoly]] | None) -> bool:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any, Callable, Mapping, cast
 
-from flint import fmpq, fmpq_mpoly, fmpq_mpoly_ctx, fmpq_poly, fmpz_poly
+from flint import fmpq, fmpq_mpoly, fmpq_poly, fmpz_poly
 
 from .algebraic import (
     Coordinate,
@@ -170,39 +170,47 @@ def _rational_residue_by_coefficients(coefficients: list[fmpq_mpoly], f: fmpq_mp
     return _rational_residue(f, names, values, k)
 
 
-# measured on the classic set: composition is 2-3x faster over fields of degree 2 to 7, up to 8x slower
-# over degree 16 to 64 (hong_liska_steinberg_5_14), mixed at 8 to 12
-COMPOSED_FIELD_DEGREE = 7
-_THETA = fmpq_mpoly_ctx.get(("t",), "lex")  # Q[t]: a number field's elements before reduction mod m(t)
+# measured on the classic set: term by term is up to twice as fast as the substitution of one coordinate
+# after the other over fields of degree up to 16, a third slower from degree 22 on (hong_liska_steinberg_5_14)
+TERMS_FIELD_DEGREE = 16
+Terms = list[list[tuple[tuple[int, ...], fmpq]]]  # per coefficient c_j: (exponents of x_1..x_{k-1}, rational)
 
 
-def _field_point(reps: list[Rep], nvars: int) -> list[fmpq_mpoly]:
-    """The coordinates of a point of Q(theta) as polynomials in t (composition arguments for every
-    generator of a context with ``nvars`` generators; those past the point are zero)."""
-    out = []
-    for r in reps:
+def _coordinate_power(K: NumberField, reps: list[Rep], powers: dict[tuple[int, int], fmpq_poly], i: int,
+                      e: int) -> fmpq_poly:
+    """The i-th coordinate to the power e, reduced in K; ``powers`` caches them between the factors
+    of one stack."""
+    key = (i, e)
+    p = powers.get(key)
+    if p is None:
+        r = reps[i]
         if isinstance(r, Fraction):
-            out.append(_THETA.from_dict({(0,): to_fmpq(r)} if r else {}))
+            p = fmpq_poly([to_fmpq(r) ** e])
         else:
-            out.append(_THETA.from_dict({(j,): c for j, c in enumerate(r.coeffs()) if c}))
-    zero = _THETA.from_dict({})
-    return out + [zero] * (nvars - len(reps))
+            p = fmpq_poly([1]) if e == 0 else K.mul(_coordinate_power(K, reps, powers, i, e - 1), r)
+        powers[key] = p
+    return p
 
 
-def _field_residue_by_coefficients(coefficients: list[fmpq_mpoly], f: fmpq_mpoly, K: NumberField,
-                                   reps: list[Rep], point: list[fmpq_mpoly], k: int,
-                                   powers: dict[tuple[int, int], fmpq_poly]) -> tuple[KPoly, tuple[int, ...]]:
-    """The Lazard residue of f = sum_j c_j x_k^j at a point of Q(theta) (``point``: _field_point of its
-    coordinates) as sum_j (c_j(point) mod m) x_k^j, each coefficient composed once in C; where all of
-    them vanish (f nullified there) as _field_residue computes it. Over fields of degree above
-    COMPOSED_FIELD_DEGREE the unreduced compositions grow too large: _field_residue reduces every product."""
-    if K.degree > COMPOSED_FIELD_DEGREE:
+def _field_residue_by_terms(terms: Terms, f: fmpq_mpoly, K: NumberField, reps: list[Rep], k: int,
+                            powers: dict[tuple[int, int], fmpq_poly]) -> tuple[KPoly, tuple[int, ...]]:
+    """The Lazard residue of f = sum_j c_j x_k^j at a point of Q(theta) as sum_j c_j(point) x_k^j, each
+    term of c_j (``terms``) a rational times the coordinates' powers, products reduced in K; where all
+    of them vanish (f nullified there) as _field_residue computes it, which is faster over fields of
+    degree above TERMS_FIELD_DEGREE."""
+    if K.degree > TERMS_FIELD_DEGREE:
         return _field_residue(f, K, reps, k, powers)
     out: KPoly = []
-    for c in coefficients:
-        d = c.compose(*point, ctx=_THETA).to_dict()
-        out.append(K.reduce(fmpq_poly([d.get((e,), 0) for e in range(max(e for (e,) in d) + 1)]))
-                   if d else fmpq_poly(0))
+    for coefficient in terms:
+        acc = fmpq_poly(0)
+        for exps, c in coefficient:
+            m = None
+            for i, e in enumerate(exps):
+                if e:
+                    p = _coordinate_power(K, reps, powers, i, e)
+                    m = p if m is None else K.mul(m, p)
+            acc = acc + (m * c if m is not None else fmpq_poly([c]))
+        out.append(acc)
     kpoly_trim(out)
     if out:
         return out, (0,) * len(reps)
@@ -221,14 +229,7 @@ def _field_residue(f: fmpq_mpoly, K: NumberField, reps: list[Rep], k: int,
         powers = {}
 
     def power(i: int, e: int) -> fmpq_poly:
-        key = (i, e)
-        if key not in powers:
-            r = reps[i]
-            if isinstance(r, Fraction):
-                powers[key] = fmpq_poly([to_fmpq(r) ** e])
-            else:
-                powers[key] = fmpq_poly([1]) if e == 0 else K.mul(power(i, e - 1), r)
-        return powers[key]
+        return _coordinate_power(K, reps, powers, i, e)
 
     for i in range(len(reps)):
         order = 0
@@ -413,6 +414,7 @@ class Lifter:
         self.well_oriented = well_oriented
         self._floors: dict[tuple[int, int], int] = {}
         self._coefficient_lists: dict[tuple[int, int], list[fmpq_mpoly]] = {}  # (level, factor id) -> c_0..c_d
+        self._coefficient_terms: dict[tuple[int, int], Terms] = {}
         # outside the bounding box of the linear conjuncts every point is false, so the stacks
         # there need not be valid (see BoxPruner): the checks are skipped for samples outside it
         self.box = box
@@ -477,6 +479,15 @@ class Lifter:
             out = self._coefficient_lists[key] = [by_power.get(j, zero) for j in range(max(by_power, default=0) + 1)]
         return out
 
+    def _terms(self, k: int, fac: ProjectionFactor) -> Terms:
+        """The terms of fac's coefficients c_0..c_d in x_k (see _field_residue_by_terms)."""
+        key = (k, fac.id)
+        out = self._coefficient_terms.get(key)
+        if out is None:
+            out = self._coefficient_terms[key] = [[(e[:k - 1], c) for e, c in coefficient.to_dict().items()]
+                                                  for coefficient in self._coefficients(k, fac)]
+        return out
+
     def _floor(self, k: int, fac: ProjectionFactor) -> int:
         """The least degree of fac over a sample at which it is degree-invariant on the cell: that
         of the last coefficient the projection kept (see projection.invariance_degrees)."""
@@ -503,27 +514,11 @@ class Lifter:
         """Raise when the time budget is spent (for long steps inside one stack)."""
         self.budget.check("lifting")
 
-    def _settle(self, stack: list[Cell], cell: Cell, verdict: bool | None, signs: list[int],
-                make: Callable[[], Cell], stop_at_true: bool, stop_at_false: bool) -> str | None:
-        """Place one cell of the stack over ``cell`` by its verdict (None: no formula, keep it).
-
-        A kept cell is built by ``make``; a false one is only recorded. Returns "true" or
-        "false" when the stack can stop there (``stop_at_true`` / ``stop_at_false``).
-        """
-        if verdict is None or verdict:
-            stack.append(make())
-            return "true" if verdict and stop_at_true else None
-        if stop_at_false:
-            return "false"
-        self._note_false(cell, signs)
-        return None
-
     def _note_false(self, cell: Cell, signs: list[int]) -> None:
         """Keep the sign vector of a false leaf that is not built (for the solution formula)."""
-        if self.record_false:
-            if cell.false_leaves is None:
-                cell.false_leaves = set()
-            cell.false_leaves.add(tuple(signs))
+        if cell.false_leaves is None:
+            cell.false_leaves = set()
+        cell.false_leaves.add(tuple(signs))
 
     def _canon(self, c: Coordinate) -> Coordinate:
         if isinstance(c, Fraction):
@@ -536,14 +531,18 @@ class Lifter:
         return hit
 
     def lift(self, cell: Cell, keep: Callable[[list[int], str], bool] | None = None,
-             stop_at_true: bool = False, stop_at_false: bool = False) -> list[Cell] | None:
+             stop_at_true: bool = False, stop_at_false: bool = False, free: bool = True
+             ) -> list[Cell] | None:
         """The stack over ``cell``: sectors and sections of level cell.level + 1.
 
         With ``keep(signs, kind)`` (for leaves), only the cells it accepts are built and their
         truth is set; ``stop_at_true`` returns at the first accepted cell, ``stop_at_false``
-        returns None at the first rejected one. Over a number field the roots come from certified
-        balls where those isolate them; a section's exact coordinate is computed only if it is
-        lifted or output (Cell.coords).
+        returns None at the first rejected one. ``free``: the stack lies over a free cell, so its
+        cells are part of the answer; a quantified leaf stack's are not: the sign vectors of its
+        rejected cells are not kept (Cell.false_leaves), and its multiple roots may come from balls
+        too (see _stack_over_field). Over a number field the roots come from certified balls where
+        those isolate them; a section's exact coordinate is computed only if it is lifted or output
+        (Cell.coords).
         """
         k = cell.level + 1
         factors = self.pset.levels[k]
@@ -559,12 +558,10 @@ class Lifter:
                 # certified balls first: a section's exact coordinate (a norm and its real roots) is
                 # computed only for the sections that are lifted or output (Cell.coords); these
                 # residues serve both paths
-                at = _field_point(reps, len(self.names))
-                known = [_field_residue_by_coefficients(self._coefficients(k, fac), fac.poly, K, reps, at, k, powers)
-                         for fac in factors]
+                known = [_field_residue_by_terms(self._terms(k, fac), fac.poly, K, reps, k, powers) for fac in factors]
                 # below the top level a nullified factor may need a delineating derivative: norms then
                 if keep is not None or not (self._delineate(cell, k) and any(any(nu) for _, nu in known)):
-                    by_balls = self._stack_over_field(cell, K, known, keep, stop_at_true, stop_at_false)
+                    by_balls = self._stack_over_field(cell, K, known, keep, stop_at_true, stop_at_false, free)
                     if by_balls is not False:
                         return by_balls  # type: ignore[return-value]
         residues: list = []
@@ -714,11 +711,11 @@ class Lifter:
 
         plan = _StackPlan(infos, sample, sector_signs_at, section_signs_at, infos.__getitem__, relative,
                           eager=not rational)
-        return self._assemble(cell, k, plan, nullified, keep, stop_at_true, stop_at_false)
+        return self._assemble(cell, k, plan, nullified, keep, stop_at_true, stop_at_false, free)
 
     def _assemble(self, cell: Cell, k: int, plan: _StackPlan, nullified: dict[int, tuple[int, ...]],
-                  keep: Callable[[list[int], str], bool] | None, stop_at_true: bool, stop_at_false: bool
-                  ) -> list[Cell] | None:
+                  keep: Callable[[list[int], str], bool] | None, stop_at_true: bool, stop_at_false: bool,
+                  free: bool = True) -> list[Cell] | None:
         """The stack over ``cell`` from its plan: sectors and sections in ascending order. With
         ``keep``, cells it rejects are counted but not built, and their samples never computed
         unless the plan needs them for the signs."""
@@ -727,51 +724,54 @@ class Lifter:
         stack: list[Cell] = []
         infos = plan.infos
         position = 0
+        # a kept cell is built; a false one over a free cell is only recorded (its sign vector, for the
+        # solution formula)
+        record = free and self.record_false
         for i in range(len(infos) + 1):
             x = plan.sample(i) if keep is None or plan.eager else None
             signs = plan.sector_signs(i, x)
             self._tick(k)
             verdict = keep(signs, "sector") if keep is not None else None
-
-            def sector(i: int = i, x: Coordinate | None = x, signs: list[int] = signs, verdict: bool | None = verdict,
-                       position: int = position) -> Cell:
-                return _stack_cell(k, cell, x if x is not None else plan.sample(i), "sector", nullified, signs,
-                                   position, verdict, lower=infos[i - 1] if i else None,
-                                   upper=infos[i] if i < len(infos) else None)
-
-            outcome = self._settle(stack, cell, verdict, signs, sector, stop_at_true, stop_at_false)
-            if outcome is not None:
-                return stack if outcome == "true" else None
+            if verdict is None or verdict:
+                stack.append(_stack_cell(k, cell, x if x is not None else plan.sample(i), "sector", nullified, signs,
+                                         position, verdict, lower=infos[i - 1] if i else None,
+                                         upper=infos[i] if i < len(infos) else None))
+                if verdict and stop_at_true:
+                    return stack
+            elif stop_at_false:
+                return None
+            elif record:
+                self._note_false(cell, signs)
             position += 1
             if i < len(infos) and self.sections:
                 signs = plan.section_signs(i, signs)
                 self._tick(k)
                 verdict = keep(signs, "section") if keep is not None else None
-
-                def section(i: int = i, signs: list[int] = signs, verdict: bool | None = verdict,
-                            position: int = position) -> Cell:
+                if verdict is None or verdict:
                     root = plan.section_root(i)
                     sc = _stack_cell(k, cell, root.value, "section", nullified, signs, position, verdict, root=root)
                     sc.relative = plan.relative(i)
-                    return sc
-
-                outcome = self._settle(stack, cell, verdict, signs, section, stop_at_true, stop_at_false)
-                if outcome is not None:
-                    return stack if outcome == "true" else None
+                    stack.append(sc)
+                    if verdict and stop_at_true:
+                        return stack
+                elif stop_at_false:
+                    return None
+                elif record:
+                    self._note_false(cell, signs)
                 position += 1
         return stack
 
     def _stack_over_field(self, cell: Cell, K: NumberField, known: list[tuple[KPoly, tuple[int, ...]]],
                           keep: Callable[[list[int], str], bool] | None, stop_at_true: bool,
-                          stop_at_false: bool) -> list[Cell] | None | bool:
+                          stop_at_false: bool, free: bool = True) -> list[Cell] | None | bool:
         """A stack over a point of a number field without norms (see leaves). A section keeps its
         root as a KRoot, which becomes Q-algebraic (one norm) only when the section is lifted or
         output (Cell.coords): a quantified leaf's never does.
 
-        The roots come from certified balls when those isolate them (then every residue is
-        square-free and no two share a root, so each residue's signs follow from its leading
-        coefficient and the parity of its roots above); otherwise, for a leaf stack over a large
-        field, from Sturm sequences over K with exact signs. Otherwise False: the caller's
+        The roots come from certified balls when those isolate them (then each residue's signs
+        follow from its leading coefficient and the parity of the multiplicities of its roots
+        above); otherwise, for a leaf stack over a large field, from Sturm sequences over K with
+        exact signs. Otherwise False: the caller's
         norm-based stack is cheaper there (or, below the top level, the only one).
         """
         # looked up at each call, so that the tests can replace the validated root isolation
@@ -783,7 +783,10 @@ class Lifter:
         nullified = {fac.id: nu for fac, (_R, nu) in zip(factors, known) if any(nu)}
         self._guard(k, nullified, cell, [len(R) - 1 for R in residues])
         nf = len(factors)
-        roots = ball_roots(K, list(enumerate(residues)), self.check_deadline)
+        # a multiple root split off exactly (square-free decomposition over K): over a small field, in a
+        # stack whose cells are not output (elsewhere the norms' or Sturm's roots give its samples and labels)
+        split = not free and K.degree < LARGE_FIELD
+        roots = ball_roots(K, list(enumerate(residues)), self.check_deadline, split)
         by_balls = roots is not None
         if roots is None:
             if K.degree < LARGE_FIELD or keep is None:
@@ -795,19 +798,20 @@ class Lifter:
                           [(o[0], o[1], nullified[o[0]]) for o in r.owners if o[0] in nullified])
                  for r in roots]
         if by_balls:
-            # with validated roots, the sign far right and a flip at each (simple) root: the signs of
-            # sector i from the parity of each residue's roots above it
+            # with validated roots, the sign far right and a flip at each root of odd multiplicity: the
+            # signs of sector i from the parity of each residue's roots above it, with multiplicity
             far_right = [0 if fid in nullified else K.sign(residues[fid][-1]) if residues[fid] else 0
                          for fid in range(nf)]
             above = [0] * nf
             for r in roots:
                 for fid, _index in r.owners:
-                    above[fid] += 1
+                    above[fid] += r.multiplicity.get(fid, 1)
             by_sector: list[list[int]] = []
             for i in range(len(roots) + 1):
                 if i:
-                    for fid, _index in roots[i - 1].owners:
-                        above[fid] -= 1
+                    below = roots[i - 1]
+                    for fid, _index in below.owners:
+                        above[fid] -= below.multiplicity.get(fid, 1)
                 by_sector.append([far_right[fid] if above[fid] % 2 == 0 else -far_right[fid] for fid in range(nf)])
 
         def sample(i: int) -> Coordinate:
@@ -834,7 +838,7 @@ class Lifter:
 
         plan = _StackPlan(infos, sample, sector_signs, section_signs, section_root, lambda i: None,
                           eager=not by_balls)
-        return self._assemble(cell, k, plan, nullified, keep, stop_at_true, stop_at_false)
+        return self._assemble(cell, k, plan, nullified, keep, stop_at_true, stop_at_false, free)
 
 
 def _extreme_plan(plan: _StackPlan, sides: Mapping[int, str]) -> _StackPlan:

@@ -66,3 +66,103 @@ def test_sort_exactly_is_the_exact_order(polys, rationals):
     sort_exactly(mine)
     exact = sorted(values, key=cmp_to_key(compare))
     assert all(compare(a, b) == 0 for a, b in zip(mine, exact, strict=True))
+
+
+def _random_field(rng) -> NumberField:
+    while True:
+        d = rng.choice([2, 3, 4])
+        h = fmpz_poly([rng.randint(-6, 6) for _ in range(d)] + [1])
+        facs = h.factor()[1]
+        if len(facs) == 1 and facs[0][1] == 1 and facs[0][0].degree() == d:
+            roots = real_roots(h)
+            if roots:
+                return NumberField(rng.choice(roots))
+
+
+def _random_element(rng, K: NumberField) -> fmpq_poly:
+    return fmpq_poly([fmpq(rng.randint(-4, 4), rng.choice([1, 1, 2, 3])) for _ in range(K.degree)])
+
+
+def _kpoly_times(K: NumberField, a: list, b: list) -> list:
+    out = [fmpq_poly(0) for _ in range(len(a) + len(b) - 1)]
+    for i, x in enumerate(a):
+        for j, y in enumerate(b):
+            out[i + j] = K.reduce(out[i + j] + K.mul(x, y))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_squarefree_decomposition_two_ways(seed):
+    """Two ways: Yun's factors rebuild the polynomial (lc(a) * prod s_i^i = a), are monic, square-free
+    and pairwise coprime, and their real roots counted by Sturm's theorem are the polynomial's distinct
+    ones; on products of linear and quadratic factors over Q(theta) raised to powers 1 to 3, shared
+    factors and rational roots included."""
+    import random
+
+    from cad.algebraic import (
+        kpoly_derivative,
+        kpoly_gcd,
+        kpoly_real_root_count,
+        kpoly_squarefree_decomposition,
+        kpoly_trim,
+    )
+
+    rng = random.Random(seed)
+    K = _random_field(rng)
+    pool = []
+    for _ in range(3):
+        if rng.random() < 0.5:  # x - c, c rational in a share of the cases
+            c = fmpq_poly([fmpq(rng.randint(-3, 3))]) if rng.random() < 0.3 else _random_element(rng, K)
+            pool.append([K.reduce(-c), fmpq_poly([1])])
+        else:
+            pool.append([_random_element(rng, K), _random_element(rng, K), fmpq_poly([rng.choice([1, -2])])])
+    a = [fmpq_poly([rng.choice([1, -3, fmpq(1, 2)])])]
+    for f in pool:
+        for _ in range(rng.randint(0, 3)):
+            a = _kpoly_times(K, a, f)
+    a = kpoly_trim(a)
+    parts = kpoly_squarefree_decomposition(K, a)
+    if len(a) <= 1:
+        assert parts == []
+        return
+    rebuilt = [a[-1]]
+    for s, i in parts:
+        assert s[-1] == fmpq_poly([1]) and len(s) > 1
+        assert len(kpoly_gcd(K, s, kpoly_derivative(K, s))) == 1
+        for _ in range(i):
+            rebuilt = _kpoly_times(K, rebuilt, s)
+    assert kpoly_trim(rebuilt) == a
+    for j, (s, _) in enumerate(parts):
+        for t, _ in parts[j + 1:]:
+            assert len(kpoly_gcd(K, s, t)) == 1
+    assert sum(kpoly_real_root_count(K, s) for s, _ in parts) == kpoly_real_root_count(K, a)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_extend_field_by_a_root_of_a_linear_relative_two_ways(seed):
+    """Two ways: beta in K = Q(theta), the root of a linear relative polynomial, is expressed in K
+    itself (used) and in the primitive element field of theta and beta's own polynomial; both
+    representations lie in beta's interval, and the old coordinates keep their values."""
+    import random
+
+    from cad.algebraic import _identify_root, extend_field, kpoly_norm
+    from cad.flintbridge import working_precision
+
+    rng = random.Random(seed)
+    K = _random_field(rng)
+    r = _random_element(rng, K)
+    if r.degree() <= 0:
+        r = r + fmpq_poly([0, 1])  # irrational: a rational coordinate is a Fraction, never extended
+    relative = [K.reduce(-r), fmpq_poly([1])]
+    beta = _identify_root(kpoly_norm(K, relative), lambda: K.ball(r), K.theta)
+    reps = [fmpq_poly([0, 1])]
+    K1, reps1 = extend_field(K, reps, beta, relative)
+    K2, reps2 = extend_field(K, reps, beta, None)
+    assert K1 is K and reps1[0] == reps[0]
+    for F, rs in ((K1, reps1), (K2, reps2)):
+        with working_precision(200):
+            F.theta.refine_to(Fraction(1, 2**150))
+            beta.refine_to(Fraction(1, 2**150))
+            K.theta.refine_to(Fraction(1, 2**150))
+            assert F.ball(rs[1]).overlaps(beta.ball())
+            assert F.ball(rs[0]).overlaps(K.theta.ball())

@@ -119,8 +119,8 @@ def test_free_stacks_over_fields_keep_ball_roots_until_lifted(monkeypatch, text,
         made["exact"] += 1
         return real(K, root)
 
-    def isolated(K, residues, check=None):
-        roots = balls(K, residues, check)
+    def isolated(K, residues, check=None, split=False):
+        roots = balls(K, residues, check, split)
         made["roots"] += len(roots or [])
         return roots
 
@@ -128,7 +128,7 @@ def test_free_stacks_over_fields_keep_ball_roots_until_lifted(monkeypatch, text,
     monkeypatch.setattr(leaves, "ball_roots", isolated)
     fast = qe(text, variables=variables)
     assert 0 < made["exact"] < made["roots"]  # some sections were made exact, most never were
-    monkeypatch.setattr(leaves, "ball_roots", lambda K, residues, check=None: None)
+    monkeypatch.setattr(leaves, "ball_roots", lambda K, residues, check=None, split=False: None)
     monkeypatch.setattr(lifting, "LARGE_FIELD", 10**6)
     slow = qe(text, variables=variables)
     assert [c["conditions"] for c in fast.cells] == [c["conditions"] for c in slow.cells]
@@ -150,8 +150,8 @@ def test_leaf_stacks_from_balls_describe_the_exact_set(monkeypatch, text, variab
     seen = {"validated": 0, "shared": 0}
     real = leaves.ball_roots
 
-    def counted(K, residues, check=None):
-        roots = real(K, residues, check)
+    def counted(K, residues, check=None, split=False):
+        roots = real(K, residues, check, split)
         if roots is not None:
             seen["validated"] += 1
             seen["shared"] += any(len(r.owners) > 1 for r in roots)
@@ -160,7 +160,7 @@ def test_leaf_stacks_from_balls_describe_the_exact_set(monkeypatch, text, variab
     monkeypatch.setattr(leaves, "ball_roots", counted)
     fast = qe(text, variables=variables)
     assert seen["validated"] and seen["shared"]  # the balls decided stacks, some with shared roots
-    monkeypatch.setattr(leaves, "ball_roots", lambda K, residues, check=None: None)
+    monkeypatch.setattr(leaves, "ball_roots", lambda K, residues, check=None, split=False: None)
     monkeypatch.setattr(lifting, "LARGE_FIELD", 10**6)  # the norm-based stack everywhere
     slow = qe(text, variables=variables)
     assert [c["conditions"] for c in fast.cells] == [c["conditions"] for c in slow.cells]
@@ -181,3 +181,94 @@ def test_roots_with_a_leading_coefficient_thousands_of_bits_small():
     roots = leaves.isolate_kroots(K, R, 0)
     assert len(roots) == 1
     assert roots[0].lo < -(2**15000)  # the root is -1/(sqrt(2) - c) < -2^15000
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_split_multiple_roots_two_ways(seed):
+    """Two ways: with ``split``, residues with multiple roots get their roots from balls (the square-free
+    factors over K) against exact Sturm isolation; the signs each residue takes between its roots
+    (the sign far right, flipped at each root of odd multiplicity) against its exact signs at the
+    samples, on products of shared and repeated linear and quadratic factors."""
+    from cad.algebraic import between, kpoly_eval_rational
+
+    rng = random.Random(1000 + seed)
+    K = _field(rng)
+    pool = [_factor(rng, K) for _ in range(3)]
+    residues = []
+    for _ in range(rng.randint(1, 4)):
+        R: KPoly = [fmpq_poly([rng.choice([1, -1, 3])])]
+        for f in rng.sample(pool, rng.randint(1, 2)):
+            for _ in range(rng.choice([1, 1, 2, 3])):  # repeated factors: multiple roots
+                R = _times(K, R, f)
+        residues.append(R)
+    got = leaves.ball_roots(K, list(enumerate(residues)), split=True)
+    exact = leaves.merge_roots(K, [leaves.isolate_kroots(K, R, fid) for fid, R in enumerate(residues)])
+    if got is None:
+        return  # the precision tried did not separate the roots: the caller's exact stack then
+    assert [sorted(o for o, _ in r.owners) for r in got] == [sorted(o for o, _ in r.owners) for r in exact]
+    for a, b in zip(got, exact, strict=True):
+        assert a.lo < b.hi and b.lo <= a.hi or a.lo == a.hi == b.lo
+        assert all((fid, index) in b.owners for fid, index in a.owners)
+    for fid, R in enumerate(residues):
+        sign = K.sign(R[-1])
+        for i in range(len(got), -1, -1):
+            x = between(got[i - 1].enclosure[1] if i else None, got[i].enclosure[0] if i < len(got) else None)
+            assert K.sign(kpoly_eval_rational(K, R, x)) == sign
+            if i and any(o == fid for o, _ in got[i - 1].owners) and got[i - 1].multiplicity.get(fid, 1) % 2:
+                sign = -sign
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_low_degree_real_roots_two_ways(seed):
+    """Two ways: the real roots of a linear or quadratic residue from its closed form in balls (used)
+    against arb's root finder, each ball holding an exact root (Sturm over K), on random residues over
+    Q(theta) with rational roots, close roots, a double root and no real root among them."""
+    from flint import acb_poly
+
+    from cad.flintbridge import ball_interval, working_precision
+
+    rng = random.Random(2000 + seed)
+    K = _field(rng)
+    kind = rng.choice(["linear", "product", "product", "random", "square", "close"])
+    if kind == "linear":
+        R = _factor(rng, K) if rng.random() < 0.5 else [_element(rng, K), _element(rng, K)]
+    elif kind == "product":
+        R = _times(K, [K.reduce(-_element(rng, K, small=rng.random() < 0.5)), fmpq_poly([1])],
+                   [K.reduce(-_element(rng, K)), fmpq_poly([rng.choice([1, -3])])])
+    elif kind == "square":
+        c = [K.reduce(-_element(rng, K)), fmpq_poly([1])]
+        R = _times(K, c, c)
+    elif kind == "close":
+        c = _element(rng, K)
+        R = _times(K, [K.reduce(-c), fmpq_poly([1])], [K.reduce(-c - fmpq_poly([fmpq(1, 2**40)])), fmpq_poly([1])])
+    else:
+        R = [_element(rng, K), _element(rng, K), fmpq_poly([rng.choice([1, -2])])]
+    R = kpoly_trim(R)
+    if len(R) < 2:
+        return
+    K.theta.refine_to(Fraction(1, 2**96))
+    with working_precision(96):
+        th = K.theta.ball()
+        balls = [leaves.eval_fmpq_poly_arb(c, th) for c in R]
+        if 0 in balls[-1]:
+            return
+        mine = leaves._low_degree_real_roots(balls)
+        try:
+            theirs = [z.real for z in acb_poly(balls).roots(maxprec=96) if 0 in z.imag]
+        except ValueError:
+            theirs = None
+    exact = leaves.isolate_kroots(K, R, 0)
+    if mine is None:
+        # only a discriminant ball holding 0: a double root, or roots too close for the precision
+        assert kind in ("square", "close") or theirs is None
+        return
+    assert len(mine) == len(exact)
+    if theirs is not None:
+        assert len(theirs) == len(mine)
+        for a, b in zip(sorted(theirs, key=lambda z: z.mid()), mine, strict=True):
+            assert a.overlaps(b)
+    for ball, root in zip(mine, exact, strict=True):
+        lo, hi = ball_interval(ball)
+        # the ball lies in the exact root's isolating interval or meets it: one root of R inside
+        assert lo <= root.hi and root.lo <= hi
+        assert kpoly_sturm_count(K, R, lo - Fraction(1, 2**200), hi) == 1

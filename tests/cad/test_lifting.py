@@ -154,3 +154,41 @@ def test_open_existential_stacks_need_no_section_coordinates(monkeypatch):
     assert by_balls.cells == by_norms.cells and by_balls.formula == by_norms.formula
     pts = [{"x": Fraction(i, 16)} for i in range(-24, 25)]
     assert by_balls.contains(pts) == by_norms.contains(pts)
+
+
+def test_quantified_leaf_stacks_two_ways(monkeypatch):
+    """Two ways: quantified leaf stacks as built (multiple roots from balls, no false leaves kept,
+    leaf truths memoised by sign vector) against the same stacks treated as free ones (the norm
+    path for a multiple root, every false leaf kept) with no memo: the same cells and formula, on
+    sets whose leaf residues have double roots over number fields."""
+    from cad import evaluation, leaves
+    from cad.qe import qe
+
+    cases = [
+        ("exists z: z^2 - 2*x*z + y <= 0 and x^2 + y^2 <= 2 and z >= 0", ["x", "y"]),
+        ("exists z: 0 <= z and z <= 2 and 2*(z^2 + 1) <= y + z*x and y + z*x <= 4*(z^2 + 1)", ["x", "y"]),
+        ("forall z: z^2 + x*z + y >= 0 or 3*z^2 > x + 2", ["x", "y"]),
+    ]
+    seen = {"multiple": 0}
+    real_balls = leaves.ball_roots
+
+    def counted(K, residues, check=None, split=False):
+        roots = real_balls(K, residues, check, split)
+        seen["multiple"] += sum(1 for r in roots or [] if r.multiplicity)
+        return roots
+
+    monkeypatch.setattr(leaves, "ball_roots", counted)
+    fast = [qe(text, variables=v) for text, v in cases]
+    assert seen["multiple"] > 0  # double roots came from balls
+    monkeypatch.undo()
+    real_lift = Lifter.lift
+
+    def as_free(self, cell, keep=None, stop_at_true=False, stop_at_false=False, free=True):
+        return real_lift(self, cell, keep, stop_at_true, stop_at_false, True)
+
+    monkeypatch.setattr(Lifter, "lift", as_free)
+    monkeypatch.setattr(evaluation.Matrix, "leaf_verdicts", lambda self, below: {})
+    slow = [qe(text, variables=v) for text, v in cases]
+    for a, b in zip(fast, slow, strict=True):
+        assert a.cells == b.cells and a.formula == b.formula
+        assert a.stats["cells_built"] == b.stats["cells_built"]

@@ -131,13 +131,13 @@ def test_quadratic_isolation_two_ways(abc):
                 min_size=1, max_size=8),
        st.sampled_from(["none", "x1", "x2", "both", "lead"]))
 def test_field_residue_two_ways(i, j, raw, terms, vanish):
-    """Two ways: each coefficient in x3 composed with the point in C (used) against the term-by-term
-    substitution in Q(theta), at points of Q(theta)^2, with f multiplied by factors vanishing on the
-    point's fibre (Lazard valuations) in a share of the cases."""
+    """Two ways: each coefficient in x3 evaluated term by term at the point (used) against the
+    substitution of one coordinate after the other in Q(theta), at points of Q(theta)^2, with f
+    multiplied by factors vanishing on the point's fibre (Lazard valuations) in a share of the cases."""
     from flint import fmpq_mpoly_ctx
 
     from cad.flintbridge import coefficients_in
-    from cad.lifting import _field_point, _field_residue, _field_residue_by_coefficients
+    from cad.lifting import _field_residue, _field_residue_by_terms
 
     K = _field(i, j)
     reps: list = [K.reduce(fmpq_poly([fmpq(c) for c in r])) for r in raw]
@@ -173,7 +173,8 @@ def test_field_residue_two_ways(i, j, raw, terms, vanish):
         f = zero_at[1] * ctx.gens()[2] ** (f.degrees()[2] + 1) + f
     by_power = coefficients_in(f, 2)
     coefficients = [by_power.get(d, ctx.from_dict({})) for d in range(max(by_power) + 1)]
-    got = _field_residue_by_coefficients(coefficients, f, K, reps, _field_point(reps, 4), 3, {})
+    by_terms = [[(e[:2], c) for e, c in coefficient.to_dict().items()] for coefficient in coefficients]
+    got = _field_residue_by_terms(by_terms, f, K, reps, 3, {})
     want = _field_residue(f, K, reps, 3, {})
     assert got == want  # the same valuations and the same reduced coefficients
 
