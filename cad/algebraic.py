@@ -165,6 +165,15 @@ class RealAlgebraic:
         while self.hi - self.lo > width:
             self.refine(4)
 
+    def refine_to_bits(self, bits: int) -> None:
+        """Refine until hi - lo <= 2^-bits (1 + |lo|)."""
+        while True:
+            a, b, c, d = self.lo.numerator, self.lo.denominator, self.hi.numerator, self.hi.denominator
+            # (c/d - a/b) 2^bits <= 1 + |a|/b, on integers (b, d > 0)
+            if (c * b - a * d) << bits <= d * (b + abs(a)):
+                return
+            self.refine(4)
+
     def ball(self) -> arb:
         if self._ball is None:
             self._ball = arb_of_interval(self.lo, self.hi)
@@ -735,6 +744,9 @@ def kpoly_squarefree_decomposition(K: NumberField, a: KPoly) -> list[tuple[KPoly
     da = kpoly_derivative(K, a)
     g = kpoly_gcd(K, a, da)
     b, c = kpoly_quotient(K, a, g), kpoly_quotient(K, da, g)
+    if len(b) == 2:  # one distinct root: a = c * (x - r)^deg(a)
+        inv = K.inv(b[-1])
+        return [([K.mul(x, inv) for x in b], len(a) - 1)]
     out: list[tuple[KPoly, int]] = []
     i = 1
     while len(b) > 1:

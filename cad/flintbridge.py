@@ -220,6 +220,8 @@ def univariate_factors_with_multiplicity(p: fmpq_poly) -> tuple[int, list[tuple[
     if p.degree() < 1:
         return sgn, []
     z = primitive_integer(p)
+    if p.degree() == 1:  # irreducible
+        return sgn, [(z, 1)]
     _, facs = z.factor()
     return sgn, [((g if g.leading_coefficient() > 0 else -g), int(e)) for g, e in facs if g.degree() >= 1]
 

@@ -296,9 +296,9 @@ def ball_roots(K: NumberField, residues: list[tuple[int, KPoly]], check: Callabl
     decomposition (exact, over K), which are square-free and pairwise coprime; its roots are theirs,
     of multiplicity i (KRoot.multiplicity). A ball meeting the real line whose mirror image meets no
     other ball holds a real root (the conjugate of its root is a root in the mirror image, so it is
-    the root itself); a ball missing the real line holds none. Two polynomials whose real roots overlap get their gcd
-    over K: each real root of the gcd is matched to the one root of each polynomial whose interval
-    meets it. Every other pair of roots must fall in disjoint intervals.
+    the root itself); a ball missing the real line holds none. Two polynomials whose real roots
+    overlap get their gcd over K: each real root of the gcd is matched to the one root of each
+    polynomial whose interval meets it. Every other pair of roots must fall in disjoint intervals.
     """
     # the polynomials whose roots are isolated, by part id: (residue id, multiplicity, polynomial)
     parts: dict[int, tuple[int, int, KPoly]] = {fid: (fid, 1, R) for fid, R in residues if len(R) > 1}
@@ -312,7 +312,7 @@ def ball_roots(K: NumberField, residues: list[tuple[int, KPoly]], check: Callabl
         bits, tol = BALL_ATTEMPTS[attempt]
         if check:
             check()
-        K.theta.refine_to(Fraction(1, 2**bits) * (1 + abs(K.theta.lo)))
+        K.theta.refine_to_bits(bits)
         clusters = None
         failed: int | None = None
         # ends on the grid 2^-scale, finer than the balls of this attempt, compare as integers

@@ -166,3 +166,25 @@ def test_extend_field_by_a_root_of_a_linear_relative_two_ways(seed):
             K.theta.refine_to(Fraction(1, 2**150))
             assert F.ball(rs[1]).overlaps(beta.ball())
             assert F.ball(rs[0]).overlaps(K.theta.ball())
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.integers(-6, 6), min_size=3, max_size=5), st.integers(0, 200))
+def test_refine_to_bits_two_ways(coeffs, bits):
+    """Two ways: refining a real root's interval below 2^-bits (1 + |lo|) on integers (used) against
+    the same width as a Fraction; each stops at the first interval that is narrow enough."""
+    from cad.algebraic import RealAlgebraic
+
+    h = fmpz_poly(coeffs)
+    if h.degree() < 2:
+        return
+    for g, _ in h.factor()[1]:
+        for r in real_roots(g):
+            if not isinstance(r, RealAlgebraic):
+                continue
+            a = RealAlgebraic(r.coeffs, r.index, r.lo, r.hi)
+            a.refine_to_bits(bits)
+            b = RealAlgebraic(r.coeffs, r.index, r.lo, r.hi)
+            while b.hi - b.lo > Fraction(1, 2**bits) * (1 + abs(b.lo)):
+                b.refine(4)
+            assert (a.lo, a.hi) == (b.lo, b.hi)

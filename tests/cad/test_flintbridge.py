@@ -39,3 +39,20 @@ def test_ball_grid_contains_the_ball_within_one_step(mid: Fraction, rad: Fractio
     step = Fraction(1, 2**scale)
     assert glo * step <= lo and hi <= ghi * step
     assert lo - glo * step < step and ghi * step - hi < step
+
+
+@given(st.lists(st.fractions(max_denominator=50), min_size=1, max_size=4),
+       st.fractions(min_value=-20, max_value=20, max_denominator=50).filter(lambda a: a != 0))
+def test_factors_with_multiplicity_two_ways(coeffs: list[Fraction], lead: Fraction) -> None:
+    """Two ways: a polynomial of degree 1 is its own irreducible factor (used) against flint's
+    factorisation of the primitive integer polynomial; higher degrees as flint factors them."""
+    from flint import fmpq_poly
+
+    from cad.flintbridge import primitive_integer, univariate_factors_with_multiplicity
+
+    p = fmpq_poly([to_fmpq(c) for c in coeffs] + [to_fmpq(lead)])
+    sign, facs = univariate_factors_with_multiplicity(p)
+    assert sign == (1 if lead > 0 else -1)
+    _, theirs = primitive_integer(p).factor()
+    assert sorted((str(g if g.leading_coefficient() > 0 else -g), int(e)) for g, e in theirs if g.degree() >= 1) \
+        == sorted((str(g), e) for g, e in facs)
