@@ -403,6 +403,9 @@ class _StackPlan:
     eager: bool
 
 
+Roots = list[tuple[tuple, Coordinate, int]]  # (key, real root, multiplicity)
+
+
 class Lifter:
     """Builds stacks over cells for the projection set ``pset``."""
 
@@ -427,6 +430,7 @@ class Lifter:
         self.progress = progress
         self._last_progress = time.monotonic()
         self._root_cache: dict[tuple, Coordinate] = {}
+        self._fixed: dict[tuple[int, int], tuple[fmpq_poly, tuple[int, Roots]] | None] = {}  # see _fixed_roots
         # (level, factor ids) of an equational constraint whose reduced projection was used
         self.constraint: tuple[int, frozenset[int]] | None = None
         # the sides ("L", "R") of the top level's one-sided bounds of a free last variable whose
@@ -520,6 +524,29 @@ class Lifter:
             cell.false_leaves = set()
         cell.false_leaves.add(tuple(signs))
 
+    def _rational_roots(self, R: fmpq_poly) -> tuple[int, Roots]:
+        """(sign of the leading coefficient, [(key, root, multiplicity)] of the distinct real roots,
+        by irreducible factor) of a rational residue."""
+        lc_sign, facs = univariate_factors_with_multiplicity(R)
+        found: Roots = []
+        for h, e in facs:
+            for r in real_roots(h):
+                r = self._canon(r)
+                found.append((_key(r), r, e))
+        return lc_sign, found
+
+    def _fixed_roots(self, k: int, fac: ProjectionFactor) -> tuple[fmpq_poly, tuple[int, Roots]] | None:
+        """For a factor of x_k alone (rational coefficients in x_k): its residue at every point and
+        _rational_roots of it, computed once; None for a factor of the coordinates below too."""
+        key = (k, fac.id)
+        if key not in self._fixed:
+            coefficients = self._coefficients(k, fac)
+            self._fixed[key] = None
+            if all(c.is_constant() for c in coefficients):
+                R = fmpq_poly([c.leading_coefficient() if not c.is_zero() else fmpq(0) for c in coefficients])
+                self._fixed[key] = (R, self._rational_roots(R))
+        return self._fixed[key]
+
     def _canon(self, c: Coordinate) -> Coordinate:
         if isinstance(c, Fraction):
             return c
@@ -575,23 +602,24 @@ class Lifter:
             point = [to_fmpq(cast(Fraction, v)) for v in coords] + [fmpq(0)] * (len(self.names) - len(coords))
         for fac in factors:
             if rational:
-                R, nu = _rational_residue_by_coefficients(self._coefficients(k, fac), fac.poly, self.names,
-                                                          coords, point, k)  # type: ignore[arg-type]
-                if any(nu) and self._delineate(cell, k):
-                    R, nu = _delineating_residue(
-                        fac.poly, k, lambda d: _rational_residue(d, self.names, coords, k))  # type: ignore[arg-type]
+                fixed = self._fixed_roots(k, fac)
+                if fixed is not None:
+                    (R, (lc_sign, found)), nu = fixed, (0,) * len(coords)
+                else:
+                    R, nu = _rational_residue_by_coefficients(self._coefficients(k, fac), fac.poly, self.names,
+                                                              coords, point, k)  # type: ignore[arg-type]
+                    if any(nu) and self._delineate(cell, k):
+                        R, nu = _delineating_residue(
+                            fac.poly, k, lambda d: _rational_residue(d, self.names, coords, k))  # type: ignore[arg-type]
+                    lc_sign, found = self._rational_roots(R)
                 degrees.append(R.degree())
-                lc_sign, facs = univariate_factors_with_multiplicity(R)
                 residues.append(lc_sign)
                 mine = []
                 mult: dict[tuple, int] = {}
-                for h, e in facs:
-                    for r in real_roots(h):
-                        r = self._canon(r)
-                        key = _key(r)
-                        values[key] = r
-                        mine.append(key)
-                        mult[key] = e
+                for key, r, e in found:
+                    values[key] = r
+                    mine.append(key)
+                    mult[key] = e
                 multiplicities.append(mult)
             else:
                 assert K is not None

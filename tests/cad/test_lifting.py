@@ -192,3 +192,31 @@ def test_quantified_leaf_stacks_two_ways(monkeypatch):
     for a, b in zip(fast, slow, strict=True):
         assert a.cells == b.cells and a.formula == b.formula
         assert a.stats["cells_built"] == b.stats["cells_built"]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.integers(-4, 4), min_size=2, max_size=4), st.lists(st.fractions(max_denominator=6), min_size=1,
+                                                                     max_size=4))
+def test_fixed_roots_two_ways(ys, xs):
+    """Two ways: the residue and real roots of a factor of y alone, computed once (used), against its
+    residue and roots at each rational x; on products of y - a (repeated and rational roots) with
+    irreducible quadratics, and beside a factor of x and y (which has none)."""
+    from cad.lifting import _rational_residue_by_coefficients
+
+    text = "*".join(f"(y - ({a}))" for a in ys[:-1]) + f"*(y^2 - ({ys[-1]}))"
+    pset = _pset([text, "x*y - 1"])
+    assert pset is not None
+    lifter = Lifter(pset)
+    point_names = lifter.names
+    for fac in pset.levels[2]:
+        fixed = lifter._fixed_roots(2, fac)
+        if fac.poly.degrees()[0] > 0:
+            assert fixed is None
+            continue
+        assert fixed is not None
+        R, (sign, found) = fixed
+        for x in xs:
+            R2, nu = _rational_residue_by_coefficients(lifter._coefficients(2, fac), fac.poly, point_names, [x],
+                                                       [to_fmpq(x), fmpq(0)], 2)
+            assert R2 == R and nu == (0,)
+            assert lifter._rational_roots(R2) == (sign, found)
