@@ -11,16 +11,20 @@ Counting those meetings: where several branches meet in one point they swap as a
 reverse, by their slopes), and a block reversal removes at most two *breakpoints* of the
 permutation between the two orders (Kececioglu and Sankoff 1995, the lower bound of sorting by
 reversals), so half the breakpoints bound the meetings below, pencils of curves through one point
-included (the number of inverted pairs would count a pencil of k curves k(k-1)/2 times). In
-general position each meeting has its own abscissa, a section column of the plane and a sector
-column beside it: a column with r roots holds 2r + 1 cells, one where two of them meet 2r - 1, so
-each meeting adds 4r cells.
+included (the number of inverted pairs would count a pencil of k curves k(k-1)/2 times). The cells
+depend on the meetings' abscissae, though: a column where two branches meet holds 2r - 1 cells (r
+roots beside it) and the sector column next to it 2r + 1, so each abscissa adds 4r cells. In
+general position each meeting has its own. Symmetric problems make many meet over one abscissa
+(k pairs of curves mirrored about x = c), so every gap whose order changes is halved REFINE_DEPTH
+times: meetings that all fall into one half, down to the last halving, count as one abscissa.
 
 That makes a *lower estimate*, not a bound: branches are matched by their index (a factor whose
-number of real roots differs between the two abscissae is left out), a root may pass through
-infinity where a leading coefficient vanishes, and the roots between two abscissae are taken as the
-smaller of their two counts. It decides nothing about the answer; it only lets a decomposition that
-would run far past its cell budget stop before the work.
+number of real roots differs between two abscissae is left out), a root may pass through infinity
+where a leading coefficient vanishes, the roots between two abscissae are taken as the smaller of
+their two counts, and the estimate is high where meetings share abscissae that the halving does not
+separate, or where atoms of level 1 decide a strip between two lifted sample abscissae (its columns
+are not lifted). It decides nothing about the answer; it only lets a decomposition that would run far
+past its cell budget stop before the work, with CELLS_MARGIN for those errors.
 """
 
 from __future__ import annotations
@@ -38,12 +42,16 @@ from .evaluation import Matrix
 from .flintbridge import substitute_rationals, to_fmpq, to_univariate, univariate_factors
 from .projection import BoxPruner, ProjectionSet
 
-__all__ = ["CELLS_MARGIN", "PlaneEstimate", "breakpoints", "plane_estimate", "plane_guard", "sample_abscissae"]
+__all__ = ["CELLS_MARGIN", "REFINE_DEPTH", "PlaneEstimate", "breakpoints", "plane_estimate", "plane_guard",
+           "sample_abscissae"]
 
 # The decomposition stops when the estimate exceeds this many times the cell budget: the estimate is
 # low in general position, but the partial lifting builds fewer cells than the whole plane holds
 # where the formula is decided early.
 CELLS_MARGIN = 4
+# Each gap between sample abscissae whose order changes is halved this many times (2^depth - 1 more
+# columns where the meetings spread, one a halving where they concentrate).
+REFINE_DEPTH = 2
 
 
 @dataclass(frozen=True)
@@ -99,52 +107,70 @@ def _by_root(x: tuple[Coordinate, tuple[int, int, int]], y: tuple[Coordinate, tu
     return compare(x[0], y[0])
 
 
-def plane_estimate(polys: Sequence[fmpq_mpoly], lo: Fraction, hi: Fraction, abscissae: int = 9,
+def _meetings(low: list[tuple[int, int, int]], high: list[tuple[int, int, int]]) -> int:
+    """Half the breakpoints of the permutation between two orders of the branches both have."""
+    where = {label: i for i, label in enumerate(high)}
+    return (breakpoints([where[label] for label in low if label in where]) + 1) // 2
+
+
+def plane_estimate(polys: Sequence[fmpq_mpoly], lo: Fraction, hi: Fraction, abscissae: int = 5,
                    lifted: Callable[[Fraction], bool] | None = None,
-                   check: Callable[[], None] | None = None) -> PlaneEstimate:
+                   check: Callable[[], None] | None = None, depth: int = REFINE_DEPTH) -> PlaneEstimate:
     """The lower estimate of the cells over x_1 in (lo, hi) of the decomposition of the curves
-    ``polys`` (of level 2), from their branches over ``abscissae`` sample abscissae; a gap between
-    two abscissae counts only if ``lifted`` says the columns over both are lifted."""
-    columns = []
-    for a in sample_abscissae(lo, hi, abscissae):
-        columns.append((a, _branches(polys, a, check)))
+    ``polys`` (of level 2), from their branches over ``abscissae`` sample abscissae and the midpoints
+    of gaps halved ``depth`` times; a gap counts only if ``lifted`` says the columns over both its
+    ends are lifted."""
+    seen: dict[Fraction, list[tuple[int, int, int]]] = {}
+    least: list[int] = []
+
+    def column(a: Fraction) -> list[tuple[int, int, int]]:
+        if a not in seen:
+            seen[a] = _branches(polys, a, check)
+        return seen[a]
+
+    def counted(a: Fraction) -> bool:
+        return lifted is None or lifted(a)
+
+    def abscissae_in(a: Fraction, b: Fraction, t: int, level: int, concentrated: bool) -> tuple[int, int]:
+        # (meetings in (a, b), fewest roots of a column there): meetings that all fall into one half
+        # of a gap are taken to share an abscissa (one column), as symmetric problems' do
+        if t == 0:
+            return 0, len(column(a))
+        if level == 0:
+            return (1 if concentrated else t), min(len(column(a)), len(column(b)))
+        m = (a + b) / 2
+        parts = [(a, m), (m, b)] if counted(m) else []
+        found = [(x, y, _meetings(column(x), column(y))) for x, y in parts]
+        busy = [(x, y, u) for x, y, u in found if u]
+        if len(busy) == 1:
+            x, y, u = busy[0]
+            return abscissae_in(x, y, u, level - 1, True)
+        if not busy:  # the midpoint is not lifted, or its branches are not matched: one column at least
+            return 1, min(len(column(a)), len(column(b)))
+        out = [abscissae_in(x, y, u, level - 1, False) for x, y, u in busy]
+        return sum(u for u, _ in out), min(r for _, r in out)
+
     meetings = cells = 0
-    least: int | None = None
-    for (a0, low), (a1, high) in zip(columns, columns[1:]):
-        if lifted is not None and not (lifted(a0) and lifted(a1)):
+    points = sample_abscissae(lo, hi, abscissae)
+    for a, b in zip(points, points[1:]):
+        if not (counted(a) and counted(b)):
             continue
-        where = {label: i for i, label in enumerate(high)}
-        here = (breakpoints([where[label] for label in low if label in where]) + 1) // 2
-        r = min(len(low), len(high))
-        least = r if least is None else min(least, r)
+        here, r = abscissae_in(a, b, _meetings(column(a), column(b)), depth, False)
+        least.append(r)
         meetings += here
         cells += 4 * here * r
-    return PlaneEstimate(len(polys), abscissae, meetings, least or 0, cells)
+    return PlaneEstimate(len(polys), len(seen), meetings, min(least, default=0), cells)
 
 
 def _lifted(matrix: Matrix, pset: ProjectionSet) -> Callable[[Fraction], bool]:
-    """Whether the columns over x_1 = a are lifted: the atoms of level 1 (their factors' signs at a)
-    leave the matrix undecided."""
+    """Whether the columns over x_1 = a are lifted: the signs of the factors of level 1 at a (the
+    atoms' among them) leave the matrix undecided."""
     n = len(pset.ctx.names())
 
     def lifted(a: Fraction) -> bool:
         point = [to_fmpq(a)] + [to_fmpq(0)] * (n - 1)
         signs = [int((v > 0) - (v < 0)) for v in (f.poly(*point) for f in pset.levels[1])]
-
-        def sign_of(aid: int) -> int | None:
-            s, items = matrix.atoms[aid]
-            unknown = False
-            for lvl, fid, e in items:
-                if lvl > 1:
-                    unknown = True
-                    continue
-                if signs[fid] == 0:
-                    return 0
-                if signs[fid] < 0 and e % 2:
-                    s = -s
-            return None if unknown else s
-
-        return matrix.truth(sign_of) is None
+        return matrix.truth_below(1, lambda _level, fid: signs[fid]) is None
 
     return lifted
 

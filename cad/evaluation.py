@@ -76,6 +76,29 @@ class Matrix:
         """Three-valued truth from the atoms' signs (``sign_of(i)`` is None while unknown)."""
         return _truth(self.root, sign_of)
 
+    def truth_below(self, level: int, factor_sign: Callable[[int, int], int]) -> bool | None:
+        """Three-valued truth from the signs ``factor_sign(level, id)`` of the factors of the levels up
+        to ``level``: an atom is its constant sign times its odd-exponent factors' signs, 0 when one of
+        them is 0 (whatever the levels above say), unknown when a factor above is not."""
+        atoms = self.atoms
+
+        def sign_of(aid: int) -> int | None:
+            sgn, items = atoms[aid]
+            s = sgn
+            unknown = False
+            for lvl, fid, e in items:
+                if lvl > level:
+                    unknown = True
+                    continue
+                v = factor_sign(lvl, fid)
+                if v == 0:
+                    return 0
+                if v < 0 and e % 2:
+                    s = -s
+            return None if unknown else s
+
+        return _truth(self.root, sign_of)
+
 
 def _truth(node: tuple, sign_of: Callable[[int], int | None]) -> bool | None:
     tag = node[0]
@@ -191,23 +214,7 @@ def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, 
     path = cell.path()
     j = cell.level
     atoms = matrix.atoms
-
-    def sign_of(aid: int) -> int | None:
-        sgn, items = atoms[aid]
-        s = sgn
-        unknown = False
-        for lvl, fid, e in items:
-            if lvl > j:
-                unknown = True
-                continue
-            v = path[lvl - 1].signs[fid]
-            if v == 0:
-                return 0
-            if v < 0 and e % 2:
-                s = -s
-        return None if unknown else s
-
-    t = matrix.truth(sign_of)
+    t = matrix.truth_below(j, lambda lvl, fid: path[lvl - 1].signs[fid])
     if t is not None:
         cell.truth = t
         return t

@@ -129,6 +129,7 @@ def smallest_projection(matrix: Formula, orders: Sequence[Sequence[str]], labels
     text = to_text(matrix) if memo is not None else ""
     best: tuple[int, int] | None = None  # (sotd, index)
     best_seconds = 0.0
+    crowded_seconds: float | None = None  # the first order over the cell budget took this long to say so
     tried: dict[str, Any] = {}
     for i, (order, label) in enumerate(zip(orders, labels, strict=True)):
         seen = memo.get(text, order, innermost) if memo is not None else None
@@ -136,7 +137,10 @@ def smallest_projection(matrix: Formula, orders: Sequence[Sequence[str]], labels
             seen = None  # a reference without a sum (cut elsewhere) is projected within this choice's budget
         if seen is None:
             start = time.monotonic()
-            cap = None if best is None else start + max(MIN_CANDIDATE_SECONDS, SLACK * best_seconds)
+            # after orders over the cell budget only, the next gets a share of the time they needed: one
+            # whose projection takes far longer would not leave the decomposition its time either
+            scale = best_seconds if best is not None else crowded_seconds
+            cap = None if scale is None else start + max(MIN_CANDIDATE_SECONDS, SLACK * scale)
             if deadline is not None:
                 cap = deadline if cap is None else min(cap, deadline)
             outcome: int | str
@@ -147,7 +151,8 @@ def smallest_projection(matrix: Formula, orders: Sequence[Sequence[str]], labels
                 predicted = "predicted " if e.forecast else ""
                 if e.limit == "cell_budget":
                     outcome = OVER_CELLS  # another order's plane may be less crowded
-                elif best is None:  # the budget ran out on the reference order: keep it, the CAD reports the budget
+                elif best is None and crowded_seconds is None:
+                    # the budget ran out on the reference order: keep it, the CAD reports the budget
                     return None, {**tried, label: f"{predicted}over the time budget"}
                 else:
                     outcome = f"{predicted}over its time share"
@@ -158,6 +163,8 @@ def smallest_projection(matrix: Formula, orders: Sequence[Sequence[str]], labels
                 memo.put(text, order, innermost, seen)
         outcome, seconds = seen
         tried[label] = outcome
+        if outcome == OVER_CELLS and crowded_seconds is None:
+            crowded_seconds = seconds
         if isinstance(outcome, int) and (best is None or outcome < best[0]):
             best, best_seconds = (outcome, i), seconds
     return (None if best is None else best[1]), tried
@@ -201,11 +208,11 @@ def block_sotd_orders(matrix: Formula, free_order: Sequence[str], blocks: Sequen
                                          [",".join(c) for c in candidates], deadline, innermost, memo,
                                          cells, len(free_order))
         tried.update(here)
-        if best is None:  # out of time: the remaining blocks keep Brown's order too
+        if best is None:  # out of time, or every order over the cell budget: the remaining blocks keep Brown's order
             break
         out[b] = (kind, candidates[best])
     return out, tried
 
 
-__all__ = ["block_orders", "block_sotd_orders", "brown_order", "projection_sotd", "smallest_projection", "sotd_order",
-           "ProjectionMemo", "MAX_PERMUTED"]
+__all__ = ["OVER_CELLS", "block_orders", "block_sotd_orders", "brown_order", "projection_sotd", "smallest_projection",
+           "sotd_order", "ProjectionMemo", "MAX_PERMUTED"]

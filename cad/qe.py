@@ -293,15 +293,29 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     ctx = make_context(order)
     t_proj = time.monotonic()
     needless = BoxPruner.of(matrix, stats) if opts.simplify else None
-    operators = ["mccallum", "lazard"] if opts.projection == "auto" else [opts.projection]
+    tried_operators = ["mccallum", "lazard"] if opts.projection == "auto" else [opts.projection]
+    operators: list[str] = []
     projections: list[tuple[ProjectionSet, dict, Any, OneSidedBounds | None]] = []
     pruned_in_box = []
-    for op in operators:
+    crowded: BudgetExceededError | None = None
+    for op in tried_operators:
         if needless is not None:
             needless.dropped = 0
-        projections.append(_projected(matrix, order, nfree, quant_kinds, ctx, extra, op, opts, stats, budget,
-                                      progress, needless))
+        try:
+            projections.append(_projected(matrix, order, nfree, quant_kinds, ctx, extra, op, opts, stats, budget,
+                                          progress, needless))
+        except BudgetExceededError as e:
+            # Lazard's plane has McCallum's curves and the trailing coefficients' too: over the cell
+            # budget it leaves McCallum's, which may fit; McCallum's over it leaves nothing smaller
+            if e.limit != "cell_budget" or e.phase != "projection" or op != "lazard":
+                raise
+            crowded = e
+            continue
+        operators.append(op)
         pruned_in_box.append(needless.dropped if needless is not None else 0)
+    if not projections:
+        assert crowded is not None
+        raise crowded
     chosen = 0
     if len(projections) > 1:
         # the smaller projection (sum of total degrees) builds fewer cells; McCallum's on a tie

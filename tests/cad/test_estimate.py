@@ -135,11 +135,11 @@ def test_a_crowded_plane_stops_the_decomposition_before_its_resultants(monkeypat
         return real(polys, k, *args, **kwargs)
 
     monkeypatch.setattr(projection, "lazard_projection", spy)
-    budget = 1
+    budget = 1000  # the estimate (6,716 cells) is above 4 times this, the decomposition builds 57,907
     with pytest.raises(BudgetExceededError) as err:
         qe_module.qe(CROWDED, variables=["x", "y"], options={"cell_budget": budget})
     assert 2 not in levels and 3 in levels
-    assert str(err.value).startswith(f"cell_budget of {budget} cells would be exceeded: the ")
+    assert str(err.value).startswith(f"cell_budget of {budget} cells would be exceeded: the 23 curves of the plane")
     assert err.value.limit == "cell_budget" and err.value.forecast and built > budget * CELLS_MARGIN
     # a budget the estimate fits lets it run
     assert qe_module.qe(CROWDED, variables=["x", "y"], options={"cell_budget": built}).stats["cells_built"] == built
@@ -158,3 +158,69 @@ def test_the_estimate_checks_the_budget_before_each_curve():
     with pytest.raises(BudgetExceededError):
         plane_estimate(lines, Fraction(0), Fraction(1), check=check)
     assert len(calls) == 7  # the second abscissa's second curve: not after a whole abscissa
+
+
+def test_a_gap_with_one_end_over_an_undecided_column_is_not_counted():
+    # 9x^2 < 1 decides the columns right of 1/3; the crossing at x = 2/5 lies between the lifted sample
+    # abscissa near 3/10 and the decided one near 1/2
+    text = "exists z: 0 < x and x < 1 and 9*x^2 < 1 and y - x > 0 and y + x - 4/5 > 0 and z^2 < 1"
+    matrix = parse_formula(text).body
+    pset, atom_data = ProjectionSet.of_atoms(matrix, make_context(["x", "y", "z"]), 3)
+    guard = plane_guard(1, 2, 3, Matrix(matrix, atom_data), BoxPruner.of(matrix, {}))
+    assert guard is not None
+    guard(pset)
+    assert plane_estimate([f.poly for f in pset.levels[2]], Fraction(0), Fraction(1)).meetings == 1
+
+
+def _mirrored_pairs(k: int) -> str:
+    pairs = " and ".join(f"(y - {i} - x + 1/2)*(y - {i} + x - 1/2) > 0" for i in range(k))
+    return f"exists z: 0 < x and x < 1 and z^2 < 1 + x and {pairs}"
+
+
+def test_meetings_that_share_an_abscissa_count_once():
+    # regression (review): k pairs of lines mirrored about x = 1/2 meet over that one abscissa; counted
+    # one by one they made 1,760 cells of a plane of 399, and a budget the decomposition fits stopped it
+    ctx = make_context(["x", "y"])
+    lines = [canonical(to_flint(parse_polynomial(f"y - {i} {sign} x {'+' if sign == '-' else '-'} 1/2"), ctx))
+             for i in range(20) for sign in "-+"]
+    est = plane_estimate(lines, Fraction(0), Fraction(1))
+    assert est.meetings == 1 and est.cells == 4 * 40
+    built = qe_module.qe(_mirrored_pairs(20), variables=["x", "y"]).stats["cells_built"]
+    assert qe_module.qe(_mirrored_pairs(20), variables=["x", "y"],
+                        options={"cell_budget": built}).stats["cells_built"] == built
+
+
+def test_lazards_crowded_plane_leaves_mccallums_that_fits():
+    # regression (review): Lazard's projection, computed beside McCallum's under projection "auto", has
+    # the trailing coefficients' curves too; over the budget it stopped a decomposition McCallum's fits
+    text = ("exists z: 0 < x and x < 1 and z^3 + z + (y - x)*(y + 2*x - 1)*(y - 3*x + 1)*(y + x - 1/2) > 0 "
+            "and z^2 < 1")
+    free = qe_module.qe(text, variables=["x", "y"])
+    assert free.stats["projection"] == "mccallum"
+    built = free.stats["cells_built"]
+    res = qe_module.qe(text, variables=["x", "y"], options={"cell_budget": built})
+    assert res.stats["cells_built"] == built and res.stats["projection"] == "mccallum"
+
+
+
+def test_only_lazards_projection_over_the_cell_budget_is_passed_over(monkeypatch):
+    real = qe_module._projected
+    crowded = {"lazard"}
+
+    def projected(matrix, order, nfree, quant_kinds, ctx, extra, operator, *args):
+        if operator in crowded:
+            raise BudgetExceededError("cell_budget", 5, "cell_budget of 5 cells would be exceeded: ...", "projection",
+                                      "...")
+        return real(matrix, order, nfree, quant_kinds, ctx, extra, operator, *args)
+
+    monkeypatch.setattr(qe_module, "_projected", projected)
+    text = "exists z: x^2 + y^2 + z^2 < 1 and z > x*y"
+    res = qe_module.qe(text, variables=["x", "y"])
+    assert res.stats["projection"] == "mccallum" and "lazard" not in res.stats.get("projection_sotd", {})
+    crowded.add("mccallum")  # McCallum's over the budget leaves nothing smaller: Lazard's is not tried
+    with pytest.raises(BudgetExceededError) as err:
+        qe_module.qe(text, variables=["x", "y"])
+    assert str(err.value).startswith("cell_budget of 5 cells would be exceeded")
+    crowded.discard("mccallum")
+    with pytest.raises(BudgetExceededError):  # Lazard's alone, asked for
+        qe_module.qe(text, variables=["x", "y"], options={"projection": "lazard"})

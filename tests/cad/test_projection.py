@@ -453,3 +453,29 @@ def test_an_order_whose_plane_is_too_crowded_gives_way_to_the_next(monkeypatch):
     monkeypatch.setattr(ordering, "projection_sotd", lambda *a, **k: pytest.fail("projected again"))
     assert ordering.smallest_projection(matrix, [["x", "y"]], ["x,y"], None, memo=memo, cells=10) == (
         None, {"x,y": ordering.OVER_CELLS})
+
+
+
+def test_after_an_order_over_the_cell_budget_the_next_gets_a_share_of_its_time(monkeypatch):
+    import cad.ordering as ordering
+    from cad.errors import BudgetExceededError
+
+    caps: list[float | None] = []
+
+    def crowded_then_slow(matrix, order, deadline, *args, **kwargs):
+        caps.append(deadline)
+        if order[0] == "x":
+            raise BudgetExceededError("cell_budget", 10, phase="projection", forecast="the 9 curves ...")
+        raise BudgetExceededError("time_budget", 0.0, "order candidate over its share of the time")
+
+    matrix = parse_formula("x^2 + y^2 < 1")
+    monkeypatch.setattr(ordering, "projection_sotd", crowded_then_slow)
+    far = 10**9 + 0.0
+    out = ordering.smallest_projection(matrix, [["x", "y"], ["y", "x"]], ["x,y", "y,x"], far, cells=10)
+    assert out == (None, {"x,y": ordering.OVER_CELLS, "y,x": "over its time share"})
+    assert caps[0] == far and caps[1] is not None and caps[1] < far  # a share, not the whole deadline
+    # a block whose every order is over the cell budget keeps Brown's order, and so do the blocks outside it
+    monkeypatch.setattr(ordering, "projection_sotd", lambda *a, **k: crowded_then_slow(matrix, ["x"], None))
+    blocks = [("exists", ["a", "b"]), ("exists", ["c", "d"])]
+    got, tried = ordering.block_sotd_orders(parse_formula("a*b*c*d*x > 0"), ["x"], blocks, None, cells=10)
+    assert got == blocks and set(tried.values()) == {ordering.OVER_CELLS}
