@@ -29,7 +29,9 @@ from typing import Mapping, Sequence, Union
 
 import sympy
 import z3
+from flint import fmpz_poly
 
+from cad.algebraic import NumberField, real_roots
 from cad.formula import (
     And,
     Const,
@@ -385,3 +387,15 @@ def breakpoints(cells: Sequence[Mapping], names: Sequence[str]) -> list[float]:
 
 __all__ = ["Algebraic", "bound_value", "breakpoints", "decide", "formula_to_z3", "parse_value", "poly_to_z3",
            "random_points", "real_roots_exact", "sample_of"]
+
+
+def random_number_field(rng: random.Random) -> NumberField:
+    """Q(theta) for a real root theta of a random irreducible monic integer polynomial of degree 2 to 4."""
+    while True:
+        d = rng.choice([2, 3, 4])
+        h = fmpz_poly([rng.randint(-6, 6) for _ in range(d)] + [1])
+        facs = h.factor()[1]
+        if len(facs) == 1 and facs[0][1] == 1 and facs[0][0].degree() == d:
+            roots = real_roots(h)
+            if roots:
+                return NumberField(rng.choice(roots))

@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cad.algebraic import NumberField, real_roots
+from tests.cad.oracle import random_number_field
 
 
 def _theta_above(r: Fraction) -> bool:
@@ -68,17 +69,6 @@ def test_sort_exactly_is_the_exact_order(polys, rationals):
     assert all(compare(a, b) == 0 for a, b in zip(mine, exact, strict=True))
 
 
-def _random_field(rng) -> NumberField:
-    while True:
-        d = rng.choice([2, 3, 4])
-        h = fmpz_poly([rng.randint(-6, 6) for _ in range(d)] + [1])
-        facs = h.factor()[1]
-        if len(facs) == 1 and facs[0][1] == 1 and facs[0][0].degree() == d:
-            roots = real_roots(h)
-            if roots:
-                return NumberField(rng.choice(roots))
-
-
 def _random_element(rng, K: NumberField) -> fmpq_poly:
     return fmpq_poly([fmpq(rng.randint(-4, 4), rng.choice([1, 1, 2, 3])) for _ in range(K.degree)])
 
@@ -108,7 +98,7 @@ def test_squarefree_decomposition_two_ways(seed):
     )
 
     rng = random.Random(seed)
-    K = _random_field(rng)
+    K = random_number_field(rng)
     pool = []
     for _ in range(3):
         if rng.random() < 0.5:  # x - c, c rational in a share of the cases
@@ -149,7 +139,7 @@ def test_extend_field_by_a_root_of_a_linear_relative_two_ways(seed):
     from cad.flintbridge import working_precision
 
     rng = random.Random(seed)
-    K = _random_field(rng)
+    K = random_number_field(rng)
     r = _random_element(rng, K)
     if r.degree() <= 0:
         r = r + fmpq_poly([0, 1])  # irrational: a rational coordinate is a Fraction, never extended

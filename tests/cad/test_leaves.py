@@ -14,20 +14,10 @@ from cad import leaves, lifting
 from cad.algebraic import KPoly, NumberField, kpoly_sturm_count, kpoly_trim, real_roots
 from cad.formula import evaluate_at, parse_formula
 from cad.qe import qe
+from tests.cad.oracle import random_number_field
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from oracle import random_points  # noqa: E402
-
-
-def _field(rng: random.Random) -> NumberField:
-    while True:
-        d = rng.choice([2, 3, 4])
-        h = fmpz_poly([rng.randint(-6, 6) for _ in range(d)] + [1])
-        facs = h.factor()[1]
-        if len(facs) == 1 and facs[0][1] == 1 and facs[0][0].degree() == d:
-            roots = real_roots(h)
-            if roots:
-                return NumberField(rng.choice(roots))
 
 
 def _element(rng: random.Random, K: NumberField, small: bool = False) -> fmpq_poly:
@@ -66,7 +56,7 @@ def _residues(rng: random.Random, K: NumberField) -> list[KPoly]:
 @pytest.mark.parametrize("seed", range(40))
 def test_ball_roots_agree_with_exact_isolation(seed):
     rng = random.Random(seed)
-    K = _field(rng)
+    K = random_number_field(rng)
     residues = _residues(rng, K)
     got = leaves.ball_roots(K, list(enumerate(residues)))
     groups = [leaves.isolate_kroots(K, R, fid) for fid, R in enumerate(residues)]
@@ -87,7 +77,7 @@ def test_ball_roots_agree_with_exact_isolation(seed):
 @pytest.mark.parametrize("seed", range(40))
 def test_ball_roots_refuse_only_multiple_roots(seed):
     rng = random.Random(seed)
-    K = _field(rng)
+    K = random_number_field(rng)
     residues = _residues(rng, K)
     if leaves.ball_roots(K, list(enumerate(residues))) is not None:
         return
@@ -192,7 +182,7 @@ def test_split_multiple_roots_two_ways(seed):
     from cad.algebraic import between, kpoly_eval_rational
 
     rng = random.Random(1000 + seed)
-    K = _field(rng)
+    K = random_number_field(rng)
     pool = [_factor(rng, K) for _ in range(3)]
     residues = []
     for _ in range(rng.randint(1, 4)):
@@ -228,7 +218,7 @@ def test_low_degree_real_roots_two_ways(seed):
     from cad.flintbridge import ball_interval, working_precision
 
     rng = random.Random(2000 + seed)
-    K = _field(rng)
+    K = random_number_field(rng)
     kind = rng.choice(["linear", "product", "product", "random", "square", "close"])
     if kind == "linear":
         R = _factor(rng, K) if rng.random() < 0.5 else [_element(rng, K), _element(rng, K)]
