@@ -23,7 +23,9 @@ from .projection import ProjectionSet
 __all__ = ["InheritedTruth", "Matrix", "build_tree"]
 
 _ATOM, _AND, _OR, _CONST = 0, 1, 2, 3
-LEAF_VERDICTS = 4096  # bounds the memory of Matrix.leaf_verdicts
+# bound the memory of Matrix.leaf_verdicts: contexts (signs below the top level) times verdicts in each
+LEAF_CONTEXTS = 64
+LEAF_VERDICTS = 4096
 
 
 def _mask(op: str) -> int:
@@ -64,10 +66,11 @@ class Matrix:
 
     def leaf_verdicts(self, below: tuple[int, ...]) -> dict[tuple[int, ...], bool]:
         """The memo of leaf truths (by the top level's sign vector) under the atoms' signs ``below``
-        from the levels under the top one; emptied when it grows past LEAF_VERDICTS entries."""
+        from the levels under the top one; a memo past LEAF_VERDICTS entries starts again, and all of
+        them past LEAF_CONTEXTS contexts (a stack adds at most its own cells before the next check)."""
         memo = self._verdicts.get(below)
         if memo is None or len(memo) > LEAF_VERDICTS:
-            if len(self._verdicts) > LEAF_VERDICTS:
+            if len(self._verdicts) >= LEAF_CONTEXTS:
                 self._verdicts.clear()
             memo = self._verdicts[below] = {}
         return memo

@@ -4,11 +4,14 @@ A stack's cells need only the order of its roots and the signs between them; a s
 coordinate is needed only when it is lifted or output, and only then computed (:func:`coordinate_of`,
 from the norm; see Cell.coords in cad.lifting). First the
 real roots of all residues R_f in K[x] are isolated from certified complex root balls
-(:func:`ball_roots`, Strzebonski's validated numerics), with exact arithmetic in K only for the
-gcd of two residues that share a root. When the balls fail (a multiple root), for a leaf stack over
-a large K = Q(theta), where the norm Res_t(m, R_f) is expensive, the roots are isolated by Sturm
-sequences over K (exact signs of elements of K) on rational intervals; roots of different
-factors are separated by bisection, and a shared root is recognised exactly through gcd over K.
+(:func:`ball_roots`, Strzebonski's validated numerics; linear and quadratic residues from their
+closed formulas on balls), with exact arithmetic in K only for the gcd of two residues that share a
+root and, in a quantified leaf stack over a small field, for the square-free decomposition of a
+residue with a multiple root (its parts' roots carry their multiplicities). When the balls fail
+otherwise, for a leaf stack over a large K = Q(theta), where the norm Res_t(m, R_f) is expensive,
+the roots are isolated by Sturm sequences over K (exact signs of elements of K) on rational
+intervals; roots of different factors are separated by bisection, and a shared root is recognised
+exactly through gcd over K.
 """
 
 from __future__ import annotations

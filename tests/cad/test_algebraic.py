@@ -143,7 +143,9 @@ def test_extend_field_by_a_root_of_a_linear_relative_two_ways(seed):
     r = _random_element(rng, K)
     if r.degree() <= 0:
         r = r + fmpq_poly([0, 1])  # irrational: a rational coordinate is a Fraction, never extended
-    relative = [K.reduce(-r), fmpq_poly([1])]
+    q = Fraction(rng.randint(2, 9), rng.randint(1, 5)) * rng.choice([-1, 1])
+    c = fmpq_poly([fmpq(q.numerator, q.denominator)])  # a leading coefficient other than 1
+    relative = [K.reduce(-r * c), c]
     beta = _identify_root(kpoly_norm(K, relative), lambda: K.ball(r), K.theta)
     reps = [fmpq_poly([0, 1])]
     K1, reps1 = extend_field(K, reps, beta, relative)

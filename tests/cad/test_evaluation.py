@@ -173,11 +173,12 @@ def test_the_closed_set_rule_applies_to_some_and_needs_bounded_existentials(monk
 
 def test_leaf_verdicts_are_kept_per_signs_below_and_bounded(monkeypatch):
     """The memo of leaf truths: one per sign vector of the levels below, the same one on each request,
-    a fresh one once it holds more than LEAF_VERDICTS truths (and all of them dropped past as many
-    sign vectors below)."""
+    a fresh one once it holds more than LEAF_VERDICTS truths (and all of them dropped past
+    LEAF_CONTEXTS sign vectors below)."""
     import cad.evaluation as evaluation
 
     monkeypatch.setattr(evaluation, "LEAF_VERDICTS", 3)
+    monkeypatch.setattr(evaluation, "LEAF_CONTEXTS", 4)
     m = Matrix(Const(True), {})
     a = m.leaf_verdicts((1, -1))
     assert m.leaf_verdicts((1, -1)) is a and m.leaf_verdicts((0, 1)) is not a

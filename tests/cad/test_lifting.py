@@ -168,6 +168,10 @@ def test_quantified_leaf_stacks_two_ways(monkeypatch):
         ("exists z: z^2 - 2*x*z + y <= 0 and x^2 + y^2 <= 2 and z >= 0", ["x", "y"]),
         ("exists z: 0 <= z and z <= 2 and 2*(z^2 + 1) <= y + z*x and y + z*x <= 4*(z^2 + 1)", ["x", "y"]),
         ("forall z: z^2 + x*z + y >= 0 or 3*z^2 > x + 2", ["x", "y"]),
+        # the memo's key must hold the signs below the top level (review: with one memo for all of them
+        # this set came out as true, and its forall dual as false)
+        ("exists z: z^3 + x > 3 and (x < 0 or z^2 < 1)", ["x"]),
+        ("forall z: z^3 + x <= 3 or (x >= 0 and z^2 >= 1)", ["x"]),
     ]
     seen = {"multiple": 0}
     real_balls = leaves.ball_roots
