@@ -755,15 +755,30 @@ class Lifter:
         # a kept cell is built; a false one over a free cell is only recorded (its sign vector, for the
         # solution formula)
         record = free and self.record_false
-        for i in range(len(infos) + 1):
-            x = plan.sample(i) if keep is None or plan.eager else None
-            signs = plan.sector_signs(i, x)
+        m = len(infos)
+        signs: list[int] = []
+        # sector 0, section 0, sector 1, ...: one placement for both kinds (a section's signs follow from
+        # the sector below it)
+        both = ("sector", "section") if self.sections else ("sector",)
+        for i, kind in ((j, kind) for j in range(m + 1) for kind in (both if j < m else ("sector",))):
+            x = None
+            if kind == "sector":
+                x = plan.sample(i) if keep is None or plan.eager else None
+                signs = plan.sector_signs(i, x)
+            else:
+                signs = plan.section_signs(i, signs)
             self._tick(k)
-            verdict = keep(signs, "sector") if keep is not None else None
+            verdict = keep(signs, kind) if keep is not None else None
             if verdict is None or verdict:
-                stack.append(_stack_cell(k, cell, x if x is not None else plan.sample(i), "sector", nullified, signs,
-                                         position, verdict, lower=infos[i - 1] if i else None,
-                                         upper=infos[i] if i < len(infos) else None))
+                if kind == "sector":
+                    stack.append(_stack_cell(k, cell, x if x is not None else plan.sample(i), "sector", nullified,
+                                             signs, position, verdict, lower=infos[i - 1] if i else None,
+                                             upper=infos[i] if i < m else None))
+                else:
+                    root = plan.section_root(i)
+                    sc = _stack_cell(k, cell, root.value, "section", nullified, signs, position, verdict, root=root)
+                    sc.relative = plan.relative(i)
+                    stack.append(sc)
                 if verdict and stop_at_true:
                     return stack
             elif stop_at_false:
@@ -771,22 +786,6 @@ class Lifter:
             elif record:
                 self._note_false(cell, signs)
             position += 1
-            if i < len(infos) and self.sections:
-                signs = plan.section_signs(i, signs)
-                self._tick(k)
-                verdict = keep(signs, "section") if keep is not None else None
-                if verdict is None or verdict:
-                    root = plan.section_root(i)
-                    sc = _stack_cell(k, cell, root.value, "section", nullified, signs, position, verdict, root=root)
-                    sc.relative = plan.relative(i)
-                    stack.append(sc)
-                    if verdict and stop_at_true:
-                        return stack
-                elif stop_at_false:
-                    return None
-                elif record:
-                    self._note_false(cell, signs)
-                position += 1
         return stack
 
     def _stack_over_field(self, cell: Cell, K: NumberField, known: list[tuple[KPoly, tuple[int, ...]]],

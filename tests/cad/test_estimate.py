@@ -105,11 +105,10 @@ def test_gaps_over_columns_the_atoms_of_level_one_decide_are_not_counted():
 
 
 def test_the_guard_applies_only_to_a_free_bounded_plane_below_the_last_level():
-    matrix = parse_formula("0 < x and x < 1 and y > x and z > y").args
     m = parse_formula("0 < x and x < 1 and y > x and z > y")
     pset, atom_data = ProjectionSet.of_atoms(m, make_context(["x", "y", "z"]), 3)
     compiled, box = Matrix(m, atom_data), BoxPruner.of(m, {})
-    assert matrix and box is not None
+    assert box is not None
     assert plane_guard(None, 3, 3, compiled, box) is None
     assert plane_guard(10, 1, 3, compiled, box) is None  # y is quantified
     assert plane_guard(10, 2, 2, compiled, box) is None  # the plane is the last level
