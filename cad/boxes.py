@@ -10,6 +10,12 @@ subdivision of the integer coefficient tensors, so a box at depth ``d`` has rela
 The order alternates breadth first with a best-first dive; a run that ends on ``max_depth`` gives
 the same boxes in any order, early stops (``max_boxes``, ``time_budget``, ``tolerance``) do not.
 
+Without quantifiers each undecided box is also cut (cad.cuts): two planes enclose each undecided
+atom's polynomial on the box, with a gap that shrinks as the square of the box's width, so the part
+of the box on the inner side of the planes is proven inside the set and the outer side bounds it.
+Their exact volumes (rounded outwards to 2^-64 of a box) give the bounds under ``volume.cut``: the
+undecided shell of a smooth boundary shrinks quadratically instead of linearly with the depth.
+
 Existential blocks ``exists y: psi(x, y)`` with bounded ``y`` approximate the projection: a free box
 ``X`` is inner when ``psi`` is certified on ``X x Y'`` for a sub-box ``Y'`` of the quantified box,
 or, for equations, when the intermediate value theorem applies (``p > 0`` on one piece and ``p < 0``
@@ -43,6 +49,7 @@ from .bernstein import (
     split_coefficients,
 )
 from .cells import exact_number
+from .cuts import MAX_CUT_AXES, Halfspace, affine_enclosure, halfspace_units
 from .errors import InvalidInputError, NotSupportedError
 from .formula import (
     NEGATED,
@@ -81,6 +88,7 @@ _PROGRESS_EVERY = 0.5  # seconds between progress reports
 _EXACT_VARIATION_SIZE = 32  # larger nonlinear tensors score directions by the cheaper root estimate
 _DIVE_SIDE_POWER = 6  # measured on the 5- and 6-point quadrotor: finds inner boxes early, and large ones
 _REDUCE_BITS = 128  # divide a tensor by its content once its corner coefficients outgrow this
+_CUT_BITS = 64  # a cut's volume fraction is rounded (down for inner, up for outer) to this many bits
 
 
 @dataclass(frozen=True)
@@ -418,6 +426,18 @@ class _Search:
             else:
                 self.affine.append(None)
                 self.root_tensors[pid] = c
+        # the axes of positive degree of each nonlinear polynomial, for the affine cuts of its boxes
+        self.cut_layouts = [[(a, la) for a, la in enumerate(lay) if la] for lay in self.layout]
+        # cuts of undecided boxes: without quantifiers (a cut of a projection is not certified by one piece)
+        self.cuts = not quantified and self.nx <= MAX_CUT_AXES
+        # x_a = L + W t on the box (L = ln / ld, W = wn / wd) and t = (k + s) / 2^d on a node, so
+        # s = (A x - B) / D with A = ld wd 2^d, B = ln wd 2^d + wn ld k, D = ld wn; times M = lcm D the
+        # halfspace g.s + c has the integer coefficients g_a (M / D_a) (A, B) and c M
+        dens = [ld * wn for (_ln, ld, wn, _wd) in self._grid]
+        self._cut_multiple = math.lcm(*dens) if dens else 1
+        self._cut_axes = [(self._cut_multiple // D * ld * wd, self._cut_multiple // D * ln * wd,
+                           self._cut_multiple // D * wn * ld)
+                          for D, (ln, ld, wn, wd) in zip(dens, self._grid, strict=True)]
         self.has_equations = self._mentions_equation(residual)
         self.single_equation: int | None = None
         if isinstance(residual, tuple) and residual[0] == _LIT and residual[2] == _EQ and quantified:
@@ -718,24 +738,144 @@ class _Search:
                 return True
         return False
 
+    # -- affine cuts of an undecided box (cad.cuts)
+    def _enclosure(self, pc: _Piece, pid: int, node: _Node) -> tuple[tuple[int, ...], int, int]:
+        """(g, lo, hi) with g.s + lo <= q p(s) <= g.s + hi (q > 0) in the node box's coordinates s."""
+        aff = self.affine[pid]
+        if aff is None:
+            g_, lo_, hi_, _q = affine_enclosure(self._tensor(pc, pid), self.cut_layouts[pid], self.nx)
+            return g_, lo_, hi_
+        e0, terms = aff
+        top = max(node.xd, default=0)
+        c = e0 << top
+        g = [0] * self.nx
+        for a, e in terms:
+            sh = top - node.xd[a]
+            c += (e * node.xk[a]) << sh
+            g[a] = e << sh
+        return tuple(g), c, c
+
+    def _cut_of(self, r: tuple, pc: _Piece, node: _Node) -> tuple[list[Halfspace] | None, int, list[Halfspace], int]:
+        """(inner, f, outer, F) for the residual r on the node's box: halfspaces whose intersection with
+        the box is inside the set (None: no such part) and a lower bound f of its volume fraction;
+        halfspaces every point of the set in the box satisfies, and an upper bound F of the set's
+        fraction of the box (f and F in units of 2^-_CUT_BITS)."""
+        one = 1 << _CUT_BITS
+        if r[0] == _LIT:
+            _, pid, op = r
+            if op == _EQ:
+                return None, 0, [], one
+            g, lo, hi = self._enclosure(pc, pid, node)
+            ng = tuple(-x for x in g)
+            if op == _NE:
+                above, below = (g, lo, True), (ng, -hi, True)
+                fa = halfspace_units(*above, _CUT_BITS, True)
+                fb = halfspace_units(*below, _CUT_BITS, True)
+                return ([above], fa, [], one) if fa >= fb else ([below], fb, [], one)
+            strict = op in (_GT, _LT)
+            # p > 0 holds where the lower plane is positive, and only where the upper one is
+            if op in (_GT, _GE):
+                inner, outer = (g, lo, strict), (g, hi, strict)
+            else:
+                inner, outer = (ng, -hi, strict), (ng, -lo, strict)
+            return ([inner], halfspace_units(*inner, _CUT_BITS, True), [outer],
+                    halfspace_units(*outer, _CUT_BITS, False))
+        kids = [self._cut_of(k, pc, node) for k in r[1]]
+        if r[0] == _AND:
+            if any(k[0] is None for k in kids):
+                inner_and: list[Halfspace] | None = None
+                f = 0
+            else:
+                inner_and = [h for k in kids for h in k[0]]  # type: ignore[union-attr]
+                f = max(0, sum(k[1] for k in kids) - (len(kids) - 1) * one)  # Bonferroni
+            return inner_and, f, [h for k in kids for h in k[2]], min(k[3] for k in kids)
+        best = max((k for k in kids if k[0] is not None), key=lambda k: k[1], default=None)
+        outer_or = min(one, sum(k[3] for k in kids))
+        if best is None:
+            return None, 0, [], outer_or
+        return best[0], best[1], [], outer_or
+
+    def _cut(self, node: _Node) -> tuple[dict, int, int] | None:
+        """The cut of an undecided box: its JSON and the fractions (f, F); None without one."""
+        if not self.cuts or not node.pieces or not isinstance(node.pieces[0].residual, tuple):
+            return None
+        pc = node.pieces[0]
+        inner, f, outer, F = self._cut_of(pc.residual, pc, node)
+        if f == 0 and F == 1 << _CUT_BITS:
+            return None
+        return ({"undecided": -1,
+                 "inner": [self._halfspace_json(node, h) for h in inner] if inner is not None and f > 0 else None,
+                 "outer": [self._halfspace_json(node, h) for h in outer]}, f, F)
+
+    def _halfspace_json(self, node: _Node, h: Halfspace) -> dict:
+        """``sum coefficients[v] v + constant > 0`` (or ``>= 0``) in the box's own variables, integers."""
+        g, c, strict = h
+        # s_a = (A_a x_a - B_a) / D_a on the box; times the common multiple M of the D_a (see _Search)
+        coef = []
+        const = c * self._cut_multiple
+        for a, ga in enumerate(g):
+            if ga:
+                p_, r_, s_ = self._cut_axes[a]
+                d = node.xd[a]
+                coef.append((ga * p_) << d)
+                const -= ga * ((r_ << d) + s_ * node.xk[a])
+            else:
+                coef.append(0)
+        gg = math.gcd(*coef, const)
+        if gg > 1:
+            coef = [x // gg for x in coef]
+            const //= gg
+        return {"coefficients": {v: str(x) for v, x in zip(self.free, coef, strict=True) if x},
+                "constant": str(const), "relation": ">" if strict else ">="}
+
     # -- the whole run
-    def _converted(self, node: _Node) -> dict:
-        """The output box of a node, timed: the cost per box estimates the reserve of the output."""
+    def _converted(self, node: _Node, undecided: bool = False) -> dict:
+        """The output box of a node, timed: the cost per box estimates the reserve of the output (an
+        undecided box, with its cut, costs several inner ones: its own running mean)."""
         t = self.clock()
-        out = self._node_box(node)
+        out = self._undecided_box(node)[0] if undecided else self._node_box(node)
         spent = self.clock() - t
         # a running mean, so that one slow conversion (a page fault, the other process) does not decide
-        self._box_seconds += (spent - self._box_seconds) / min(self._boxes_timed + 1, 64)
-        self._boxes_timed += 1
+        if undecided:
+            self._undecided_seconds += (spent - self._undecided_seconds) / min(self._undecided_timed + 1, 64)
+            self._undecided_timed += 1
+        else:
+            self._box_seconds += (spent - self._box_seconds) / min(self._boxes_timed + 1, 64)
+            self._boxes_timed += 1
         return out
 
-    def _boxes_of(self, nodes: list[_Node]) -> list[dict]:
-        """The output boxes of nodes, without the cycle collector: the boxes hold no cycles, and its full
-        passes over a large queue's tensors made this conversion half as slow again as the reserve."""
+    def _reserve_per_box(self) -> float:
+        """Seconds to write out one undecided box: sampled on the frontier, else an inner box's cost."""
+        return self._undecided_seconds if self._undecided_timed else self._box_seconds
+
+    def _undecided_box(self, node: _Node, tally: bool = False) -> tuple[dict, dict | None]:
+        """An undecided node's output box and its cut (with ``tally``, its fractions go to the totals)."""
+        out = self._node_box(node)
+        cut = self._cut(node)
+        if cut is not None:
+            if tally:
+                shift = self.limits.max_depth - node.depth
+                self.cut_boxes += 1
+                self.cut_inner += cut[1] << shift
+                self.cut_outer += (cut[2] - (1 << _CUT_BITS)) << shift
+            return out, cut[0]
+        return out, None
+
+    def _boxes_of(self, nodes: list[_Node]) -> tuple[list[dict], list[dict]]:
+        """The output boxes of undecided nodes and their cuts (each naming its box's index), without the
+        cycle collector: the boxes hold no cycles, and its full passes over a large queue's tensors made
+        this conversion half as slow again as the reserve."""
         enabled = gc.isenabled()
         gc.disable()
         try:
-            return [self._node_box(n) for n in nodes]
+            boxes, cuts = [], []
+            for i, n in enumerate(nodes):
+                box, cut = self._undecided_box(n, tally=True)
+                boxes.append(box)
+                if cut is not None:
+                    cut["undecided"] = i
+                    cuts.append(cut)
+            return boxes, cuts
         finally:
             if enabled:
                 gc.enable()
@@ -752,6 +892,13 @@ class _Search:
         self.inner_boxes: list[dict] = []
         self._box_seconds = 0.0
         self._boxes_timed = 0
+        self._undecided_seconds = 0.0
+        self._undecided_timed = 0
+        # the cuts' volumes in units of 2^-(max_depth + _CUT_BITS) of the free box: the inner parts,
+        # and the (negative) change of the outer volume
+        self.cut_boxes = 0
+        self.cut_inner = 0
+        self.cut_outer = 0
         self._pending = 0  # queued and not yet taken (the deque keeps nodes the best-first turns took)
         self.first_inner: float | None = None
         final: list[_Node] = []
@@ -778,7 +925,7 @@ class _Search:
         while self.queue:
             now = self.clock()
             # the boxes still undecided are written out within the budget, at the measured cost per box
-            reserve = self._box_seconds * (self._pending + len(final))
+            reserve = self._reserve_per_box() * (self._pending + len(final))
             if self.time_budget is not None and now - self.started + reserve >= self.time_budget:
                 stopped_by = "time_budget"
                 break
@@ -796,9 +943,10 @@ class _Search:
                 last_report = now
                 self._report(now - start)
             if self.time_budget is not None and turn % 128 < 2:
-                # the undecided boxes are deeper than most inner ones, and their bounds longer: sample
-                # the frontier's own cost (both turns of the mixed order) into the reserve's estimate
-                self._converted(node)
+                # the undecided boxes are deeper than most inner ones, their bounds longer, and they
+                # carry cuts: sample the frontier's own cost (both turns of the mixed order) into the
+                # reserve's estimate
+                self._converted(node, undecided=True)
             children = self._split_node(node, node.pieces)
             if children is None:
                 final.append(node)
@@ -821,12 +969,13 @@ class _Search:
             every = max(1, 4096 >> self.nx)  # about 4,096 corner evaluations between two looks at the clock
             for n in undecided:
                 if checked % every == 0 and self.time_budget is not None and \
-                        self.clock() - self.started + self._box_seconds * len(undecided) >= self.time_budget:
+                        self.clock() - self.started + self._reserve_per_box() * len(undecided) >= self.time_budget:
                     break
                 mixed += self._corner_mixed(n, n.pieces)
                 checked += 1
-        out = self._output(self.inner_boxes, self._boxes_of(undecided), self.inner_num,
-                           self.undec_num, total, elapsed, stopped_by, mixed)
+        boxes, cuts = self._boxes_of(undecided)
+        out = self._output(self.inner_boxes, boxes, self.inner_num, self.undec_num, total, elapsed, stopped_by, mixed)
+        out["cuts"] = cuts
         stats = out["stats"]
         stats["undecided_checked_mixed"] = checked
         # before the search (parsing, root tensors) and after it (the vertex statistic, the undecided
@@ -919,6 +1068,9 @@ class _Search:
         vi = vol * Fraction(inner_num, total)
         vu = vol * Fraction(undec_num, total)
         ratio = vi / (vi + vu) if vi + vu else Fraction(1)  # an empty set is approximated exactly
+        unit = Fraction(vol, total << _CUT_BITS)
+        ci, co = vi + unit * self.cut_inner, vi + vu + unit * self.cut_outer
+        cut_ratio = ci / co if co else Fraction(1)
         return {
             "inner": inner,
             "undecided": undecided,
@@ -926,7 +1078,12 @@ class _Search:
                        "box": fraction_text(vol), "ratio": fraction_text(ratio),
                        "approx": {"inner": approx_float(vi), "undecided": approx_float(vu),
                                   "outer": approx_float(vi + vu), "box": approx_float(vol),
-                                  "ratio": approx_float(ratio)}},
+                                  "ratio": approx_float(ratio)},
+                       # with the undecided boxes' cuts: inner <= the set's volume in the box <= outer
+                       "cut": {"inner": fraction_text(ci), "outer": fraction_text(co),
+                               "ratio": fraction_text(cut_ratio), "boxes": self.cut_boxes,
+                               "approx": {"inner": approx_float(ci), "outer": approx_float(co),
+                                          "ratio": approx_float(cut_ratio)}}},
             "depth": self.max_depth_seen,
             "boxes_examined": self.examined,
             "variables": list(self.free),
@@ -976,8 +1133,9 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
     ``box`` maps every variable, free and quantified, to ``[lo, hi]`` (numbers, or exact strings such
     as ``"-5/8"``; a float is read as the decimal it prints as).  The result is a JSON-ready dict::
 
-        {"inner": [BOX], "undecided": [BOX],
-         "volume": {"inner", "undecided", "outer", "box", "ratio": exact strings, "approx": {... floats}},
+        {"inner": [BOX], "undecided": [BOX], "cuts": [CUT],
+         "volume": {"inner", "undecided", "outer", "box", "ratio": exact strings, "approx": {... floats},
+                    "cut": {"inner", "outer", "ratio": exact strings, "boxes": int, "approx": {...}}},
          "depth": int, "boxes_examined": int, "variables": [free], "quantified": [bound],
          "quantifier": "exists" | "forall" | None, "stopped_by": "complete" | "max_depth" | "max_boxes"
          | "tolerance" | "time_budget", "limits": {...}, "stats": {"seconds", "boxes_decided",
@@ -985,6 +1143,11 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
 
     with ``BOX = {var: [lo, hi], "approx": {var: [float, float]}}`` over the free variables and
     ``ratio = inner / (inner + undecided)`` (1 when both are empty: the set is certified empty).
+    ``CUT = {"undecided": i, "inner": [HALFSPACE] | None, "outer": [HALFSPACE]}`` for undecided box
+    ``i`` (formulas without quantifiers): the points of the box satisfying every inner halfspace are
+    in the set, and every point of the set in the box satisfies the outer ones; ``HALFSPACE =
+    {"coefficients": {var: int}, "constant": int, "relation": ">" | ">="}``.  ``volume.cut`` bounds
+    the set's volume in the box with them: ``inner <= volume <= outer``.
     Limits stop the refinement and are reported in ``stopped_by``; they never raise.
 
     ``split`` is ``"variation"`` (halve the direction of largest normalized Bernstein coefficient

@@ -67,7 +67,7 @@ def _shortened(d: dict[str, Any]) -> dict[str, Any]:
         qe_part["cells"] = qe_part["cells"][:1]
     if isinstance(out.get("samples"), dict):
         out["samples"] = {k: v[:3] for k, v in out["samples"].items()}
-    for key in ("inner", "undecided"):
+    for key in ("inner", "undecided", "cuts"):
         if isinstance(out.get(key), list):
             out[key] = out[key][:2]
     return out

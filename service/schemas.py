@@ -508,7 +508,13 @@ class ApproximateResponse(BaseModel):
     inner: list[dict[str, Any]] = Field(description="Disjoint boxes in which every point is feasible.")
     undecided: list[dict[str, Any]] = Field(description="Boxes not decided; inner + undecided covers the set.")
     volume: dict[str, Any] = Field(description="Exact volumes (inner, undecided, outer, box, ratio) as fraction text, "
-                                   "with floats under approx.")
+                                   "with floats under approx; under cut, the bounds with the cuts: inner <= the "
+                                   "set's volume in the box <= outer, their ratio, and the number of cut boxes.")
+    cuts: list[dict[str, Any]] = Field(default_factory=list, description="Affine cuts of undecided boxes (without "
+                                       "quantifiers): {undecided: index of the box, inner: halfspaces whose part of "
+                                       "the box lies in the set (or null), outer: halfspaces every point of the set "
+                                       "in the box satisfies}; a halfspace is {coefficients: {variable: integer}, "
+                                       "constant, relation: '>' or '>='}.")
     depth: int | None = Field(None, description="Subdivision depth reached.")
     boxes_examined: int | None = Field(None, description="Boxes examined.")
     variables: list[str] = Field(default_factory=list, description="The free variables, the boxes' coordinates.")

@@ -1,0 +1,254 @@
+"""Affine cuts (cad.cuts) and the cuts of undecided boxes in cad.boxes.approximate.
+
+The cube's volume below a plane is computed a second way (slicing: the volume of the slices is a
+polynomial between the breakpoints, interpolated at rational points and integrated exactly); the
+planes enclose the polynomial at random rational points; the cuts' inner parts hold the formula at
+random rational points of them, and every feasible point satisfies the outer halfspaces.
+"""
+
+from __future__ import annotations
+
+import random
+from fractions import Fraction
+from itertools import product
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from cad.bernstein import axis_layout, bernstein_coefficients
+from cad.boxes import BoxLimits, approximate
+from cad.cuts import affine_enclosure, halfspace_fraction, halfspace_units
+from cad.formula import evaluate_at, parse_formula, parse_polynomial
+
+F = Fraction
+
+
+# ---------------------------------------------------------------------------- a second volume
+def _interval_measure(g: Fraction, c: Fraction, strict: bool) -> Fraction:
+    """Length of {s in [0, 1]: g s + c > 0 (or >= 0)}."""
+    if g == 0:
+        return F(1) if (c > 0 or (c == 0 and not strict)) else F(0)
+    root = -c / g
+    inside = (max(F(0), min(F(1), root)), F(1)) if g > 0 else (F(0), max(F(0), min(F(1), root)))
+    return inside[1] - inside[0]
+
+
+def _integrate_interpolated(f, a: Fraction, b: Fraction, degree: int) -> Fraction:
+    """The integral over [a, b] of the polynomial of degree <= ``degree`` that agrees with f on [a, b]."""
+    xs = [a + (b - a) * F(i + 1, degree + 2) for i in range(degree + 1)]  # interior points
+    ys = [f(x) for x in xs]
+    total = F(0)
+    for i, xi in enumerate(xs):
+        # integral of the Lagrange basis polynomial l_i over [a, b], by its power coefficients
+        coeffs = [F(1)]
+        den = F(1)
+        for j, xj in enumerate(xs):
+            if j != i:
+                coeffs = [F(0)] + coeffs  # times x
+                for k in range(len(coeffs) - 1):
+                    coeffs[k] -= xj * coeffs[k + 1]
+                den *= xi - xj
+        integral = sum(c * (b ** (k + 1) - a ** (k + 1)) / (k + 1) for k, c in enumerate(coeffs))
+        total += ys[i] * integral / den
+    return total
+
+
+def sliced_volume(g: tuple[int, ...], c: int, strict: bool) -> Fraction:
+    """vol{s in [0, 1]^n : g.s + c (>|>=) 0} by slicing along the last axis."""
+    if len(g) == 1:
+        return _interval_measure(F(g[0]), F(c), strict)
+    head, last = g[:-1], g[-1]
+    if last == 0:
+        return sliced_volume(head, c, strict)
+    # the slice's volume is a polynomial of degree < n in z between the z where the plane meets a
+    # corner of the (n - 1)-cube
+    breaks = {F(0), F(1)}
+    for corner in product((0, 1), repeat=len(head)):
+        z = -F(c + sum(a * x for a, x in zip(head, corner, strict=True)), last)
+        if 0 < z < 1:
+            breaks.add(z)
+    pts = sorted(breaks)
+    total = F(0)
+    for a, b in zip(pts, pts[1:], strict=False):
+        total += _integrate_interpolated(lambda z: _sliced_volume_q(head, c + last * z, strict), a, b, len(head))
+    return total
+
+
+def _sliced_volume_q(g: tuple[int, ...], c: Fraction, strict: bool) -> Fraction:
+    den = c.denominator
+    # scale by the constant's denominator: the set does not change
+    return sliced_volume(tuple(a * den for a in g), c.numerator, strict)
+
+
+weights = st.integers(-6, 6)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(weights, min_size=1, max_size=4), st.integers(-15, 15), st.booleans())
+def test_halfspace_fraction_against_slicing(g: list[int], c: int, strict: bool) -> None:
+    assert halfspace_fraction(tuple(g), c, strict) == sliced_volume(tuple(g), c, strict)
+
+
+def test_halfspace_fraction_corner_cases() -> None:
+    assert halfspace_fraction((), 0, False) == 1 and halfspace_fraction((), 0, True) == 0
+    assert halfspace_fraction((0, 0), -1, False) == 0 and halfspace_fraction((0, 0), 2, True) == 1
+    # the plane through one corner, the opposite corner, and the diagonal of a square
+    assert halfspace_fraction((-1, -1), 0, False) == 0 and halfspace_fraction((1, 1), 0, True) == 1
+    assert halfspace_fraction((1, -1), 0, False) == F(1, 2)
+    # x1 + x2 + x3 <= 1: the corner simplex, 1/6
+    assert halfspace_fraction((-1, -1, -1), 1, False) == F(1, 6)
+    # g.s ranges over [-3, 7]: nondecreasing in c from 0 (c = -8) to 1 (c = 8)
+    values = [halfspace_fraction((1, 2, -3, 4), c, False) for c in range(-8, 9)]
+    assert values == sorted(values) and values[0] == 0 and values[1] == 0 and values[-1] == 1 and 0 < values[8] < 1
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(weights, min_size=1, max_size=5), st.integers(-20, 20), st.booleans(), st.integers(1, 70))
+def test_halfspace_units_round_outwards(g: list[int], c: int, strict: bool, bits: int) -> None:
+    exact = halfspace_fraction(tuple(g), c, strict)
+    down = halfspace_units(tuple(g), c, strict, bits, True)
+    up = halfspace_units(tuple(g), c, strict, bits, False)
+    assert F(down, 1 << bits) <= exact <= F(up, 1 << bits)
+    assert up - down <= 1 and (up == down) == ((exact * (1 << bits)).denominator == 1)
+
+
+# ---------------------------------------------------------------------------- the enclosing planes
+def _bernstein_value(coeffs: tuple[int, ...], degrees: tuple[int, ...], s: list[Fraction]) -> Fraction:
+    from math import comb
+    total = F(0)
+    for idx, c in zip(product(*(range(d + 1) for d in degrees)), coeffs, strict=True):
+        w = F(c)
+        for i, d, x in zip(idx, degrees, s, strict=True):
+            w *= comb(d, i) * x ** i * (1 - x) ** (d - i)
+        total += w
+    return total
+
+
+polys = st.sampled_from(["x^2 + y^2 - 1", "x*y - 3*x + 1/2", "2*x - 3*y + 1", "x^3 - y*z + z^2", "x^2*y^2*z - x*z + 2",
+                         "(x - y)^4 - z", "x - 1/3"])
+
+
+@settings(max_examples=60, deadline=None)
+@given(polys, st.lists(st.tuples(st.integers(-6, 6), st.integers(1, 5)), min_size=3, max_size=3),
+       st.randoms(use_true_random=False))
+def test_affine_enclosure_encloses(text: str, ends: list[tuple[int, int]], rnd: random.Random) -> None:
+    p = parse_polynomial(text)
+    names = sorted(p.variables())
+    box = {v: (F(lo, 2), F(lo, 2) + F(w, 3)) for v, (lo, w) in zip(["x", "y", "z"], ends, strict=True)}
+    t = bernstein_coefficients(p, box, names)
+    layouts = [(a, axis_layout(t.shape, a)) for a, d in enumerate(t.degrees) if d]
+    g, lo, hi, q = affine_enclosure(list(t.coeffs), layouts, len(names))
+    assert q > 0 and lo <= hi and len(g) == len(names)
+    if p.degree() <= 1:
+        assert lo == hi  # an affine polynomial is its own plane
+    corners = [list(map(F, c)) for c in product((0, 1), repeat=len(names))]
+    for s in corners + [[F(rnd.randint(0, 64), 64) for _ in names] for _ in range(12)]:
+        value = q * _bernstein_value(t.coeffs, t.degrees, s)
+        plane = sum((a * x for a, x in zip(g, s, strict=True)), F(0))
+        assert plane + lo <= value <= plane + hi
+        # the same value from the polynomial itself, at the box's point
+        x = {v: box[v][0] + (box[v][1] - box[v][0]) * si for v, si in zip(names, s, strict=True)}
+        assert value == q * p.evaluate(x) / t.scale
+
+
+def test_affine_enclosure_gap_shrinks_quadratically() -> None:
+    # on a box of half the width the remainder of a quadratic is a quarter: the gap too
+    p = parse_polynomial("x^2 + 3*x*y - y^2 + x")
+    gaps = []
+    for w in (F(1), F(1, 2), F(1, 4)):
+        t = bernstein_coefficients(p, {"x": (F(1, 3), F(1, 3) + w), "y": (F(-1), F(-1) + w)}, ["x", "y"])
+        g, lo, hi, q = affine_enclosure(list(t.coeffs), [(a, axis_layout(t.shape, a)) for a in range(2)], 2)
+        gaps.append(F(hi - lo, q) * t.scale)
+    assert gaps[1] == gaps[0] / 4 and gaps[2] == gaps[1] / 4
+
+
+# ---------------------------------------------------------------------------- cuts of approximate
+def _point_in(box: dict, rnd: random.Random, names: list[str]) -> dict[str, Fraction]:
+    pt = {}
+    for v in names:
+        lo, hi = F(box[v][0]), F(box[v][1])
+        pick = rnd.random()
+        pt[v] = lo if pick < 0.1 else hi if pick < 0.2 else lo + (hi - lo) * F(rnd.randint(0, 256), 256)
+    return pt
+
+
+def _holds(halfspaces: list[dict], pt: dict[str, Fraction]) -> bool:
+    for h in halfspaces:
+        v = F(h["constant"]) + sum((F(c) * pt[x] for x, c in h["coefficients"].items()), F(0))
+        if not (v > 0 if h["relation"] == ">" else v >= 0):
+            return False
+    return True
+
+
+CUT_CASES = [
+    ("x^2 + y^2 < 1", {"x": ("-1", "1"), "y": ("-1", "1")}, 6),
+    ("x^2 + y^2 <= 1 and y >= x^3 - 1/2", {"x": ("-1", "1"), "y": ("-1", "1")}, 6),
+    ("x*y > 1/4 or x + y < -1/2", {"x": ("-1", "1"), "y": ("-1", "1")}, 6),
+    ("x^2 + y^2 + z^2 < 1 and x + y - z > -1/2", {"x": ("-1", "1"), "y": ("-1", "1"), "z": ("-1", "1")}, 9),
+    ("x^2 - y != 0 and x < 1/2", {"x": ("-1", "1"), "y": ("0", "1")}, 5),
+    ("x^2 + y^2 = 1 or x > 1/3", {"x": ("-1", "1"), "y": ("-1", "1")}, 5),
+]
+
+
+@pytest.mark.parametrize("formula,box,depth", CUT_CASES)
+def test_cuts_are_sound(formula: str, box: dict, depth: int) -> None:
+    rnd = random.Random(formula)
+    out = approximate(formula, box, BoxLimits(max_depth=depth))
+    f = parse_formula(formula)
+    names = out["variables"]
+    checked_inner = checked_outer = 0
+    for cut in out["cuts"]:
+        b = out["undecided"][cut["undecided"]]
+        for _ in range(60):
+            pt = _point_in(b, rnd, names)
+            if cut["inner"] is not None and _holds(cut["inner"], pt):
+                assert evaluate_at(f, pt), (formula, cut, pt)
+                checked_inner += 1
+            if evaluate_at(f, pt):
+                assert _holds(cut["outer"], pt), (formula, cut, pt)
+                checked_outer += 1
+    assert checked_inner and checked_outer
+    vol = out["volume"]
+    # the cuts only tighten the boxes' bounds
+    assert F(vol["inner"]) <= F(vol["cut"]["inner"]) <= F(vol["cut"]["outer"]) <= F(vol["outer"])
+    assert vol["cut"]["boxes"] == len(out["cuts"])
+
+
+def test_cut_volumes_bracket_the_disk() -> None:
+    out = approximate("x^2 + y^2 < 1", {"x": ("-1", "1"), "y": ("-1", "1")}, BoxLimits(max_depth=8))
+    cut = out["volume"]["cut"]
+    # 333/106 < pi < 355/113; the boxes alone give 43/16 and 7/2 at this depth
+    assert F(cut["inner"]) < F(333, 106) and F(cut["outer"]) > F(355, 113)
+    assert F(cut["ratio"]) > F(97, 100) > F(out["volume"]["ratio"])
+
+
+def test_cut_of_a_halfplane_is_exact() -> None:
+    # an affine atom's planes coincide: inner and outer are the exact area
+    out = approximate("x + 2*y < 2", {"x": ("0", "1"), "y": ("0", "1")}, BoxLimits(max_depth=2))
+    assert out["volume"]["cut"]["inner"] == out["volume"]["cut"]["outer"] == "3/4"
+
+
+def test_no_cuts_for_quantified_formulas() -> None:
+    out = approximate("exists y: x^2 + y^2 < 1", {"x": ("-1", "1"), "y": ("-1", "1")}, BoxLimits(max_depth=6))
+    assert out["cuts"] == [] and out["volume"]["cut"]["boxes"] == 0
+    assert out["volume"]["cut"]["inner"] == out["volume"]["inner"]
+    assert out["volume"]["cut"]["outer"] == out["volume"]["outer"]
+
+
+@pytest.mark.parametrize("depth", [1, 2, 3, 5])
+def test_cut_volumes_bracket_a_polygon(depth: int) -> None:
+    # the triangle x, y >= 0, x + y <= 1 has area 1/2; and with a corner cut off by x - y < 3/4, 1/2 - 1/64
+    square = {"x": ("-1", "1"), "y": ("-1", "1")}
+    tri = approximate("x >= 0 and y >= 0 and x + y <= 1", square, BoxLimits(max_depth=depth))
+    assert F(tri["volume"]["cut"]["inner"]) <= F(1, 2) <= F(tri["volume"]["cut"]["outer"])
+    cut = approximate("x >= 0 and y >= 0 and x + y <= 1 and x - y < 3/4", square, BoxLimits(max_depth=depth))
+    area = F(1, 2) - F(1, 64)
+    assert F(cut["volume"]["cut"]["inner"]) <= area <= F(cut["volume"]["cut"]["outer"])
+
+
+def test_cut_volumes_round_outwards() -> None:
+    # 3x + y < 1 covers 1/6 of the unit square: not a dyadic fraction, so the rounded volumes differ
+    out = approximate("3*x + y < 1", {"x": ("0", "1"), "y": ("0", "1")}, BoxLimits(max_depth=1))
+    inner, outer = F(out["volume"]["cut"]["inner"]), F(out["volume"]["cut"]["outer"])
+    assert inner < F(1, 6) < outer and outer - inner < F(1, 1 << 60)
