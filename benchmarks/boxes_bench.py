@@ -3,7 +3,9 @@
 For each problem: boxes decided per second, and the time of the first complete run (breadth first,
 max_depth increased two at a time) whose inner/outer volume ratio reaches 0.9 and 0.95.  For the
 5- and 6-point quadrotor problems, which are far from converging in a minute, the time to the first
-certified inner box and the ratio reached within the time cap; then the trajectory endpoint's
+certified inner box and the ratio reached within the time cap (the boxes' and, with the undecided
+boxes' affine cuts, volume.cut's; the times to 0.9 and 0.95 are measured without the cuts, then with
+them); then the trajectory endpoint's
 fallback on the 4-, 5- and 6-point problems (from the box the linear relations imply, with the
 service's caps on the limits).  CAD timings
 (cad.qe) are printed beside them for the small problems when the CAD facade is available.
@@ -38,8 +40,9 @@ def exact_box(box: dict) -> dict:
     return {v: (Fraction(str(lo)), Fraction(str(hi))) for v, (lo, hi) in box.items()}
 
 
-def time_to_ratios(formula: str, box: dict, cap: float) -> dict:
-    """Complete runs at growing depth until the ratio passes 0.95 or a run exceeds the cap."""
+def time_to_ratios(formula: str, box: dict, cap: float, cuts: bool = False) -> dict:
+    """Complete runs at growing depth until the ratio passes 0.95 or a run exceeds the cap; with
+    ``cuts`` the ratio is volume.cut's (the undecided boxes cut), else the boxes' alone (cuts off)."""
     reached: dict[Fraction, tuple[int, float]] = {}
     last: dict = {}
     depth = 6
@@ -47,12 +50,12 @@ def time_to_ratios(formula: str, box: dict, cap: float) -> dict:
     while spent < cap:
         start = time.perf_counter()
         out = approximate(formula, box, BoxLimits(max_depth=depth, max_boxes=10 ** 9), order="breadth",
-                          time_budget=max(cap - spent, 0.01))
+                          time_budget=max(cap - spent, 0.01), cuts=cuts)
         seconds = time.perf_counter() - start
         spent += seconds
         if out["stopped_by"] == "time_budget":
             break
-        ratio = Fraction(out["volume"]["ratio"])
+        ratio = Fraction(out["volume"]["cut"]["ratio"] if cuts else out["volume"]["ratio"])
         last = {"depth": depth, "ratio": float(ratio), "seconds": seconds, "stats": out["stats"],
                 "examined": out["boxes_examined"]}
         for t in THRESHOLDS:
@@ -124,6 +127,7 @@ def main(argv: list[str] | None = None) -> int:
             continue
         p = problems[name]
         res = time_to_ratios(p["formula"], exact_box(p["box"]), args.cap)
+        with_cuts = time_to_ratios(p["formula"], exact_box(p["box"]), args.cap, cuts=True)
         last = res["last"]
         cells = []
         for t in THRESHOLDS:
@@ -138,6 +142,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{stats.get('boxes_examined_per_second', 0):11.0f} {cells[0]:>18s} {cells[1]:>18s}  {cad}")
         if THRESHOLDS[-1] not in res["reached"] and last:
             print(f"{'':28s} best complete run: depth {last['depth']}, ratio {last['ratio']:.4f}")
+        cut = [f"{with_cuts['reached'][t][1]:.2f} s (d={with_cuts['reached'][t][0]})" if t in with_cuts["reached"]
+               else "not reached" for t in THRESHOLDS]
+        print(f"{'':28s} with the cuts (volume.cut): 0.9 after {cut[0]}, 0.95 after {cut[1]}")
 
     for n_free in (5, 6):
         formula, box = quadrotor_formula(n_free)
@@ -148,7 +155,8 @@ def main(argv: list[str] | None = None) -> int:
                  if res["first"] else "no inner box")
         print(f"{f'quadrotor_{n_free}_points':28s} {st['boxes_decided_per_second']:10.0f} "
               f"{st['boxes_examined_per_second']:11.0f}  {first}; in {st['seconds']:.0f} s: "
-              f"{len(long['inner'])} inner boxes, ratio {long['volume']['approx']['ratio']:.4f}, "
+              f"{len(long['inner'])} inner boxes, ratio {long['volume']['approx']['ratio']:.4f} "
+              f"(with the cuts {long['volume']['cut']['approx']['ratio']:.4f}), "
               f"depth {long['depth']}")
     print(f"fallback of the trajectory endpoint (the box the linear relations imply, {args.cap:.0f} s, "
           "the service's caps on the limits):")
@@ -157,7 +165,8 @@ def main(argv: list[str] | None = None) -> int:
         out = res["out"]
         st = out["stats"]
         first = f"{st['first_inner_seconds']:.2f} s" if st["first_inner_seconds"] is not None else "none"
-        print(f"{f'quadrotor_{n_free}_points':28s} ratio {out['volume']['approx']['ratio']:.4f}, "
+        print(f"{f'quadrotor_{n_free}_points':28s} ratio {out['volume']['approx']['ratio']:.4f} "
+              f"(with the cuts {out['volume']['cut']['approx']['ratio']:.4f}), "
               f"{len(out['inner'])} inner boxes, first inner box after {first}, stopped by {out['stopped_by']}, "
               f"{res['seconds']:.1f} s in all")
     return 0

@@ -378,7 +378,7 @@ class _Search:
 
     def __init__(self, residual: Residual, polys: list[Poly], box: Box, free: list[str], quantified: list[str],
                  limits: BoxLimits, split: str, progress: ProgressCallback | None, time_budget: float | None,
-                 complement: bool = False, order: str = "mixed", started: float | None = None):
+                 complement: bool = False, order: str = "mixed", started: float | None = None, cuts: bool = True):
         self.box = box
         self.order = order
         self.complement = complement
@@ -429,7 +429,7 @@ class _Search:
         # the axes of positive degree of each nonlinear polynomial, for the affine cuts of its boxes
         self.cut_layouts = [[(a, la) for a, la in enumerate(lay) if la] for lay in self.layout]
         # cuts of undecided boxes: without quantifiers (a cut of a projection is not certified by one piece)
-        self.cuts = not quantified and self.nx <= MAX_CUT_AXES
+        self.cuts = cuts and not quantified and self.nx <= MAX_CUT_AXES
         # x_a = L + W t on the box (L = ln / ld, W = wn / wd) and t = (k + s) / 2^d on a node, so
         # s = (A x - B) / D with A = ld wd 2^d, B = ln wd 2^d + wn ld k, D = ld wn; times M = lcm D the
         # halfspace g.s + c has the integer coefficients g_a (M / D_a) (A, B) and c M
@@ -1127,7 +1127,7 @@ def _prepare(formula: str | Formula, box: Mapping[str, Sequence[object]]
 
 def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], limits: BoxLimits = BoxLimits(),
                 progress: ProgressCallback | None = None, time_budget: float | None = None,
-                split: str = "variation", order: str = "mixed") -> dict:
+                split: str = "variation", order: str = "mixed", cuts: bool = True) -> dict:
     """Disjoint boxes I on which the formula holds everywhere, and U with {feasible points} in I + U.
 
     ``box`` maps every variable, free and quantified, to ``[lo, hi]`` (numbers, or exact strings such
@@ -1150,7 +1150,8 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
     the set's volume in the box with them: ``inner <= volume <= outer``.
     Limits stop the refinement and are reported in ``stopped_by``; they never raise.
 
-    ``split`` is ``"variation"`` (halve the direction of largest normalized Bernstein coefficient
+    ``cuts=False`` leaves the undecided boxes uncut (``cuts`` is empty and ``volume.cut`` repeats the
+    boxes' bounds): their output costs about half as much.  ``split`` is ``"variation"`` (halve the direction of largest normalized Bernstein coefficient
     variation) or ``"widest"``.  ``order`` is ``"mixed"`` (alternate breadth first with a best-first
     dive into boxes whose coefficient ranges are mostly satisfied, which finds inner boxes of thin sets
     early) or ``"breadth"``.  ``progress(dict)`` is called about twice a second with
@@ -1169,7 +1170,7 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
     setup = time.perf_counter()
     kind, free, qvars, exact, residual, polys = _prepare(formula, box)
     search = _Search(residual, polys, exact, free, qvars, limits, split, progress, time_budget,
-                     complement=kind == "forall", order=order, started=setup)
+                     complement=kind == "forall", order=order, started=setup, cuts=cuts)
     out = search.run()
     out["quantifier"] = kind
     out["limits"] = {"max_depth": limits.max_depth, "max_boxes": limits.max_boxes,

@@ -229,9 +229,10 @@ def test_cut_of_a_halfplane_is_exact() -> None:
     assert out["volume"]["cut"]["inner"] == out["volume"]["cut"]["outer"] == "3/4"
 
 
-def test_no_cuts_for_quantified_formulas() -> None:
-    out = approximate("exists y: x^2 + y^2 < 1", {"x": ("-1", "1"), "y": ("-1", "1")}, BoxLimits(max_depth=6))
-    assert out["cuts"] == [] and out["volume"]["cut"]["boxes"] == 0
+@pytest.mark.parametrize("formula,cuts", [("exists y: x^2 + y^2 < 1", True), ("x^2 + y^2 < 1", False)])
+def test_no_cuts_for_quantified_formulas_or_when_off(formula: str, cuts: bool) -> None:
+    out = approximate(formula, {"x": ("-1", "1"), "y": ("-1", "1")}, BoxLimits(max_depth=6), cuts=cuts)
+    assert out["cuts"] == [] and out["volume"]["cut"]["boxes"] == 0 and out["undecided"]
     assert out["volume"]["cut"]["inner"] == out["volume"]["inner"]
     assert out["volume"]["cut"]["outer"] == out["volume"]["outer"]
 
