@@ -7,7 +7,7 @@ certified inner box and the ratio reached within the time cap (the boxes' and, w
 boxes' affine cuts, volume.cut's; the times to 0.9 and 0.95 are measured without the cuts, then with
 them); then the trajectory endpoint's
 fallback on the 4-, 5- and 6-point problems (from the box the linear relations imply, with the
-service's caps on the limits).  CAD timings
+endpoint's limits, then without its limit on the boxes written out).  CAD timings
 (cad.qe) are printed beside them for the small problems when the CAD facade is available.
 
     python benchmarks/boxes_bench.py [--cap SECONDS] [--problems benchmarks/problems.json]
@@ -84,18 +84,19 @@ def first_inner(formula: str, box: dict, cap: float) -> dict:
     return {"first": found, "long": long}
 
 
-def fallback_run(n_free: int, cap: float) -> dict:
-    """The trajectory endpoint's fallback on the n-point quadrotor problem, as a request without a box
-    gets it with its limits raised to the service's caps: the box its linear relations imply (the
-    endpoint's own service.engine.implied_box), at most 40 levels and 200,000 boxes, ``cap`` seconds."""
+def fallback_run(n_free: int, cap: float, output: int | None) -> dict:
+    """The trajectory endpoint's fallback on the n-point quadrotor problem, as a request without limits
+    gets it: the box its linear relations imply (the endpoint's own service.engine.implied_box), the
+    service's caps on depth (40) and boxes examined (200,000), at most ``output`` boxes written out
+    (the endpoint's TRAJECTORY_OUTPUT, or None: no such limit), ``cap`` seconds."""
     from service.engine import implied_box
     from service.settings import Settings
 
     formula, _ = quadrotor_formula(n_free)
     caps = Settings()
     start = time.perf_counter()
-    out = approximate(formula, implied_box(formula), BoxLimits(max_depth=caps.max_depth, max_boxes=caps.max_boxes),
-                      time_budget=cap)
+    out = approximate(formula, implied_box(formula), BoxLimits(max_depth=caps.max_depth, max_boxes=caps.max_boxes,
+                                                               max_output=output), time_budget=cap)
     return {"out": out, "seconds": time.perf_counter() - start}
 
 
@@ -158,14 +159,19 @@ def main(argv: list[str] | None = None) -> int:
               f"{len(long['inner'])} inner boxes, ratio {long['volume']['approx']['ratio']:.4f} "
               f"(with the cuts {long['volume']['cut']['approx']['ratio']:.4f}), "
               f"depth {long['depth']}")
+    from service.routes.trajectories import TRAJECTORY_OUTPUT
+
     print(f"fallback of the trajectory endpoint (the box the linear relations imply, {args.cap:.0f} s, "
-          "the service's caps on the limits):")
-    for n_free in (4, 5, 6):
-        res = fallback_run(n_free, args.cap)
+          f"the service's caps on depth and boxes examined; at most {TRAJECTORY_OUTPUT} boxes written out "
+          "as the endpoint does, then without that limit):")
+    for n_free, output in ((4, TRAJECTORY_OUTPUT), (5, TRAJECTORY_OUTPUT), (6, TRAJECTORY_OUTPUT),
+                           (4, None), (5, None), (6, None)):
+        res = fallback_run(n_free, args.cap, output)
         out = res["out"]
         st = out["stats"]
         first = f"{st['first_inner_seconds']:.2f} s" if st["first_inner_seconds"] is not None else "none"
-        print(f"{f'quadrotor_{n_free}_points':28s} ratio {out['volume']['approx']['ratio']:.4f} "
+        label = f"quadrotor_{n_free}_points, " + (f"<= {output} out" if output else "no output limit")
+        print(f"{label:36s} ratio {out['volume']['approx']['ratio']:.4f} "
               f"(with the cuts {out['volume']['cut']['approx']['ratio']:.4f}), "
               f"{len(out['inner'])} inner boxes, first inner box after {first}, stopped by {out['stopped_by']}, "
               f"{res['seconds']:.1f} s in all")

@@ -93,16 +93,19 @@ _CUT_BITS = 64  # a cut's volume fraction is rounded (down for inner, up for out
 
 @dataclass(frozen=True)
 class BoxLimits:
-    """When refinement stops: box depth, boxes examined, undecided volume fraction, pieces per free box."""
+    """When refinement stops: box depth, boxes examined, undecided volume fraction, pieces per free box,
+    and boxes written out (inner and undecided; None: no limit)."""
 
     max_depth: int = 12
     max_boxes: int = 20000
     tolerance: Fraction = Fraction(0)
     max_pieces: int = 64
+    max_output: int | None = None
 
     def validated(self) -> BoxLimits:
         """The same limits with an exact tolerance; InvalidInputError for values out of range."""
-        for name in ("max_depth", "max_boxes", "max_pieces"):
+        names = ("max_depth", "max_boxes", "max_pieces") + (("max_output",) if self.max_output is not None else ())
+        for name in names:
             v = getattr(self, name)
             least = 0 if name == "max_depth" else 1
             if not isinstance(v, int) or isinstance(v, bool) or v < least:
@@ -110,7 +113,7 @@ class BoxLimits:
         tol = exact_number(self.tolerance, "tolerance")
         if not 0 <= tol <= 1:
             raise InvalidInputError(f"tolerance must lie in [0, 1], got {tol}", self.tolerance)
-        return BoxLimits(self.max_depth, self.max_boxes, tol, self.max_pieces)
+        return BoxLimits(self.max_depth, self.max_boxes, tol, self.max_pieces, self.max_output)
 
 
 # ---------------------------------------------------------------------------- boxes
@@ -932,6 +935,11 @@ class _Search:
             if self.examined >= limits.max_boxes:
                 stopped_by = "max_boxes"
                 break
+            # a split adds at most one box to the output: the check before it keeps the bound
+            written = len(self.inner_boxes) + self._pending + len(final)
+            if limits.max_output is not None and written >= limits.max_output:
+                stopped_by = "max_output"
+                break
             if tol and self.undec_num * tol.denominator <= tol.numerator * total:
                 stopped_by = "tolerance"
                 break
@@ -1138,7 +1146,7 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
                     "cut": {"inner", "outer", "ratio": exact strings, "boxes": int, "approx": {...}}},
          "depth": int, "boxes_examined": int, "variables": [free], "quantified": [bound],
          "quantifier": "exists" | "forall" | None, "stopped_by": "complete" | "max_depth" | "max_boxes"
-         | "tolerance" | "time_budget", "limits": {...}, "stats": {"seconds", "boxes_decided",
+         | "max_output" | "tolerance" | "time_budget", "limits": {...}, "stats": {"seconds", "boxes_decided",
          "boxes_decided_per_second", ...}}
 
     with ``BOX = {var: [lo, hi], "approx": {var: [float, float]}}`` over the free variables and
@@ -1150,12 +1158,13 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
     the set's volume in the box with them: ``inner <= volume <= outer``.
     Limits stop the refinement and are reported in ``stopped_by``; they never raise.
 
-    ``cuts=False`` leaves the undecided boxes uncut (``cuts`` is empty and ``volume.cut`` repeats the
-    boxes' bounds): their output costs about half as much.  ``split`` is ``"variation"`` (halve the direction of largest normalized Bernstein coefficient
-    variation) or ``"widest"``.  ``order`` is ``"mixed"`` (alternate breadth first with a best-first
-    dive into boxes whose coefficient ranges are mostly satisfied, which finds inner boxes of thin sets
-    early) or ``"breadth"``.  ``progress(dict)`` is called about twice a second with
-    ``{"boxes_decided", "boxes_examined", "inner_volume", "undecided_volume", "depth", "elapsed"}``.
+    ``cuts=False`` leaves the undecided boxes uncut (``cuts`` is empty and ``volume.cut`` repeats
+    the boxes' bounds): their output costs about half as much.  ``split`` is ``"variation"`` (halve
+    the direction of largest normalized Bernstein coefficient variation) or ``"widest"``.  ``order``
+    is ``"mixed"`` (alternate breadth first with a best-first dive into boxes whose coefficient
+    ranges are mostly satisfied, which finds inner boxes of thin sets early) or ``"breadth"``.
+    ``progress(dict)`` is called about twice a second with ``{"boxes_decided", "boxes_examined",
+    "inner_volume", "undecided_volume", "depth", "elapsed"}``.
     """
     if split not in _SPLIT_RULES:
         raise InvalidInputError(f"split must be one of {_SPLIT_RULES}, got {split!r}", split)
@@ -1175,7 +1184,7 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
     out["quantifier"] = kind
     out["limits"] = {"max_depth": limits.max_depth, "max_boxes": limits.max_boxes,
                      "tolerance": fraction_text(limits.tolerance), "max_pieces": limits.max_pieces,
-                     "time_budget": time_budget}
+                     "max_output": limits.max_output, "time_budget": time_budget}
     return out
 
 

@@ -84,7 +84,7 @@ def task_approximate(payload: dict[str, Any], progress: ProgressSink) -> str:
     box = {v: (_fraction(lo), _fraction(hi)) for v, (lo, hi) in payload["box"].items()}
     lim = payload.get("limits", {})
     kwargs: dict[str, Any] = {}
-    for key in ("max_depth", "max_boxes"):
+    for key in ("max_depth", "max_boxes", "max_output"):
         if lim.get(key) is not None:
             kwargs[key] = int(lim[key])
     if lim.get("tolerance") is not None:

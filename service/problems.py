@@ -117,6 +117,8 @@ def approximate_plan(formula: str, box: dict[str, list[Fraction]], limits: dict[
     lim = {
         "max_depth": min(int(limits["max_depth"]), settings.max_depth) if limits.get("max_depth") is not None else None,
         "max_boxes": min(int(limits["max_boxes"]), settings.max_boxes) if limits.get("max_boxes") is not None else None,
+        "max_output": min(int(limits["max_output"]), settings.max_boxes) if limits.get("max_output") is not None
+        else None,
         "tolerance": fraction_text(to_fraction(limits["tolerance"])) if limits.get("tolerance") is not None else None,
     }
     lim = {k: v for k, v in lim.items() if v is not None}

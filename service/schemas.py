@@ -375,6 +375,8 @@ class BoxLimitsIn(BaseModel):
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [ex.APPROXIMATE_REQUEST["limits"]]})
     max_depth: int | None = Field(None, ge=0, le=1000, description="Subdivision depth; capped by FLATCAD_MAX_DEPTH.")
     max_boxes: int | None = Field(None, ge=1, le=10**9, description="Boxes examined; capped by FLATCAD_MAX_BOXES.")
+    max_output: int | None = Field(None, ge=1, le=10**9, description="Boxes written out (inner and undecided); "
+                                   "capped by FLATCAD_MAX_BOXES.")
     tolerance: ExactNumber | None = Field(None, description="Stop when the undecided volume is below this.")
 
 

@@ -133,6 +133,10 @@ async def _feasible(compute: Computations, settings: Settings, fs_id: str, canon
 
 # Share of the time budget that method "auto" gives the exact route before it turns to boxes.
 AUTO_EXACT_SHARE = 0.5
+# boxes written out for a trajectory request without limits: with the service's caps on depth and
+# boxes examined the 4-point quadrotor problem would write 84,782 boxes (and their cuts); 20,000 boxes
+# with their cuts are 16.5 MB of JSON there
+TRAJECTORY_OUTPUT = 20_000
 
 
 async def _boxes(compute: Computations, settings: Settings, body: FeasibleSetRequest, built: dict[str, Any],
@@ -151,7 +155,11 @@ async def _boxes(compute: Computations, settings: Settings, body: FeasibleSetReq
             raise _unboxed_error(missing, stopped)
         raise ServiceError(422, "invalid_input", f"certified boxes need bounds of {missing}: {_GIVE_BOUNDS}",
                            {"missing": missing})
-    limits = body.limits.model_dump() if body.limits else {}
+    requested = body.limits.model_dump() if body.limits else {}
+    # a trajectory's boxes may go as deep and examine as many boxes as the service allows; what a
+    # planner receives is bounded instead (see TRAJECTORY_OUTPUT)
+    limits = {"max_depth": settings.max_depth, "max_boxes": settings.max_boxes, "max_output": TRAJECTORY_OUTPUT,
+              **{k: v for k, v in requested.items() if v is not None}}
     plan = await anyio.to_thread.run_sync(
         lambda: approximate_plan(built["formula"], box, limits, budget, settings, trusted=True))
     text, _ = await compute.result(plan, progress)

@@ -540,6 +540,11 @@ def test_limits_stop_refinement_and_are_reported():
     out = approximate(p["formula"], box, BoxLimits(max_depth=30, max_boxes=500))
     assert out["stopped_by"] == "max_boxes" and out["boxes_examined"] <= 502
     assert out["stats"]["boxes_decided"] > 0 and out["stats"]["boxes_decided_per_second"] > 0
+    for cap in (1, 2, 37, 300):
+        # at most max_output boxes are written out, and the search stops as soon as one more could not be
+        few = approximate(p["formula"], box, BoxLimits(max_depth=30, max_boxes=10 ** 6, max_output=cap))
+        written = len(few["inner"]) + len(few["undecided"])
+        assert few["stopped_by"] == "max_output" and written == cap and few["limits"]["max_output"] == cap
     tol = approximate(p["formula"], box, BoxLimits(max_depth=30, max_boxes=10 ** 6, tolerance=F(1, 20)))
     assert tol["stopped_by"] == "tolerance"
     assert F(tol["volume"]["undecided"]) <= F(1, 20) * F(tol["volume"]["box"])

@@ -115,6 +115,15 @@ def test_feasible_set_by_boxes(client: TestClient) -> None:
                 "V_2": str((Fraction(b["V_2"][0]) + Fraction(b["V_2"][1])) / 2)} for b in boxes["inner"]]
     assert all(client.post(f"/v1/qe/{qe['id']}/contains", json={"points": centres}).json()["contains"])
     assert sum(inside) >= len(inside) // 2
+    # limits the request leaves out are the service's caps, and at most TRAJECTORY_OUTPUT boxes are written
+    from service.routes.trajectories import TRAJECTORY_OUTPUT
+    from service.settings import Settings
+
+    assert boxes["limits"]["max_depth"] == 6 and boxes["limits"]["max_output"] == TRAJECTORY_OUTPUT
+    assert boxes["limits"]["max_boxes"] == Settings().max_boxes
+    few = client.post("/v1/trajectories/feasible-set", json={**req, "limits": {"max_output": 40}}).json()["boxes"]
+    assert few["stopped_by"] == "max_output" and len(few["inner"]) + len(few["undecided"]) == 40
+    assert few["limits"]["max_depth"] == Settings().max_depth
 
 
 def test_one_sided_and_symbolic_bounds_are_accepted_as_by_the_library(client: TestClient) -> None:
