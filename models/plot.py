@@ -32,7 +32,7 @@ import numpy as np
 from matplotlib import rc_context
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch, Rectangle
+from matplotlib.patches import Patch, Polygon, Rectangle
 
 from bezier.curve import elevate_degree
 from cad.approx import poly_values, root_values
@@ -353,23 +353,56 @@ def boxes_figure(result: Mapping[str, Any], *, window: Mapping[str, float | None
             ax.add_patch(Rectangle((a, c), b - a, d - c, facecolor=color, edgecolor="white", lw=0.3, alpha=alpha))
             xs += [a, b]
             ys += [c, d]
+    # the inner parts of cut undecided boxes (the box clipped by its inner halfspaces, drawn in floats)
+    undecided = part.get("undecided") or []
+    cut_parts = 0
+    for cut in part.get("cuts") or []:
+        if not cut.get("inner"):
+            continue
+        (a, b), (c, d) = undecided[cut["undecided"]]["approx"][xv], undecided[cut["undecided"]]["approx"][yv]
+        polygon = [(a, c), (b, c), (b, d), (a, d)]
+        for h in cut["inner"]:
+            polygon = _clipped(polygon, float(h["coefficients"].get(xv, 0)), float(h["coefficients"].get(yv, 0)),
+                               float(h["constant"]))
+        if len(polygon) >= 3:
+            ax.add_patch(Polygon(polygon, closed=True, facecolor=INNER_COLOR, edgecolor="none", alpha=0.7))
+            cut_parts += 1
     auto = [[min(xs), max(xs)], [min(ys), max(ys)]] if xs else [[-1.0, 1.0], [-1.0, 1.0]]
     (x0, x1), (y0, y1) = _window(auto, window)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_xlabel(xv)
     ax.set_ylabel(yv)
-    vol = (part.get("volume") or {}).get("approx") or {}
-    ax.legend(handles=[Patch(color=INNER_COLOR, alpha=0.7, label=f"inner ({len(part.get('inner') or [])} boxes)"),
+    volume = part.get("volume") or {}
+    vol = volume.get("approx") or {}
+    label = f"inner ({len(part.get('inner') or [])} boxes" + (f", {cut_parts} cut parts)" if cut_parts else ")")
+    ax.legend(handles=[Patch(color=INNER_COLOR, alpha=0.7, label=label),
                        Patch(color=UNDECIDED_COLOR, alpha=0.55,
                              label=f"undecided ({len(part.get('undecided') or [])} boxes)")],
               loc="best", fontsize=8)
     ax.set_title(title if title is not None else _title(part.get("formula") or "certified boxes"), fontsize=9)
     if vol.get("ratio") is not None:
-        fig.text(0.99, 0.01, f"inner / (inner + undecided) volume: {vol['ratio']:.3g}", ha="right", va="bottom",
-                 fontsize=7, color="0.4")
+        footer = f"inner / (inner + undecided) volume: {vol['ratio']:.3g}"
+        cut_ratio = ((volume.get("cut") or {}).get("approx") or {}).get("ratio")
+        if cut_parts and cut_ratio is not None:
+            footer += f"; with the cuts, inner / outer: {cut_ratio:.3g}"
+        fig.text(0.99, 0.01, footer, ha="right", va="bottom", fontsize=7, color="0.4")
     fig.tight_layout()
     return fig
+
+
+def _clipped(polygon: list[tuple[float, float]], a: float, b: float, c: float) -> list[tuple[float, float]]:
+    """The convex polygon's part where a x + b y + c >= 0 (Sutherland-Hodgman, one edge; for drawing)."""
+    out: list[tuple[float, float]] = []
+    for i, p in enumerate(polygon):
+        q = polygon[(i + 1) % len(polygon)]
+        fp, fq = a * p[0] + b * p[1] + c, a * q[0] + b * q[1] + c
+        if fp >= 0:
+            out.append(p)
+        if (fp >= 0) != (fq >= 0):
+            t = fp / (fp - fq)
+            out.append((p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])))
+    return out
 
 
 # ---------------------------------------------------------------------------- trajectories

@@ -116,8 +116,21 @@ def test_boxes_figure() -> None:
                                  limits=BoxLimits(max_depth=6)))
     fig = plot.boxes_figure(out)
     svg = _svg_ok(plot.render(fig, "svg"))
-    assert f"inner ({len(out['inner'])} boxes)" in svg and f"undecided ({len(out['undecided'])} boxes)" in svg
-    assert len(fig.axes[0].patches) == len(out["inner"]) + len(out["undecided"])
+    cut = sum(1 for c in out["cuts"] if c["inner"])
+    assert cut and f"inner ({len(out['inner'])} boxes, {cut} cut parts)" in svg
+    assert f"undecided ({len(out['undecided'])} boxes)" in svg and "with the cuts, inner / outer: 0.9" in svg
+    # a rectangle per box and a polygon per inner part of a cut box, which lies inside its box
+    assert len(fig.axes[0].patches) == len(out["inner"]) + len(out["undecided"]) + cut
+    polygons = [p for p in fig.axes[0].patches if type(p).__name__ == "Polygon"]
+    assert len(polygons) == cut
+    for poly, c in zip(polygons, [c for c in out["cuts"] if c["inner"]], strict=True):
+        box = out["undecided"][c["undecided"]]["approx"]
+        for px, py in poly.get_xy():
+            assert box["x"][0] - 1e-9 <= px <= box["x"][1] + 1e-9 and box["y"][0] - 1e-9 <= py <= box["y"][1] + 1e-9
+            assert px * px + py * py < 1 + 1e-9  # the inner part lies in the disk
+    plain = plot.boxes_figure({**out, "cuts": []})
+    assert len(plain.axes[0].patches) == len(out["inner"]) + len(out["undecided"])
+
 
 
 def test_trajectory_figure_marks_the_chapter_violation() -> None:

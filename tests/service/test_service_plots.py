@@ -98,7 +98,8 @@ def test_approximation_plot(client: TestClient) -> None:
     assert r.status_code == 200
     out = r.json()
     svg = _svg(client.get(f"/v1/approximate/{out['id']}/plot"))
-    assert f"inner ({len(out['inner'])} boxes)" in svg
+    cut = sum(1 for c in out["cuts"] if c["inner"])
+    assert f"inner ({len(out['inner'])} boxes, {cut} cut parts)" in svg and "with the cuts" in svg
 
 
 def test_boxes_feasible_set_plot(client: TestClient) -> None:
