@@ -16,7 +16,7 @@ from __future__ import annotations
 from fractions import Fraction
 from functools import cmp_to_key, lru_cache
 from math import isqrt
-from typing import Callable, Iterator, Sequence, Union
+from typing import Any, Callable, Iterator, Sequence, Union
 
 from flint import arb, arb_poly, fmpq, fmpq_mat, fmpq_mpoly_ctx, fmpq_poly, fmpz_poly
 
@@ -289,9 +289,12 @@ def compare(a: Coordinate, b: Coordinate) -> int:
         a.refine(4)
 
 
-def sort_exactly(values: list[Coordinate]) -> None:
-    """Sort real algebraic numbers ascending, in place: by the lower ends of their isolating intervals when
-    that order separates them (each interval strictly below the next), else by exact comparison."""
+def sort_exactly(values: list[Any], key: Callable[[Any], Coordinate] | None = None) -> None:
+    """Sort real algebraic numbers ascending, in place (or items by the number ``key`` gives): by the
+    lower ends of their isolating intervals when that order separates them (each interval strictly
+    below the next), else by exact comparison."""
+    of = key if key is not None else (lambda c: c)
+
     def low(c: Coordinate) -> Fraction:
         return c if isinstance(c, Fraction) else c.lo
 
@@ -300,11 +303,11 @@ def sort_exactly(values: list[Coordinate]) -> None:
 
     # floor(lower end * 2^SORT_BITS), an integer key: it orders the lower ends except among equal keys,
     # whose misorder the separation test below catches (integer products, no Fraction comparisons)
-    values.sort(key=lambda c: (low(c).numerator << SORT_BITS) // low(c).denominator)
+    values.sort(key=lambda v: (low(of(v)).numerator << SORT_BITS) // low(of(v)).denominator)
     for a, b in zip(values, values[1:]):
-        h, lo = high(a), low(b)
+        h, lo = high(of(a)), low(of(b))
         if not h.numerator * lo.denominator < lo.numerator * h.denominator:
-            values.sort(key=cmp_to_key(compare))
+            values.sort(key=cmp_to_key(lambda x, y: compare(of(x), of(y))))
             return
 
 

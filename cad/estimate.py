@@ -31,12 +31,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from fractions import Fraction
-from functools import cmp_to_key
 from typing import Callable, Sequence
 
 from flint import fmpq_mpoly
 
-from .algebraic import Coordinate, compare, real_roots
+from .algebraic import Coordinate, real_roots, sort_exactly
 from .errors import BudgetExceededError
 from .evaluation import Matrix
 from .flintbridge import substitute_rationals, to_fmpq, to_univariate, univariate_factors
@@ -97,14 +96,10 @@ def _branches(polys: Sequence[fmpq_mpoly], a: Fraction,
         if u.degree() <= 0:
             continue
         roots: list[Coordinate] = [r for h in univariate_factors(u) for r in real_roots(h)]
-        roots.sort(key=cmp_to_key(compare))
+        sort_exactly(roots)
         found += [(r, (i, j, len(roots))) for j, r in enumerate(roots)]
-    found.sort(key=cmp_to_key(_by_root))
+    sort_exactly(found, key=lambda item: item[0])
     return [label for _, label in found]
-
-
-def _by_root(x: tuple[Coordinate, tuple[int, int, int]], y: tuple[Coordinate, tuple[int, int, int]]) -> int:
-    return compare(x[0], y[0])
 
 
 def _meetings(low: list[tuple[int, int, int]], high: list[tuple[int, int, int]]) -> int:
@@ -115,11 +110,13 @@ def _meetings(low: list[tuple[int, int, int]], high: list[tuple[int, int, int]])
 
 def plane_estimate(polys: Sequence[fmpq_mpoly], lo: Fraction, hi: Fraction, abscissae: int = 5,
                    lifted: Callable[[Fraction], bool] | None = None,
-                   check: Callable[[], None] | None = None, depth: int = REFINE_DEPTH) -> PlaneEstimate:
+                   check: Callable[[], None] | None = None, depth: int = REFINE_DEPTH,
+                   limit: int | None = None) -> PlaneEstimate:
     """The lower estimate of the cells over x_1 in (lo, hi) of the decomposition of the curves
     ``polys`` (of level 2), from their branches over ``abscissae`` sample abscissae and the midpoints
     of gaps halved ``depth`` times; a gap counts only if ``lifted`` says the columns over both its
-    ends are lifted."""
+    ends are lifted. With ``limit`` the gaps stop as soon as their cells exceed it (the later
+    abscissae's roots are not computed): the estimate of the gaps so far, above the limit."""
     seen: dict[Fraction, list[tuple[int, int, int]]] = {}
     least: list[int] = []
 
@@ -159,6 +156,8 @@ def plane_estimate(polys: Sequence[fmpq_mpoly], lo: Fraction, hi: Fraction, absc
         least.append(r)
         meetings += here
         cells += 4 * here * r
+        if limit is not None and cells > limit:
+            break
     return PlaneEstimate(len(polys), len(seen), meetings, min(least, default=0), cells)
 
 
@@ -191,7 +190,8 @@ def plane_guard(cell_budget: int | None, nfree: int, n: int, matrix: Matrix, box
             return
         lo, hi = box.box[name]
         # the level-1 factors of the atoms are all there before level 1 is projected, with their ids
-        est = plane_estimate([f.poly for f in pset.levels[2]], lo, hi, lifted=_lifted(matrix, pset), check=check)
+        est = plane_estimate([f.poly for f in pset.levels[2]], lo, hi, lifted=_lifted(matrix, pset), check=check,
+                             limit=CELLS_MARGIN * cell_budget)
         if est.cells > CELLS_MARGIN * cell_budget:
             raise BudgetExceededError("cell_budget", cell_budget,
                                       f"cell_budget of {cell_budget} cells would be exceeded: "

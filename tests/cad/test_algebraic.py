@@ -67,6 +67,11 @@ def test_sort_exactly_is_the_exact_order(polys, rationals):
     sort_exactly(mine)
     exact = sorted(values, key=cmp_to_key(compare))
     assert all(compare(a, b) == 0 for a, b in zip(mine, exact, strict=True))
+    # items sorted by the number a key gives them: the same order, labels kept with their numbers
+    items = [(v, i) for i, v in enumerate(values)]
+    sort_exactly(items, key=lambda item: item[0])
+    assert all(compare(a, b) == 0 for (a, _), b in zip(items, exact, strict=True))
+    assert sorted(i for _, i in items) == list(range(len(values))) and all(values[i] is v for v, i in items)
 
 
 def _random_element(rng, K: NumberField) -> fmpq_poly:

@@ -223,3 +223,17 @@ def test_only_lazards_projection_over_the_cell_budget_is_passed_over(monkeypatch
     crowded.discard("mccallum")
     with pytest.raises(BudgetExceededError):  # Lazard's alone, asked for
         qe_module.qe(text, variables=["x", "y"], options={"projection": "lazard"})
+
+
+def test_a_limit_stops_the_estimate_at_the_gap_that_passes_it():
+    # 14 lines in general position cross inside (0, 1): the gaps' cells add up in order, and the later
+    # abscissae's roots are not computed once the limit is passed
+    rng = random.Random(3)
+    ctx = make_context(["x", "y"])
+    lines = [(Fraction(rng.randint(-10**4, 10**4), 997), Fraction(rng.randint(-10**4, 10**4), 1009)) for _ in range(14)]
+    full = plane_estimate(_lines(lines, ctx), Fraction(0), Fraction(1), abscissae=9)
+    assert full.cells > 100
+    assert plane_estimate(_lines(lines, ctx), Fraction(0), Fraction(1), abscissae=9, limit=full.cells) == full
+    stopped = plane_estimate(_lines(lines, ctx), Fraction(0), Fraction(1), abscissae=9, limit=full.cells // 3)
+    assert full.cells // 3 < stopped.cells <= full.cells and stopped.meetings <= full.meetings
+    assert stopped.abscissae < full.abscissae
