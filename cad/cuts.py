@@ -51,8 +51,10 @@ def affine_enclosure(coefficients: Sequence[int], layouts: Sequence[tuple[int, t
 
     ``coefficients`` are a polynomial's Bernstein coefficients on the box (row-major, up to a
     positive factor) and ``layouts`` the (axis, (outer, m, inner)) of each of its axes of positive
-    degree; ``g`` has ``n`` entries, zero on the other axes.
+    degree, outermost first (row-major order); ``g`` has ``n`` entries, zero on the other axes.
     """
+    if any(x[1][0] >= y[1][0] for x, y in zip(layouts, layouts[1:])):
+        raise ValueError("the layouts must be in row-major order, outermost axis first")
     size = len(coefficients)
     rises = []  # per axis: the sum over its lines of (last coefficient - first)
     denominators = []
@@ -63,16 +65,15 @@ def affine_enclosure(coefficients: Sequence[int], layouts: Sequence[tuple[int, t
         rises.append(last - first)
     q = lcm(*denominators) if denominators else 1
     g = [0] * n
-    residues = [q * b for b in coefficients] if q > 1 else list(coefficients)
-    for (a, (outer, m, inner)), rise, den in zip(layouts, rises, denominators, strict=True):
-        # the mean slope's control-point values: h * i at index i along the axis (den divides q)
-        h = q * rise // den
+    # the mean slope's control-point values sum_a h_a i_a, row-major: each axis nests inside the ones
+    # before it (axes of degree 0 have one index and do not change the positions)
+    offsets = [0]
+    for (a, (_outer, m, _inner)), rise, den in zip(layouts, rises, denominators, strict=True):
+        h = q * rise // den  # exact: den divides q
         g[a] = h * (m - 1)
-        if h:
-            for i in range(1, m):
-                v = h * i
-                for sl in _slab_indices(outer, m, inner, i):
-                    residues[sl] = [x - v for x in residues[sl]]
+        steps = [h * i for i in range(m)]
+        offsets = [o + step for o in offsets for step in steps]
+    residues = [q * b - o for b, o in zip(coefficients, offsets, strict=True)]
     return tuple(g), min(residues), max(residues), q
 
 

@@ -253,3 +253,11 @@ def test_cut_volumes_round_outwards() -> None:
     out = approximate("3*x + y < 1", {"x": ("0", "1"), "y": ("0", "1")}, BoxLimits(max_depth=1))
     inner, outer = F(out["volume"]["cut"]["inner"]), F(out["volume"]["cut"]["outer"])
     assert inner < F(1, 6) < outer and outer - inner < F(1, 1 << 60)
+
+
+def test_affine_enclosure_wants_row_major_layouts() -> None:
+    t = bernstein_coefficients(parse_polynomial("x^2 + x*y"), {"x": (F(0), F(1)), "y": (F(0), F(1))}, ["x", "y"])
+    layouts = [(a, axis_layout(t.shape, a)) for a in range(2)]
+    affine_enclosure(list(t.coeffs), layouts, 2)
+    with pytest.raises(ValueError, match="row-major"):
+        affine_enclosure(list(t.coeffs), layouts[::-1], 2)
