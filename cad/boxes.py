@@ -241,6 +241,12 @@ class _Compiler:
         raise NotSupportedError("quantifiers must form one prefix block", f)
 
 
+def _holds_everywhere(h: Halfspace) -> bool:
+    """Whether a halfspace g.s + c (>|>=) 0 with g = 0 holds at every point (it says nothing then)."""
+    _g, c, strict = h
+    return c > 0 or (c == 0 and not strict)
+
+
 def _sign_ok(v: Fraction, op: str) -> bool:
     return {">": v > 0, ">=": v >= 0, "<": v < 0, "<=": v <= 0, "=": v == 0, "!=": v != 0}[op]
 
@@ -435,7 +441,9 @@ class _Search:
         self.cuts = cuts and not quantified and self.nx <= MAX_CUT_AXES
         # x_a = L + W t on the box (L = ln / ld, W = wn / wd) and t = (k + s) / 2^d on a node, so
         # s = (A x - B) / D with A = ld wd 2^d, B = ln wd 2^d + wn ld k, D = ld wn; times M = lcm D the
-        # halfspace g.s + c has the integer coefficients g_a (M / D_a) (A, B) and c M
+        # halfspace g.s + c times M has the integer coefficient g_a (M / D_a) A on x_a and the constant
+        # c M - sum_a g_a (M / D_a) B; per axis the factors (M / D_a) ld wd, (M / D_a) ln wd and
+        # (M / D_a) wn ld, to which a node adds 2^d and k (_halfspace_json)
         dens = [ld * wn for (_ln, ld, wn, _wd) in self._grid]
         self._cut_multiple = math.lcm(*dens) if dens else 1
         self._cut_axes = [(self._cut_multiple // D * ld * wd, self._cut_multiple // D * ln * wd,
@@ -720,15 +728,13 @@ class _Search:
         """Vertex test: corner coefficients are exact values, so differing corner truths prove a boundary box."""
         pc = pieces[0]
         seen: set[bool] = set()
-        top = max(node.xd, default=0)
+        forms = {pid: self._affine_form(pid, node) for pid in pc.active if self.affine[pid] is not None}
         for corner in range(1 << self.nx):
             signs = {}
             for pid in pc.active:
-                aff = self.affine[pid]
-                if aff is not None:
-                    v = aff[0] << top
-                    for a, e in aff[1]:
-                        v += (e * (node.xk[a] + (corner >> a & 1))) << (top - node.xd[a])
+                if pid in forms:
+                    g, v = forms[pid]
+                    v += sum(ga for a, ga in enumerate(g) if corner >> a & 1)
                 else:
                     idx = 0
                     for a, lay in enumerate(self.layout[pid]):
@@ -742,13 +748,10 @@ class _Search:
         return False
 
     # -- affine cuts of an undecided box (cad.cuts)
-    def _enclosure(self, pc: _Piece, pid: int, node: _Node) -> tuple[tuple[int, ...], int, int]:
-        """(g, lo, hi) with g.s + lo <= q p(s) <= g.s + hi (q > 0) in the node box's coordinates s."""
-        aff = self.affine[pid]
-        if aff is None:
-            g_, lo_, hi_, _q = affine_enclosure(self._tensor(pc, pid), self.cut_layouts[pid], self.nx)
-            return g_, lo_, hi_
-        e0, terms = aff
+    def _affine_form(self, pid: int, node: _Node) -> tuple[tuple[int, ...], int]:
+        """(g, c) with 2^M p = g.s + c (up to the root's positive factor) for an affine polynomial, in the
+        node box's coordinates s (M the node's largest depth)."""
+        e0, terms = self.affine[pid]  # type: ignore[misc]
         top = max(node.xd, default=0)
         c = e0 << top
         g = [0] * self.nx
@@ -756,7 +759,15 @@ class _Search:
             sh = top - node.xd[a]
             c += (e * node.xk[a]) << sh
             g[a] = e << sh
-        return tuple(g), c, c
+        return tuple(g), c
+
+    def _enclosure(self, pc: _Piece, pid: int, node: _Node) -> tuple[tuple[int, ...], int, int]:
+        """(g, lo, hi) with g.s + lo <= q p(s) <= g.s + hi (q > 0) in the node box's coordinates s."""
+        if self.affine[pid] is None:
+            g_, lo_, hi_, _q = affine_enclosure(self._tensor(pc, pid), self.cut_layouts[pid], self.nx)
+            return g_, lo_, hi_
+        g, c = self._affine_form(pid, node)
+        return g, c, c
 
     def _cut_of(self, r: tuple, pc: _Piece, node: _Node) -> tuple[list[Halfspace] | None, int, list[Halfspace], int]:
         """(inner, f, outer, F) for the residual r on the node's box: halfspaces whose intersection with
@@ -806,9 +817,11 @@ class _Search:
         inner, f, outer, F = self._cut_of(pc.residual, pc, node)
         if f == 0 and F == 1 << _CUT_BITS:
             return None
-        return ({"undecided": -1,
-                 "inner": [self._halfspace_json(node, h) for h in inner] if inner is not None and f > 0 else None,
-                 "outer": [self._halfspace_json(node, h) for h in outer]}, f, F)
+        # a plane of slope zero that holds everywhere (a symmetric polynomial's mean slope) says nothing
+        def said(hs: list[Halfspace]) -> list[dict]:
+            return [self._halfspace_json(node, h) for h in hs if any(h[0]) or not _holds_everywhere(h)]
+
+        return {"inner": said(inner) if inner is not None and f > 0 else None, "outer": said(outer)}, f, F
 
     def _halfspace_json(self, node: _Node, h: Halfspace) -> dict:
         """``sum coefficients[v] v + constant > 0`` (or ``>= 0``) in the box's own variables, integers."""
@@ -876,8 +889,7 @@ class _Search:
                 box, cut = self._undecided_box(n, tally=True)
                 boxes.append(box)
                 if cut is not None:
-                    cut["undecided"] = i
-                    cuts.append(cut)
+                    cuts.append({"undecided": i, **cut})
             return boxes, cuts
         finally:
             if enabled:

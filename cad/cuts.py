@@ -29,8 +29,9 @@ from typing import Sequence
 
 __all__ = ["Halfspace", "affine_enclosure", "halfspace_fraction", "halfspace_units", "MAX_CUT_AXES"]
 
-# 2^k terms per volume: beyond this many axes a cut is not worth its cost (and is not made)
-MAX_CUT_AXES = 12
+# 2^k terms per volume: beyond this many axes a cut is not worth its cost (and is not made): about
+# 17 us a halfspace at 6 axes, 0.12 ms at 9, 1.2 ms at 12 (20,000 boxes would take a minute there)
+MAX_CUT_AXES = 8
 
 # (g, c, strict): the set g.s + c > 0 (strict) or >= 0 of the unit cube, g and c integers
 Halfspace = tuple[tuple[int, ...], int, bool]

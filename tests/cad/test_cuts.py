@@ -261,3 +261,24 @@ def test_affine_enclosure_wants_row_major_layouts() -> None:
     affine_enclosure(list(t.coeffs), layouts, 2)
     with pytest.raises(ValueError, match="row-major"):
         affine_enclosure(list(t.coeffs), layouts[::-1], 2)
+
+
+def test_planes_of_slope_zero_that_hold_everywhere_are_left_out() -> None:
+    # regression (review): x^2 - 1/4 has mean slope 0 along x on [-1, 1], so its outer plane was the
+    # constant 1 > 0, written out as a halfspace without coefficients
+    out = approximate("x^2 - 1/4 < 0 and y > 0", {"x": ("-1", "1"), "y": ("-1", "1")}, BoxLimits(max_depth=0))
+    assert out["cuts"], out
+    for cut in out["cuts"]:
+        for h in (cut["inner"] or []) + cut["outer"]:
+            assert h["coefficients"], cut
+    assert F(out["volume"]["cut"]["outer"]) <= 2  # y > 0 still halves the box
+
+
+def test_no_cuts_beyond_max_cut_axes() -> None:
+    from cad.cuts import MAX_CUT_AXES
+
+    names = [f"x{i}" for i in range(MAX_CUT_AXES + 1)]
+    out = approximate(" + ".join(names) + " < 1/3", {v: ("-1", "1") for v in names}, BoxLimits(max_depth=3))
+    assert out["undecided"] and out["cuts"] == []
+    fewer = approximate(" + ".join(names[:-1]) + " < 1/3", {v: ("-1", "1") for v in names[:-1]}, BoxLimits(max_depth=3))
+    assert fewer["cuts"]
