@@ -83,7 +83,7 @@ _GT, _GE, _LT, _LE, _EQ, _NE = range(6)
 _LIT, _AND, _OR = 0, 1, 2
 _INNER, _OUTSIDE, _UNDECIDED = True, False, None  # verdicts on a free box
 _SPLIT_RULES = ("variation", "widest")
-_ORDERS = ("mixed", "breadth")
+_ORDERS = ("mixed", "breadth", "gap")
 _PROGRESS_EVERY = 0.5  # seconds between progress reports
 _EXACT_VARIATION_SIZE = 32  # larger nonlinear tensors score directions by the cheaper root estimate
 _DIVE_SIDE_POWER = 6  # measured on the 5- and 6-point quadrotor: finds inner boxes early, and large ones
@@ -374,11 +374,12 @@ class _Piece:
 class _Node:
     """A free box (dyadic cell ``xk / 2^xd`` of the unit box per axis) with its quantified pieces."""
 
-    __slots__ = ("depth", "xk", "xd", "pieces", "done", "signs")
+    __slots__ = ("depth", "xk", "xd", "pieces", "done", "signs", "cut")
 
     def __init__(self, depth: int, xk: tuple[int, ...], xd: tuple[int, ...], pieces: list[_Piece], signs: int = 0):
         self.depth, self.xk, self.xd, self.pieces = depth, xk, xd, pieces
         self.done = False
+        self.cut: tuple | None = None  # order "gap": the box's cut (_cut_of), computed when it is queued
         self.signs = signs  # single equation p = 0: bit 1 if p > 0 on some X x piece, bit 2 if p < 0
 
 
@@ -439,6 +440,9 @@ class _Search:
         self.cut_layouts = [[(a, la) for a, la in enumerate(lay) if la] for lay in self.layout]
         # cuts of undecided boxes: without quantifiers (a cut of a projection is not certified by one piece)
         self.cuts = cuts and not quantified and self.nx <= MAX_CUT_AXES
+        # order "gap" refines the box whose cut leaves the largest gap between inner and outer volume;
+        # without cuts it is breadth first
+        self.gap_order = order == "gap" and self.cuts
         # x_a = L + W t on the box (L = ln / ld, W = wn / wd) and t = (k + s) / 2^d on a node, so
         # s = (A x - B) / D with A = ld wd 2^d, B = ln wd 2^d + wn ld k, D = ld wn; times M = lcm D the
         # halfspace g.s + c times M has the integer coefficient g_a (M / D_a) A on x_a and the constant
@@ -814,7 +818,7 @@ class _Search:
         if not self.cuts or not node.pieces or not isinstance(node.pieces[0].residual, tuple):
             return None
         pc = node.pieces[0]
-        inner, f, outer, F = self._cut_of(pc.residual, pc, node)
+        inner, f, outer, F = node.cut if node.cut is not None else self._cut_of(pc.residual, pc, node)
         if f == 0 and F == 1 << _CUT_BITS:
             return None
         # a plane of slope zero that holds everywhere (a symmetric polynomial's mean slope) says nothing
@@ -919,6 +923,7 @@ class _Search:
         final: list[_Node] = []
         self.queue: deque[_Node] = deque()
         self.heap: list[tuple[float, int, int, _Node]] = []
+        self.gaps: list[tuple[int, int, _Node]] = []  # order "gap": (-gap, seq, node)
         self.seq = 0
         stopped_by = "complete"
         zeros = (0,) * self.nx
@@ -937,7 +942,7 @@ class _Search:
             # seed the cost per output box before any inner box is found (the undecided ones are
             # converted after the loop, and their conversion is part of the budget)
             self._converted(_Node(0, zeros, zeros, []))
-        while self.queue:
+        while self.queue or self.gaps:
             now = self.clock()
             # the boxes still undecided are written out within the budget, at the measured cost per box
             reserve = self._reserve_per_box() * (self._pending + len(final))
@@ -974,10 +979,11 @@ class _Search:
                     stopped_by = "max_depth"
                 continue
             node.pieces = []  # the children own the coefficients now
+            node.cut = None
             for child in children:
                 self._admit(child)
         elapsed = self.clock() - start
-        leftovers = [n for n in self.queue if not n.done]
+        leftovers = [n for n in self.queue if not n.done] + [n for _, _, n in self.gaps if not n.done]
         undecided = final + leftovers
         if self.progress is not None:
             self._report(elapsed)
@@ -1014,8 +1020,15 @@ class _Search:
             verdict = _OUTSIDE if verdict is _INNER else _INNER
         if verdict is _UNDECIDED:
             node.pieces = pieces
-            self.queue.append(node)
+            if not self.gap_order:
+                self.queue.append(node)
             self._pending += 1
+            if self.gap_order:
+                # the box's share of the gap between the cuts' bounds, largest first
+                node.cut = cut = self._cut_of(pieces[0].residual, pieces[0], node)
+                self.seq += 1
+                gap = (cut[3] - cut[1]) << (self.limits.max_depth - node.depth)
+                heapq.heappush(self.gaps, (-gap, self.seq, node))
             if self.order == "mixed":
                 score = max(_feasible_fraction(pc.residual, pc.ranges, self.complement) for pc in pieces)
                 self.seq += 1
@@ -1040,6 +1053,12 @@ class _Search:
                     node.done = True
                     self._pending -= 1
                     return node
+        while self.gaps:
+            node = heapq.heappop(self.gaps)[2]
+            if not node.done:
+                node.done = True
+                self._pending -= 1
+                return node
         while self.queue:
             node = self.queue.popleft()
             if not node.done:
@@ -1174,7 +1193,9 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
     the boxes' bounds): their output costs about half as much.  ``split`` is ``"variation"`` (halve
     the direction of largest normalized Bernstein coefficient variation) or ``"widest"``.  ``order``
     is ``"mixed"`` (alternate breadth first with a best-first dive into boxes whose coefficient
-    ranges are mostly satisfied, which finds inner boxes of thin sets early) or ``"breadth"``.
+    ranges are mostly satisfied, which finds inner boxes of thin sets early), ``"breadth"``, or
+    ``"gap"``: the box whose cut leaves the largest gap between the inner and outer volume first (its
+    cut is computed when it is queued and kept for the output; without cuts, breadth first).
     ``progress(dict)`` is called about twice a second with ``{"boxes_decided", "boxes_examined",
     "inner_volume", "undecided_volume", "depth", "elapsed"}``.
     """

@@ -191,10 +191,11 @@ CUT_CASES = [
 ]
 
 
+@pytest.mark.parametrize("order", ["mixed", "gap"])
 @pytest.mark.parametrize("formula,box,depth", CUT_CASES)
-def test_cuts_are_sound(formula: str, box: dict, depth: int) -> None:
+def test_cuts_are_sound(formula: str, box: dict, depth: int, order: str) -> None:
     rnd = random.Random(formula)
-    out = approximate(formula, box, BoxLimits(max_depth=depth))
+    out = approximate(formula, box, BoxLimits(max_depth=depth), order=order)
     f = parse_formula(formula)
     names = out["variables"]
     checked_inner = checked_outer = 0
@@ -282,3 +283,18 @@ def test_no_cuts_beyond_max_cut_axes() -> None:
     assert out["undecided"] and out["cuts"] == []
     fewer = approximate(" + ".join(names[:-1]) + " < 1/3", {v: ("-1", "1") for v in names[:-1]}, BoxLimits(max_depth=3))
     assert fewer["cuts"]
+
+
+def test_gap_order_refines_the_largest_gap_first() -> None:
+    # with the same number of boxes written out, the gap order leaves a smaller gap than breadth first
+    # (the disk's boundary boxes all have the same gap at one depth; a thin ellipse's do not)
+    formula, box = "x^2 + 40*y^2 < 1 and x + y < 1/2", {"x": ("-1", "1"), "y": ("-1", "1")}
+    gap = approximate(formula, box, BoxLimits(max_depth=30, max_boxes=10 ** 6, max_output=300), order="gap")
+    breadth = approximate(formula, box, BoxLimits(max_depth=30, max_boxes=10 ** 6, max_output=300), order="breadth")
+    width = {o: F(r["volume"]["cut"]["outer"]) - F(r["volume"]["cut"]["inner"]) for o, r in
+             (("gap", gap), ("breadth", breadth))}
+    assert gap["stopped_by"] == breadth["stopped_by"] == "max_output" and width["gap"] < width["breadth"]
+    # without cuts (a quantified formula) the gap order is breadth first
+    q = "exists y: x^2 + y^2 < 1"
+    a, b = (approximate(q, box, BoxLimits(max_depth=6), order=o) for o in ("gap", "breadth"))
+    assert all(a[k] == b[k] for k in ("inner", "undecided", "volume", "boxes_examined"))
