@@ -94,6 +94,9 @@ def task_approximate(payload: dict[str, Any], progress: ProgressSink) -> str:
     # killing the worker is only the backstop.
     if "time_budget" in inspect.signature(approximate).parameters and payload.get("time_budget") is not None:
         extra["time_budget"] = float(payload["time_budget"])
+    for key in ("cuts", "order"):
+        if key in payload:
+            extra[key] = payload[key]
     out = approximate(payload["formula"], box, limits=BoxLimits(**kwargs), progress=progress, **extra)
     return to_json(out)
 

@@ -110,7 +110,8 @@ def qe_plan(formula: str, variables: list[str] | None, parameters: list[str] | N
 
 
 def approximate_plan(formula: str, box: dict[str, list[Fraction]], limits: dict[str, Any],
-                     requested_budget: float | None, settings: Settings, trusted: bool = False) -> Plan:
+                     requested_budget: float | None, settings: Settings, trusted: bool = False,
+                     cuts: bool = True, order: str = "mixed") -> Plan:
     f = parse_checked(formula, settings, list(box), trusted)
     text = canonical_formula_text(f)
     exact_box = {v: [fraction_text(lo), fraction_text(hi)] for v, (lo, hi) in sorted(box.items())}
@@ -122,8 +123,10 @@ def approximate_plan(formula: str, box: dict[str, list[Fraction]], limits: dict[
         "tolerance": fraction_text(to_fraction(limits["tolerance"])) if limits.get("tolerance") is not None else None,
     }
     lim = {k: v for k, v in lim.items() if v is not None}
-    canonical = {"formula": text, "box": exact_box, "limits": lim}
+    # the search's options only where they differ from the defaults, so that earlier ids stay valid
+    search = {k: v for k, v in (("cuts", cuts), ("order", order)) if v != {"cuts": True, "order": "mixed"}[k]}
+    canonical = {"formula": text, "box": exact_box, "limits": lim, **search}
     budget = time_budget(requested_budget, settings)
-    payload = {"formula": text, "box": exact_box, "limits": lim, "time_budget": budget}
+    payload = {"formula": text, "box": exact_box, "limits": lim, "time_budget": budget, **search}
     return Plan("approximate", make_id("approximate", canonical), canonical_json(canonical), "approximate",
                 payload, budget)

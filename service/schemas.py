@@ -498,6 +498,11 @@ class ApproximateRequest(BaseModel):
         description="Bounding box {variable: [lo, hi]}, exact (JSON numbers are read as written).")
     limits: BoxLimitsIn = Field(default_factory=BoxLimitsIn, description="When the subdivision stops.")
     options: TimeOptions = Field(default_factory=TimeOptions, description="Time budget.")
+    cuts: bool = Field(True, description="Cut the undecided boxes (formulas without quantifiers): affine "
+                       "halfspaces proven inside and bounding the set; false halves the output's cost.")
+    order: Literal["mixed", "breadth", "gap"] = Field(
+        "mixed", description="Which box is refined next: mixed (breadth first alternated with a dive into "
+        "likely feasible boxes), breadth, or gap (the largest gap between the cuts' inner and outer volume).")
     async_: bool = Field(False, alias="async", description="Answer 202 with a job URL instead of waiting.")
 
 

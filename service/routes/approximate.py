@@ -35,7 +35,8 @@ async def create_approximation(
     settings: SettingsDep,
 ) -> Response:
     plan = await anyio.to_thread.run_sync(
-        approximate_plan, body.formula, body.box, body.limits.model_dump(), body.options.time_budget, settings)
+        lambda: approximate_plan(body.formula, body.box, body.limits.model_dump(), body.options.time_budget, settings,
+                                 cuts=body.cuts, order=body.order))
     if body.async_:
         async def work(progress: ProgressSink) -> tuple[str, str]:
             await compute.result(plan, progress)

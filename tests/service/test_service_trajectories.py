@@ -201,6 +201,16 @@ def test_approximate(client: TestClient) -> None:
     assert client.get(f"/v1/approximate/{body['id']}").status_code == 200
     r = client.post("/v1/approximate", json={**req, "box": {"x1": [0, 1]}})
     assert r.status_code == 422
+    # the search's options: the defaults said aloud are the same request; others are other answers
+    said = client.post("/v1/approximate", json={**req, "cuts": True, "order": "mixed"}).json()
+    assert body["cuts"] and said["id"] == body["id"]
+    uncut = client.post("/v1/approximate", json={**req, "cuts": False}).json()
+    assert uncut["id"] != body["id"] and uncut["cuts"] == [] and uncut["volume"]["cut"]["boxes"] == 0
+    assert uncut["inner"] == body["inner"] and uncut["undecided"] == body["undecided"]
+    gap = client.post("/v1/approximate", json={**req, "order": "gap"}).json()
+    assert gap["id"] not in (body["id"], uncut["id"]) and gap["cuts"]
+    bad = client.post("/v1/approximate", json={**req, "order": "deepest"})
+    assert bad.status_code == 422 and "order" in bad.text
 
 
 def test_approximate_async(client: TestClient) -> None:
