@@ -1044,28 +1044,26 @@ class _Search:
             self.inner_boxes.append(self._converted(node))
             self.inner_num += vol
 
-    def _next(self, turn: int) -> _Node | None:
-        """Alternate breadth first (uniform refinement) with best first (dive where the set is most likely)."""
-        if self.order == "mixed" and turn & 1:
-            while self.heap:
-                node = heapq.heappop(self.heap)[3]
-                if not node.done:
-                    node.done = True
-                    self._pending -= 1
-                    return node
-        while self.gaps:
-            node = heapq.heappop(self.gaps)[2]
-            if not node.done:
-                node.done = True
-                self._pending -= 1
-                return node
-        while self.queue:
-            node = self.queue.popleft()
+    def _take(self, items: object, pop: Callable[[], _Node]) -> _Node | None:
+        """The first node ``pop`` gives from ``items`` that no other queue has given out yet."""
+        while items:
+            node = pop()
             if not node.done:
                 node.done = True
                 self._pending -= 1
                 return node
         return None
+
+    def _next(self, turn: int) -> _Node | None:
+        """Alternate breadth first (uniform refinement) with best first (dive where the set is most likely);
+        in the gap order, the largest gap first."""
+        if self.order == "mixed" and turn & 1:
+            node = self._take(self.heap, lambda: heapq.heappop(self.heap)[3])
+            if node is not None:
+                return node
+        if self.gap_order:
+            return self._take(self.gaps, lambda: heapq.heappop(self.gaps)[2])
+        return self._take(self.queue, self.queue.popleft)
 
     def _report(self, elapsed: float) -> None:
         vol = self._free_volume()
