@@ -14,7 +14,9 @@ Without quantifiers each undecided box is also cut (cad.cuts): two planes enclos
 atom's polynomial on the box, with a gap that shrinks as the square of the box's width, so the part
 of the box on the inner side of the planes is proven inside the set and the outer side bounds it.
 Their exact volumes (rounded outwards to 2^-64 of a box) give the bounds under ``volume.cut``: the
-undecided shell of a smooth boundary shrinks quadratically instead of linearly with the depth.
+undecided shell of a smooth boundary shrinks quadratically instead of linearly with the depth. (Up to
+cad.cuts.MAX_CUT_AXES free variables; a disjunction's outer bound adds its parts' bounds, which no
+listed halfspace expresses.)
 
 Existential blocks ``exists y: psi(x, y)`` with bounded ``y`` approximate the projection: a free box
 ``X`` is inner when ``psi`` is certified on ``X x Y'`` for a sub-box ``Y'`` of the quantified box,
@@ -37,7 +39,7 @@ import time
 from collections import deque
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Callable, Mapping, Sequence, Union
+from typing import Callable, Mapping, Sequence, Sized, Union
 
 from .approx import approx_float
 from .bernstein import (
@@ -49,7 +51,7 @@ from .bernstein import (
     split_coefficients,
 )
 from .cells import exact_number
-from .cuts import MAX_CUT_AXES, Halfspace, affine_enclosure, halfspace_units
+from .cuts import MAX_CUT_AXES, Halfspace, affine_enclosure, halfspace_fraction, halfspace_units
 from .errors import InvalidInputError, NotSupportedError
 from .formula import (
     NEGATED,
@@ -239,12 +241,6 @@ class _Compiler:
             kids = [self.nnf(a, positive) for a in f.args]
             return _combine(_AND if conj else _OR, kids)
         raise NotSupportedError("quantifiers must form one prefix block", f)
-
-
-def _holds_everywhere(h: Halfspace) -> bool:
-    """Whether a halfspace g.s + c (>|>=) 0 with g = 0 holds at every point (it says nothing then)."""
-    _g, c, strict = h
-    return c > 0 or (c == 0 and not strict)
 
 
 def _sign_ok(v: Fraction, op: str) -> bool:
@@ -823,7 +819,7 @@ class _Search:
             return None
         # a plane of slope zero that holds everywhere (a symmetric polynomial's mean slope) says nothing
         def said(hs: list[Halfspace]) -> list[dict]:
-            return [self._halfspace_json(node, h) for h in hs if any(h[0]) or not _holds_everywhere(h)]
+            return [self._halfspace_json(node, h) for h in hs if any(h[0]) or halfspace_fraction(*h) < 1]
 
         return {"inner": said(inner) if inner is not None and f > 0 else None, "outer": said(outer)}, f, F
 
@@ -852,9 +848,22 @@ class _Search:
     def _converted(self, node: _Node, undecided: bool = False) -> dict:
         """The output box of a node, timed: the cost per box estimates the reserve of the output (an
         undecided box, with its cut, costs several inner ones: its own running mean)."""
-        t = self.clock()
-        out = self._undecided_box(node)[0] if undecided else self._node_box(node)
-        spent = self.clock() - t
+        if undecided:
+            # as in the output (_boxes_of): the halves' deferred de Casteljau splits done beforehand
+            # (siblings share them), and no cycle collector; measured with both, the sample was 1.4-1.6
+            # times the output's cost per box, and the budget's last quarter went unused
+            for pc in node.pieces:
+                for pid in pc.tensors:
+                    self._tensor(pc, pid)
+        enabled = gc.isenabled()
+        gc.disable()
+        try:
+            t = self.clock()
+            out = self._undecided_box(node)[0] if undecided else self._node_box(node)
+            spent = self.clock() - t
+        finally:
+            if enabled:
+                gc.enable()
         # a running mean, so that one slow conversion (a page fault, the other process) does not decide
         if undecided:
             self._undecided_seconds += (spent - self._undecided_seconds) / min(self._undecided_timed + 1, 64)
@@ -1044,7 +1053,7 @@ class _Search:
             self.inner_boxes.append(self._converted(node))
             self.inner_num += vol
 
-    def _take(self, items: object, pop: Callable[[], _Node]) -> _Node | None:
+    def _take(self, items: Sized, pop: Callable[[], _Node]) -> _Node | None:
         """The first node ``pop`` gives from ``items`` that no other queue has given out yet."""
         while items:
             node = pop()

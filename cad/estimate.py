@@ -190,9 +190,10 @@ def plane_guard(cell_budget: int | None, nfree: int, n: int, matrix: Matrix, box
             return
         lo, hi = box.box[name]
         # the level-1 factors of the atoms are all there before level 1 is projected, with their ids
+        limit = CELLS_MARGIN * cell_budget
         est = plane_estimate([f.poly for f in pset.levels[2]], lo, hi, lifted=_lifted(matrix, pset), check=check,
-                             limit=CELLS_MARGIN * cell_budget)
-        if est.cells > CELLS_MARGIN * cell_budget:
+                             limit=limit)
+        if est.cells > limit:
             raise BudgetExceededError("cell_budget", cell_budget,
                                       f"cell_budget of {cell_budget} cells would be exceeded: "
                                       f"{est.text(name, lo, hi)}", "projection", est.text(name, lo, hi))

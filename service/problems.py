@@ -7,11 +7,14 @@ through a thread.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 from collections.abc import Mapping
 from fractions import Fraction
 from typing import Any
 
 from cad.approx import approx_float
+from cad.boxes import approximate
+from cad.cuts import MAX_CUT_AXES
 from cad.formula import Formula, Quantified, atoms, free_variables, parse_formula, parse_number, tokenize
 from cad.options import QeOptions
 from cad.rationals import fraction_text
@@ -123,8 +126,13 @@ def approximate_plan(formula: str, box: dict[str, list[Fraction]], limits: dict[
         "tolerance": fraction_text(to_fraction(limits["tolerance"])) if limits.get("tolerance") is not None else None,
     }
     lim = {k: v for k, v in lim.items() if v is not None}
-    # the search's options only where they differ from the defaults, so that earlier ids stay valid
-    search = {k: v for k, v in (("cuts", cuts), ("order", order)) if v != {"cuts": True, "order": "mixed"}[k]}
+    # the search's options only where they differ from the library's defaults, so that earlier ids stay
+    # valid; the gap order without cuts (a quantified formula, or cuts off) is breadth first: one id
+    bound = {v for a in atoms(f) for v in a.poly.variables()} - free_variables(f)
+    if order == "gap" and (not cuts or bound or len(box) > MAX_CUT_AXES):
+        order = "breadth"
+    defaults = inspect.signature(approximate).parameters
+    search = {k: v for k, v in (("cuts", cuts), ("order", order)) if v != defaults[k].default}
     canonical = {"formula": text, "box": exact_box, "limits": lim, **search}
     budget = time_budget(requested_budget, settings)
     payload = {"formula": text, "box": exact_box, "limits": lim, "time_budget": budget, **search}

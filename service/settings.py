@@ -62,8 +62,10 @@ class Settings(BaseSettings):
         description="Most term-by-term products spent expanding the products and powers of one text.")
     cell_budget: int = Field(200_000, gt=0, description="Default and maximum number of CAD cells.")
     max_points: int = Field(10_000, gt=0, description="Most points in one /contains request.")
-    max_boxes: int = Field(200_000, gt=0, description="Maximum of limits.max_boxes for /v1/approximate.")
-    max_depth: int = Field(40, gt=0, description="Maximum of limits.max_depth for /v1/approximate.")
+    max_boxes: int = Field(200_000, gt=0, description="Maximum of limits.max_boxes and limits.max_output of "
+                           "certified boxes; the trajectory endpoint's max_boxes when the request gives none.")
+    max_depth: int = Field(40, gt=0, description="Maximum of limits.max_depth of certified boxes; the trajectory "
+                           "endpoint's max_depth when the request gives none.")
     workers: int = Field(2, gt=0, le=64, description="Number of computation worker processes per server process.")
     start_method: Literal["spawn", "forkserver"] = Field(
         "spawn", description="multiprocessing start method of the workers (never 'fork': the server has threads)."

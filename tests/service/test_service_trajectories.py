@@ -209,6 +209,9 @@ def test_approximate(client: TestClient) -> None:
     assert uncut["inner"] == body["inner"] and uncut["undecided"] == body["undecided"]
     gap = client.post("/v1/approximate", json={**req, "order": "gap"}).json()
     assert gap["id"] not in (body["id"], uncut["id"]) and gap["cuts"]
+    # the gap order without cuts is breadth first: the same request
+    assert client.post("/v1/approximate", json={**req, "order": "gap", "cuts": False}).json()["id"] == \
+        client.post("/v1/approximate", json={**req, "order": "breadth", "cuts": False}).json()["id"]
     bad = client.post("/v1/approximate", json={**req, "order": "deepest"})
     assert bad.status_code == 422 and "order" in bad.text
 
