@@ -16,7 +16,9 @@ of the box on the inner side of the planes is proven inside the set and the oute
 Their exact volumes (rounded outwards to 2^-64 of a box) give the bounds under ``volume.cut``: the
 undecided shell of a smooth boundary shrinks quadratically instead of linearly with the depth. (Up to
 cad.cuts.MAX_CUT_AXES free variables; a disjunction's outer bound adds its parts' bounds, which no
-listed halfspace expresses.)
+listed halfspace expresses.) Under an existential block the inner part is the matrix's at a corner
+y0 of the quantified piece likeliest to be feasible (the face's coefficients are those of psi(x, y0)),
+with y0 as its witness; there is no outer part.
 
 Existential blocks ``exists y: psi(x, y)`` with bounded ``y`` approximate the projection: a free box
 ``X`` is inner when ``psi`` is certified on ``X x Y'`` for a sub-box ``Y'`` of the quantified box,
@@ -91,6 +93,7 @@ _EXACT_VARIATION_SIZE = 32  # larger nonlinear tensors score directions by the c
 _DIVE_SIDE_POWER = 6  # measured on the 5- and 6-point quadrotor: finds inner boxes early, and large ones
 _REDUCE_BITS = 128  # divide a tensor by its content once its corner coefficients outgrow this
 _CUT_BITS = 64  # a cut's volume fraction is rounded (down for inner, up for outer) to this many bits
+MAX_SLICE_AXES = 3  # quantified variables up to which a projection's boxes are cut at corners
 
 
 @dataclass(frozen=True)
@@ -436,6 +439,24 @@ class _Search:
         self.cut_layouts = [[(a, la) for a, la in enumerate(lay) if la] for lay in self.layout]
         # cuts of undecided boxes: without quantifiers (a cut of a projection is not certified by one piece)
         self.cuts = cuts and not quantified and self.nx <= MAX_CUT_AXES
+        # existential projections: inner cuts of a free box at a corner of a quantified piece (few
+        # quantified variables: 2^ny corners are tried)
+        self.slices = (cuts and bool(quantified) and not complement and self.nx <= MAX_CUT_AXES
+                       and len(quantified) <= MAX_SLICE_AXES)
+        # per polynomial: the size of the quantified axes' block (they are innermost), each quantified
+        # axis's offset of its upper face in it, and the free axes' layouts in the face
+        self.slice_layouts: list[tuple[int, list[tuple[int, int]], list[tuple[int, tuple[int, int, int]]]]] = []
+        for lay in self.layout:
+            block = 1
+            ypos = []
+            for a in range(len(self.axes) - 1, self.nx - 1, -1):
+                ya = lay[a]
+                if ya is not None:
+                    _outer, m, inner = ya
+                    ypos.append((a - self.nx, (m - 1) * inner))
+                    block = m * inner
+            self.slice_layouts.append((block, ypos, [(a, (la[0], la[1], la[2] // block))
+                                                     for a, la in enumerate(lay[:self.nx]) if la]))
         # order "gap" refines the box whose cut leaves the largest gap between inner and outer volume;
         # without cuts it is breadth first
         self.gap_order = order == "gap" and self.cuts
@@ -769,7 +790,8 @@ class _Search:
         g, c = self._affine_form(pid, node)
         return g, c, c
 
-    def _cut_of(self, r: tuple, pc: _Piece, node: _Node) -> tuple[list[Halfspace] | None, int, list[Halfspace], int]:
+    def _cut_of(self, r: tuple, enclose: Callable[[int], tuple[tuple[int, ...], int, int]]
+                ) -> tuple[list[Halfspace] | None, int, list[Halfspace], int]:
         """(inner, f, outer, F) for the residual r on the node's box: halfspaces whose intersection with
         the box is inside the set (None: no such part) and a lower bound f of its volume fraction;
         halfspaces every point of the set in the box satisfies, and an upper bound F of the set's
@@ -779,7 +801,7 @@ class _Search:
             _, pid, op = r
             if op == _EQ:
                 return None, 0, [], one
-            g, lo, hi = self._enclosure(pc, pid, node)
+            g, lo, hi = enclose(pid)
             ng = tuple(-x for x in g)
             if op == _NE:
                 above, below = (g, lo, True), (ng, -hi, True)
@@ -794,7 +816,7 @@ class _Search:
                 inner, outer = (ng, -hi, strict), (ng, -lo, strict)
             return ([inner], halfspace_units(*inner, _CUT_BITS, True), [outer],
                     halfspace_units(*outer, _CUT_BITS, False))
-        kids = [self._cut_of(k, pc, node) for k in r[1]]
+        kids = [self._cut_of(k, enclose) for k in r[1]]
         if r[0] == _AND:
             if any(k[0] is None for k in kids):
                 inner_and: list[Halfspace] | None = None
@@ -811,10 +833,13 @@ class _Search:
 
     def _cut(self, node: _Node) -> tuple[dict, int, int] | None:
         """The cut of an undecided box: its JSON and the fractions (f, F); None without one."""
+        if self.slices and node.pieces:
+            return self._slice_cut(node)
         if not self.cuts or not node.pieces or not isinstance(node.pieces[0].residual, tuple):
             return None
         pc = node.pieces[0]
-        inner, f, outer, F = node.cut if node.cut is not None else self._cut_of(pc.residual, pc, node)
+        inner, f, outer, F = node.cut if node.cut is not None else \
+            self._cut_of(pc.residual, lambda pid: self._enclosure(pc, pid, node))
         if f == 0 and F == 1 << _CUT_BITS:
             return None
         # a plane of slope zero that holds everywhere (a symmetric polynomial's mean slope) says nothing
@@ -822,6 +847,56 @@ class _Search:
             return [self._halfspace_json(node, h) for h in hs if any(h[0]) or halfspace_fraction(*h) < 1]
 
         return {"inner": said(inner) if inner is not None and f > 0 else None, "outer": said(outer)}, f, F
+
+    def _corner_enclosure(self, pc: _Piece, pid: int, node: _Node, corner: int) -> tuple[tuple[int, ...], int, int]:
+        """(g, lo, hi) enclosing q p(x, y0) on the free box, y0 the piece's corner ``corner`` (bit j: the
+        upper end of quantified axis j): the face's Bernstein coefficients are those of p(x, y0)."""
+        nx = self.nx
+        aff = self.affine[pid]
+        if aff is not None:
+            e0, terms = aff
+            top = max(node.xd + pc.yd, default=0)
+            c = e0 << top
+            g = [0] * nx
+            for a, e in terms:
+                if a < nx:
+                    sh = top - node.xd[a]
+                    c += (e * node.xk[a]) << sh
+                    g[a] = e << sh
+                else:
+                    j = a - nx
+                    c += (e * (pc.yk[j] + (corner >> j & 1))) << (top - pc.yd[j])
+            return tuple(g), c, c
+        block, ypos, layouts = self.slice_layouts[pid]
+        offset = sum(pos for j, pos in ypos if corner >> j & 1)
+        coefficients = self._tensor(pc, pid)
+        face = coefficients[offset::block] if block > 1 else coefficients
+        g_, lo_, hi_, _q = affine_enclosure(face, layouts, nx)
+        return g_, lo_, hi_
+
+    def _slice_cut(self, node: _Node) -> tuple[dict, int, int] | None:
+        """An inner cut of a projection: the free box's part where the matrix holds at one corner y0 of
+        the quantified piece likeliest to be feasible, with y0 as its witness (outer bound: none)."""
+        pc = max(node.pieces, key=lambda p: _feasible_fraction(p.residual, p.ranges, False))
+        if not isinstance(pc.residual, tuple):
+            return None
+        best: tuple[list[Halfspace], int, int] | None = None
+        for corner in range(1 << len(self.quantified)):
+            def at_corner(pid: int, corner: int = corner) -> tuple[tuple[int, ...], int, int]:
+                return self._corner_enclosure(pc, pid, node, corner)
+
+            inner, f, _outer, _F = self._cut_of(pc.residual, at_corner)
+            if inner is not None and f > 0 and (best is None or f > best[1]):
+                best = (inner, f, corner)
+        if best is None:
+            return None
+        inner, f, corner = best
+        witness = {}
+        for j, v in enumerate(self.quantified):
+            lo, hi = self.box[v]
+            witness[v] = fraction_text(lo + (hi - lo) * Fraction(pc.yk[j] + (corner >> j & 1), 1 << pc.yd[j]))
+        hs = [self._halfspace_json(node, h) for h in inner if any(h[0]) or halfspace_fraction(*h) < 1]
+        return {"inner": hs, "outer": [], "witness": witness}, f, 1 << _CUT_BITS
 
     def _halfspace_json(self, node: _Node, h: Halfspace) -> dict:
         """``sum coefficients[v] v + constant > 0`` (or ``>= 0``) in the box's own variables, integers."""
@@ -1034,7 +1109,8 @@ class _Search:
             self._pending += 1
             if self.gap_order:
                 # the box's share of the gap between the cuts' bounds, largest first
-                node.cut = cut = self._cut_of(pieces[0].residual, pieces[0], node)
+                pc0 = pieces[0]
+                node.cut = cut = self._cut_of(pc0.residual, lambda pid: self._enclosure(pc0, pid, node))
                 self.seq += 1
                 gap = (cut[3] - cut[1]) << (self.limits.max_depth - node.depth)
                 heapq.heappush(self.gaps, (-gap, self.seq, node))
@@ -1190,10 +1266,12 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
     with ``BOX = {var: [lo, hi], "approx": {var: [float, float]}}`` over the free variables and
     ``ratio = inner / (inner + undecided)`` (1 when both are empty: the set is certified empty).
     ``CUT = {"undecided": i, "inner": [HALFSPACE] | None, "outer": [HALFSPACE]}`` for undecided box
-    ``i`` (formulas without quantifiers): the points of the box satisfying every inner halfspace are
-    in the set, and every point of the set in the box satisfies the outer ones; ``HALFSPACE =
-    {"coefficients": {var: int}, "constant": int, "relation": ">" | ">="}``.  ``volume.cut`` bounds
-    the set's volume in the box with them: ``inner <= volume <= outer``.
+    ``i``: the points of the box satisfying every inner halfspace are in the set, and every point of
+    the set in the box satisfies the outer ones; ``HALFSPACE = {"coefficients": {var: int},
+    "constant": int, "relation": ">" | ">="}``.  For ``exists y: psi`` (at most MAX_SLICE_AXES bound
+    variables) a cut has a ``"witness"`` ``{y: exact}`` at which psi holds on its inner part, and no
+    outer halfspaces.  ``volume.cut`` bounds the set's volume in the box with them: ``inner <= volume
+    <= outer``.
     Limits stop the refinement and are reported in ``stopped_by``; they never raise.
 
     ``cuts=False`` leaves the undecided boxes uncut (``cuts`` is empty and ``volume.cut`` repeats

@@ -498,8 +498,8 @@ class ApproximateRequest(BaseModel):
         description="Bounding box {variable: [lo, hi]}, exact (JSON numbers are read as written).")
     limits: BoxLimitsIn = Field(default_factory=BoxLimitsIn, description="When the subdivision stops.")
     options: TimeOptions = Field(default_factory=TimeOptions, description="Time budget.")
-    cuts: bool = Field(True, description="Cut the undecided boxes (formulas without quantifiers): affine "
-                       "halfspaces proven inside and bounding the set; false halves the output's cost.")
+    cuts: bool = Field(True, description="Cut the undecided boxes: affine halfspaces proven inside (with a "
+                       "witness under an existential block) and bounding the set; false halves the output's cost.")
     order: Literal["mixed", "breadth", "gap"] = Field(
         "mixed", description="Which box is refined next: mixed (breadth first alternated with a dive into "
         "likely feasible boxes), breadth, or gap (the largest gap between the cuts' inner and outer volume).")
@@ -517,11 +517,12 @@ class ApproximateResponse(BaseModel):
     volume: dict[str, Any] = Field(description="Exact volumes (inner, undecided, outer, box, ratio) as fraction text, "
                                    "with floats under approx; under cut, the bounds with the cuts: inner <= the "
                                    "set's volume in the box <= outer, their ratio, and the number of cut boxes.")
-    cuts: list[dict[str, Any]] = Field(default_factory=list, description="Affine cuts of undecided boxes (without "
-                                       "quantifiers): {undecided: index of the box, inner: halfspaces whose part of "
-                                       "the box lies in the set (or null), outer: halfspaces every point of the set "
-                                       "in the box satisfies}; a halfspace is {coefficients: {variable: integer}, "
-                                       "constant, relation: '>' or '>='}.")
+    cuts: list[dict[str, Any]] = Field(default_factory=list, description="Affine cuts of undecided boxes: "
+                                       "{undecided: index of the box, inner: halfspaces whose part of the box lies "
+                                       "in the set (or null), outer: halfspaces every point of the set in the box "
+                                       "satisfies, and under an existential block witness: {bound variable: exact} "
+                                       "at which the matrix holds on the inner part}; a halfspace is {coefficients: "
+                                       "{variable: integer}, constant, relation: '>' or '>='}.")
     depth: int | None = Field(None, description="Subdivision depth reached.")
     boxes_examined: int | None = Field(None, description="Boxes examined.")
     variables: list[str] = Field(default_factory=list, description="The free variables, the boxes' coordinates.")

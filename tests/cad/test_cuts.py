@@ -230,8 +230,9 @@ def test_cut_of_a_halfplane_is_exact() -> None:
     assert out["volume"]["cut"]["inner"] == out["volume"]["cut"]["outer"] == "3/4"
 
 
-@pytest.mark.parametrize("formula,cuts", [("exists y: x^2 + y^2 < 1", True), ("x^2 + y^2 < 1", False)])
-def test_no_cuts_for_quantified_formulas_or_when_off(formula: str, cuts: bool) -> None:
+@pytest.mark.parametrize("formula,cuts", [("forall y: x^2 + y^2 < 3/2", True), ("exists y: x^2 + y^2 < 1", False),
+                                          ("x^2 + y^2 < 1", False)])
+def test_no_cuts_for_universal_formulas_or_when_off(formula: str, cuts: bool) -> None:
     out = approximate(formula, {"x": ("-1", "1"), "y": ("-1", "1")}, BoxLimits(max_depth=6), cuts=cuts)
     assert out["cuts"] == [] and out["volume"]["cut"]["boxes"] == 0 and out["undecided"]
     assert out["volume"]["cut"]["inner"] == out["volume"]["inner"]
@@ -298,3 +299,37 @@ def test_gap_order_refines_the_largest_gap_first() -> None:
     q = "exists y: x^2 + y^2 < 1"
     a, b = (approximate(q, box, BoxLimits(max_depth=6), order=o) for o in ("gap", "breadth"))
     assert all(a[k] == b[k] for k in ("inner", "undecided", "volume", "boxes_examined"))
+
+
+SLICE_CASES = [
+    ("exists y: x^2 + y^2 < 1 and y > x/2", "x^2 + y^2 < 1 and y > x/2", {"x": ("-1", "1"), "y": ("-1", "1")}, 6),
+    ("exists y: x*y > 1/3 and x + y < 3/2 or y^2 < x - 1/2", "x*y > 1/3 and x + y < 3/2 or y^2 < x - 1/2",
+     {"x": ("-1", "2"), "y": ("-2", "2")}, 6),
+    ("exists y, z: x1^2 + y^2 + z^2 < 1 and x2 - y*z > 0 and z < x1",
+     "x1^2 + y^2 + z^2 < 1 and x2 - y*z > 0 and z < x1",
+     {"x1": ("-1", "1"), "x2": ("-1/3", "1/2"), "y": ("-1", "1"), "z": ("-1", "1")}, 6),
+]
+
+
+@pytest.mark.parametrize("formula,matrix,box,depth", SLICE_CASES)
+def test_slice_cuts_of_projections_hold_at_their_witness(formula: str, matrix: str, box: dict, depth: int) -> None:
+    # the matrix itself holds at (x, witness) for every point x of a cut's inner part: a stronger check
+    # than the projection's membership
+    rnd = random.Random(formula)
+    out = approximate(formula, box, BoxLimits(max_depth=depth, max_boxes=5000))
+    m = parse_formula(matrix)
+    names = out["variables"]
+    assert out["cuts"] and all(c["outer"] == [] and set(c["witness"]) == set(out["quantified"]) for c in out["cuts"])
+    checked = 0
+    for cut in out["cuts"]:
+        b = out["undecided"][cut["undecided"]]
+        witness = {v: F(x) for v, x in cut["witness"].items()}
+        assert all(F(box[v][0]) <= x <= F(box[v][1]) for v, x in witness.items())
+        for _ in range(40):
+            pt = _point_in(b, rnd, names)
+            if _holds(cut["inner"], pt):
+                assert evaluate_at(m, {**pt, **witness}), (formula, cut, pt)
+                checked += 1
+    assert checked
+    vol = out["volume"]
+    assert F(vol["inner"]) < F(vol["cut"]["inner"]) <= F(vol["cut"]["outer"]) == F(vol["outer"])
