@@ -650,3 +650,13 @@ def test_quadrotor_five_free_control_points():
     for b in rng.sample(result_boxes(out, "inner"), min(40, len(out["inner"]))):
         for pt in corners(b) + [random_point(b, rng) for _ in range(3)]:
             assert evaluate_at(f, pt)
+
+
+def test_a_quantified_axis_at_an_equations_face_is_not_halved_without_end():
+    # regression (review): y2 = -1 holds only on the face y2 = -1 of the quantified box, so one half of
+    # each split piece is false and the piece count never grew; the depth limit was checked on the
+    # shallowest quantified axis (y1, never split), and y2 was halved until its width overflowed a float
+    out = approximate("exists y1, y2: x1 - y1 >= 0 and y2 = -1", {"x1": ("0", "1"), "y1": ("0", "1"),
+                                                                   "y2": ("-1", "1/2")}, BoxLimits(max_depth=6))
+    assert out["stopped_by"] == "max_depth" and F(out["volume"]["outer"]) == 1
+    assert F(out["volume"]["inner"]) > F(9, 10)  # every x1 in [0, 1] has y1 = 0, y2 = -1
