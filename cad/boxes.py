@@ -707,16 +707,17 @@ class _Search:
             fresh, rest = [], []
             count = len(kept)
             for pc in kept:
-                # the quantified axes still above both the depth limit and the free box's scale: only
-                # those are split (the shallowest alone was tested before, and an axis at an equation's
-                # face, whose other half is always false, was halved without end)
-                top = limits.max_depth if xscale is None else min(limits.max_depth, xscale)
-                used = self._mask(pc)
-                ymask = 0
+                ymask = self._mask(pc) >> self.nx << self.nx
+                ymin = min((pc.yd[a - self.nx] for a in range(self.nx, len(self.axes)) if ymask >> a & 1),
+                           default=None)
+                # only axes above the depth limit are split: the limit was tested on the shallowest
+                # axis alone, and an axis at an equation's face, whose other half is always false, was
+                # halved without end
                 for a in range(self.nx, len(self.axes)):
-                    if used >> a & 1 and pc.yd[a - self.nx] < top:
-                        ymask |= 1 << a
-                if ymask and count < limits.max_pieces and self.examined < limits.max_boxes:
+                    if pc.yd[a - self.nx] >= limits.max_depth:
+                        ymask &= ~(1 << a)
+                if (ymask and ymin is not None and count < limits.max_pieces and ymin < limits.max_depth
+                        and (xscale is None or ymin < xscale) and self.examined < limits.max_boxes):
                     a = self._choose_axis([pc], ymask, node.xd)
                     j = a - self.nx
                     lt, rt = self._split_piece_tensors(pc, a)
