@@ -848,11 +848,13 @@ class _Search:
             self._cut_of(pc.residual, lambda pid: self._enclosure(pc, pid, node))
         if f == 0 and F == 1 << _CUT_BITS:
             return None
-        # a plane of slope zero that holds everywhere (a symmetric polynomial's mean slope) says nothing
-        def said(hs: list[Halfspace]) -> list[dict]:
-            return [self._halfspace_json(node, h) for h in hs if any(h[0]) or halfspace_fraction(*h) < 1]
+        return ({"inner": self._said(node, inner) if inner is not None and f > 0 else None,
+                 "outer": self._said(node, outer)}, f, F)
 
-        return {"inner": said(inner) if inner is not None and f > 0 else None, "outer": said(outer)}, f, F
+    def _said(self, node: _Node, hs: list[Halfspace]) -> list[dict]:
+        """The halfspaces' JSON, without planes of slope zero that hold everywhere (a symmetric
+        polynomial's mean slope): they say nothing."""
+        return [self._halfspace_json(node, h) for h in hs if any(h[0]) or halfspace_fraction(*h) < 1]
 
     def _corner_enclosure(self, pc: _Piece, pid: int, node: _Node, corner: int) -> tuple[tuple[int, ...], int, int]:
         """(g, lo, hi) enclosing q p(x, y0) on the free box, y0 the piece's corner ``corner`` (bit j: the
@@ -901,8 +903,7 @@ class _Search:
         for j, v in enumerate(self.quantified):
             lo, hi = self.box[v]
             witness[v] = fraction_text(lo + (hi - lo) * Fraction(pc.yk[j] + (corner >> j & 1), 1 << pc.yd[j]))
-        hs = [self._halfspace_json(node, h) for h in inner if any(h[0]) or halfspace_fraction(*h) < 1]
-        return {"inner": hs, "outer": [], "witness": witness}, f, 1 << _CUT_BITS
+        return {"inner": self._said(node, inner), "outer": [], "witness": witness}, f, 1 << _CUT_BITS
 
     def _halfspace_json(self, node: _Node, h: Halfspace) -> dict:
         """``sum coefficients[v] v + constant > 0`` (or ``>= 0``) in the box's own variables, integers."""
