@@ -437,7 +437,8 @@ class _Search:
                 self.root_tensors[pid] = c
         # the axes of positive degree of each nonlinear polynomial, for the affine cuts of its boxes
         self.cut_layouts = [[(a, la) for a, la in enumerate(lay) if la] for lay in self.layout]
-        # cuts of undecided boxes: without quantifiers (a cut of a projection is not certified by one piece)
+        # cuts of undecided boxes without quantifiers; a projection's boxes get the slices' inner cuts
+        # below instead (its outer part would need every piece)
         self.cuts = cuts and not quantified and self.nx <= MAX_CUT_AXES
         # existential projections: inner cuts of a free box at a corner of a quantified piece (few
         # quantified variables: 2^ny corners are tried)
