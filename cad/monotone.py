@@ -122,8 +122,9 @@ class MonotoneSplit:
     def cuts(self, decide: Callable[[Formula, float | None], bool], deadline: float | None
              ) -> tuple[Fraction | None, Fraction] | None:
         """(L, H): the slice is empty for d*p <= d*L (L None: no such cut was found) and equal to
-        Q's for d*p >= d*H; None when no H was found (Q unbounded in the p-relations) or the
-        sentences ran out of time. ``decide(sentence, deadline)`` is the engine's truth."""
+        Q's for d*p >= d*H; None when no H was found (Q unbounded in the p-relations, or the sentences
+        ran out of time before one). Out of time while bisecting, a bracket is as valid, only wider.
+        ``decide(sentence, deadline)`` is the engine's truth."""
         d = self.direction
 
         def constant(c: Fraction) -> bool:
@@ -134,12 +135,15 @@ class MonotoneSplit:
 
         try:
             high = _threshold(constant)
-            if high is None:
-                return None
+        except BudgetExceededError:
+            return None
+        if high is None:
+            return None
+        try:
             # the slice is empty below some c iff it is empty at a point under the upper cut
             low = _threshold(lambda c: not empty(c), start=high[1])
         except BudgetExceededError:
-            return None
+            low = None  # no lower cut found in time: the decomposition starts at the upper cut's side
         lower = None if low is None else d * low[0]
         return lower, d * high[1]
 
@@ -192,7 +196,9 @@ def formula_beyond(var: str, cut: Fraction, direction: int, between: str | None,
 def _threshold(pred: Callable[[Fraction], bool], start: Fraction = Fraction(0)
                ) -> tuple[Fraction, Fraction] | None:
     """(a, b) with pred(a) false and pred(b) true, b - a small, for pred monotone (false below some
-    point, true above it); None when pred is true or false everywhere searched (2^SEARCH_STEPS away)."""
+    point, true above it); None when pred is true or false everywhere searched (2^SEARCH_STEPS away).
+    BudgetExceededError from pred while bisecting ends it with the bracket so far; before a bracket
+    is found it propagates."""
     step = Fraction(1)
     if pred(start):
         b, a = start, start - step
@@ -208,20 +214,23 @@ def _threshold(pred: Callable[[Fraction], bool], start: Fraction = Fraction(0)
             a, b = b, start + step
             if step > 2 ** SEARCH_STEPS:
                 return None
-    for _ in range(MAX_STEPS):
-        width = RELATIVE_WIDTH * max(Fraction(1), abs(a), abs(b))
-        if b - a <= width:
-            break
-        m = (a + b) / 2
-        if pred(m):
-            b = m
-            # critical values are often simple numbers (the box's ends): when a midpoint of small
-            # denominator holds, one sentence just below it may close the bracket at once
-            width = RELATIVE_WIDTH * max(Fraction(1), abs(b))  # within the loop's own stopping width
-            if m.denominator <= SIMPLE_DENOMINATOR and b - width > a and not pred(b - width):
-                return b - width, b
-        else:
-            a = m
+    try:
+        for _ in range(MAX_STEPS):
+            width = RELATIVE_WIDTH * max(Fraction(1), abs(a), abs(b))
+            if b - a <= width:
+                break
+            m = (a + b) / 2
+            if pred(m):
+                b = m
+                # critical values are often simple numbers (the box's ends): when a midpoint of small
+                # denominator holds, one sentence just below it may close the bracket at once
+                width = RELATIVE_WIDTH * max(Fraction(1), abs(b))  # within the loop's own stopping width
+                if m.denominator <= SIMPLE_DENOMINATOR and b - width > a and not pred(b - width):
+                    return b - width, b
+            else:
+                a = m
+    except BudgetExceededError:
+        pass  # out of time while bisecting: the bracket so far is as valid, only wider
     return a, b
 
 

@@ -7,9 +7,11 @@ import itertools
 import random
 from fractions import Fraction
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from cad.errors import BudgetExceededError
 from cad.formula import evaluate_at, parse_formula
 from cad.monotone import MonotoneSplit, _threshold
 from cad.preprocess import prenex, to_nnf
@@ -105,6 +107,29 @@ def test_threshold_brackets_a_monotone_predicate():
         a, b = _threshold(lambda c, t=t: c >= t)
         assert a < t <= b and b - a <= max(1, abs(a), abs(b)) / 1024
     assert _threshold(lambda c: True) is None and _threshold(lambda c: False) is None
+
+
+@pytest.mark.parametrize("calls", [1, 2, 4, 6, 9])
+def test_a_threshold_out_of_time_keeps_its_bracket(calls):
+    # regression: a deadline in the bisection threw the whole split away; the bracket found so far is
+    # as valid (pred false at its left end, true at its right), only wider
+    t = Fraction(37, 3)
+    seen: list[tuple[Fraction, bool]] = []
+
+    def pred(c: Fraction) -> bool:
+        if len(seen) == calls:
+            raise BudgetExceededError("time_budget", 0, "out of time")
+        seen.append((c, c >= t))
+        return c >= t
+
+    try:
+        a, b = _threshold(pred)
+    except BudgetExceededError:
+        assert not any(v for _, v in seen) or all(v for _, v in seen)  # no bracket yet: nothing to keep
+        return
+    assert (a, False) in seen and (b, True) in seen and a < t <= b
+    full = _threshold(lambda c: c >= t)
+    assert full is not None and b - a >= full[1] - full[0]
 
 
 coeff = st.integers(-3, 3)
