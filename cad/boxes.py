@@ -373,12 +373,15 @@ class _Piece:
 class _Node:
     """A free box (dyadic cell ``xk / 2^xd`` of the unit box per axis) with its quantified pieces."""
 
-    __slots__ = ("depth", "xk", "xd", "pieces", "done", "signs", "cut")
+    __slots__ = ("depth", "xk", "xd", "pieces", "done", "signs", "cut", "witness")
 
     def __init__(self, depth: int, xk: tuple[int, ...], xd: tuple[int, ...], pieces: list[_Piece], signs: int = 0):
         self.depth, self.xk, self.xd, self.pieces = depth, xk, xd, pieces
         self.done = False
         self.cut: tuple | None = None  # order "gap": the box's cut (_cut_of), computed when it is queued
+        # an inner box of a projection: the quantified piece that proved it, and whether every point
+        # of the piece is a witness (True) or some point is (an equation's sign certificate)
+        self.witness: tuple[_Piece, bool] | None = None
         self.signs = signs  # single equation p = 0: bit 1 if p > 0 on some X x piece, bit 2 if p < 0
 
 
@@ -682,6 +685,7 @@ class _Search:
                 k, d = node.xk + pc.yk, node.xd + pc.yd
                 r = self._evaluate(pc, k, d)
                 if r is True:
+                    node.witness = (pc, True)
                     return _INNER, []
                 if r is False:
                     if self.single_equation is not None:
@@ -694,6 +698,7 @@ class _Search:
                     continue
                 assert isinstance(r, tuple)
                 if self.has_equations and self.quantified and self._equation_certificate(r, pc, k, d):
+                    node.witness = (pc, False)
                     return _INNER, []
                 kept.append(pc)
             if not kept:
@@ -906,6 +911,15 @@ class _Search:
             witness[v] = fraction_text(lo + (hi - lo) * Fraction(pc.yk[j] + (corner >> j & 1), 1 << pc.yd[j]))
         return {"inner": self._said(node, inner), "outer": [], "witness": witness}, f, 1 << _CUT_BITS
 
+    def _piece_box(self, pc: _Piece) -> dict:
+        """The quantified piece's box {y: [lo, hi]} as exact text."""
+        out = {}
+        for j, v in enumerate(self.quantified):
+            lo, hi = self.box[v]
+            w = (hi - lo) / (1 << pc.yd[j])
+            out[v] = [fraction_text(lo + w * pc.yk[j]), fraction_text(lo + w * (pc.yk[j] + 1))]
+        return out
+
     def _halfspace_json(self, node: _Node, h: Halfspace) -> dict:
         """``sum coefficients[v] v + constant > 0`` (or ``>= 0``) in the box's own variables, integers."""
         g, c, strict = h
@@ -1010,6 +1024,7 @@ class _Search:
         self.cut_boxes = 0
         self.cut_inner = 0
         self.cut_outer = 0
+        self.witnesses: list[dict] = []  # inner boxes of a projection: the quantified box that proved each
         self._pending = 0  # queued and not yet taken (the deque keeps nodes the best-first turns took)
         self.first_inner: float | None = None
         final: list[_Node] = []
@@ -1094,6 +1109,7 @@ class _Search:
         boxes, cuts = self._boxes_of(undecided)
         out = self._output(self.inner_boxes, boxes, self.inner_num, self.undec_num, total, elapsed, stopped_by, mixed)
         out["cuts"] = cuts
+        out["witnesses"] = self.witnesses
         stats = out["stats"]
         stats["undecided_checked_mixed"] = checked
         # before the search (parsing, root tensors) and after it (the vertex statistic, the undecided
@@ -1136,6 +1152,10 @@ class _Search:
                 self.first_inner = self.clock() - self.started
             self.inner_boxes.append(self._converted(node))
             self.inner_num += vol
+            if node.witness is not None and self.quantified and not self.complement:
+                pc, every = node.witness
+                self.witnesses.append({"inner": len(self.inner_boxes) - 1, "box": self._piece_box(pc), "every": every})
+            node.witness = None
 
     def _take(self, items: Sized, pop: Callable[[], _Node]) -> _Node | None:
         """The first node ``pop`` gives from ``items`` that no other queue has given out yet."""
@@ -1263,7 +1283,7 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
     ``box`` maps every variable, free and quantified, to ``[lo, hi]`` (numbers, or exact strings such
     as ``"-5/8"``; a float is read as the decimal it prints as).  The result is a JSON-ready dict::
 
-        {"inner": [BOX], "undecided": [BOX], "cuts": [CUT],
+        {"inner": [BOX], "undecided": [BOX], "cuts": [CUT], "witnesses": [WITNESS],
          "volume": {"inner", "undecided", "outer", "box", "ratio": exact strings, "approx": {... floats},
                     "cut": {"inner", "outer", "ratio": exact strings, "boxes": int, "approx": {...}}},
          "depth": int, "boxes_examined": int, "variables": [free], "quantified": [bound],
@@ -1279,7 +1299,9 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
     "constant": int, "relation": ">" | ">="}``.  For ``exists y: psi`` (at most MAX_SLICE_AXES bound
     variables) a cut has a ``"witness"`` ``{y: exact}`` at which psi holds on its inner part, and no
     outer halfspaces.  ``volume.cut`` bounds the set's volume in the box with them: ``inner <= volume
-    <= outer``.
+    <= outer``.  ``WITNESS = {"inner": i, "box": {y: [lo, hi]}, "every": bool}`` for inner box ``i`` of
+    ``exists y: psi``: the quantified box that proved it (every: psi holds on the product of both
+    boxes; else an equation's sign certificate: some y of the box completes each x).
     Limits stop the refinement and are reported in ``stopped_by``; they never raise.
 
     ``cuts=False`` leaves the undecided boxes uncut (``cuts`` is empty and ``volume.cut`` repeats

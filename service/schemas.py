@@ -523,6 +523,11 @@ class ApproximateResponse(BaseModel):
                                        "satisfies, and under an existential block witness: {bound variable: exact} "
                                        "at which the matrix holds on the inner part}; a halfspace is {coefficients: "
                                        "{variable: integer}, constant, relation: '>' or '>='}.")
+    witnesses: list[dict[str, Any]] = Field(default_factory=list, description="Inner boxes of an existential "
+                                            "projection: {inner: index of the box, box: {bound variable: [lo, hi]} "
+                                            "(exact), every: true when every point of that box completes every "
+                                            "point of the inner box, false when some point does (an equation's "
+                                            "sign certificate)}.")
     depth: int | None = Field(None, description="Subdivision depth reached.")
     boxes_examined: int | None = Field(None, description="Boxes examined.")
     variables: list[str] = Field(default_factory=list, description="The free variables, the boxes' coordinates.")

@@ -333,3 +333,48 @@ def test_slice_cuts_of_projections_hold_at_their_witness(formula: str, matrix: s
     assert checked
     vol = out["volume"]
     assert F(vol["inner"]) < F(vol["cut"]["inner"]) <= F(vol["cut"]["outer"]) == F(vol["outer"])
+
+
+WITNESS_CASES = [
+    ("exists y: x^2 + y^2 < 1 and y > x/2", "x^2 + y^2 < 1 and y > x/2", {"x": ("-1", "1"), "y": ("-1", "1")}, 6),
+    ("exists y, z: x1^2 + y^2 + z^2 < 1 and x2 - y*z > 0 and z < x1",
+     "x1^2 + y^2 + z^2 < 1 and x2 - y*z > 0 and z < x1",
+     {"x1": ("-1", "1"), "x2": ("-1/3", "1/2"), "y": ("-1", "1"), "z": ("-1", "1")}, 6),
+    ("exists y: y^2 = x and y > -1/2", "y^2 = x and y > -1/2", {"x": ("0", "1"), "y": ("-2", "2")}, 6),
+]
+
+
+@pytest.mark.parametrize("formula,matrix,box,depth", WITNESS_CASES)
+def test_inner_boxes_of_projections_have_their_witness_box(formula: str, matrix: str, box: dict, depth: int) -> None:
+    # every=True: the matrix holds on the whole inner box times the witness box, checked at random
+    # rational points of both; every=False (an equation's sign certificate): some point of the witness
+    # box completes each point of the inner box, checked by the CAD at the inner box's centre
+    from cad.qe import qe
+
+    rnd = random.Random(formula)
+    out = approximate(formula, box, BoxLimits(max_depth=depth, max_boxes=5000))
+    m = parse_formula(matrix)
+    assert out["witnesses"] and len({w["inner"] for w in out["witnesses"]}) == len(out["witnesses"])
+    kinds = set()
+    for w in out["witnesses"]:
+        b = out["inner"][w["inner"]]
+        kinds.add(w["every"])
+        assert all(F(box[v][0]) <= F(lo) < F(hi) <= F(box[v][1]) for v, (lo, hi) in w["box"].items())
+        if w["every"]:
+            for _ in range(15):
+                pt = {**_point_in(b, rnd, out["variables"]), **_point_in(w["box"], rnd, list(w["box"]))}
+                assert evaluate_at(m, pt), (formula, w, pt)
+        else:
+            centre = {v: (F(b[v][0]) + F(b[v][1])) / 2 for v in out["variables"]}
+            bounds = " and ".join(f"{lo} <= {v} and {v} <= {hi}" for v, (lo, hi) in w["box"].items())
+            fixed = " and ".join(f"{v} = {c}" for v, c in centre.items())
+            names = ", ".join([*out["variables"], *w["box"]])
+            sentence = f"exists {names}: {fixed} and {bounds} and ({matrix})"
+            assert qe(sentence).truth is True, (formula, w)
+    assert kinds == ({False} if "=" in matrix.replace("<=", "").replace(">=", "") else {True})
+
+
+def test_no_witnesses_without_quantifiers_or_for_universal_ones() -> None:
+    assert approximate("x^2 + y^2 < 1", {"x": ("-1", "1"), "y": ("-1", "1")}, BoxLimits(max_depth=5))["witnesses"] == []
+    forall = approximate("forall y: x^2 + y^2 < 3/2", {"x": ("-1", "1"), "y": ("-1", "1")}, BoxLimits(max_depth=5))
+    assert forall["inner"] and forall["witnesses"] == []
