@@ -694,6 +694,8 @@ class _Search:
                         node.signs |= 1 if mn > 0 else 2
                         if node.signs == 3:
                             self.sign_change += 1
+                            # p has both signs over the connected quantified box: a root in it
+                            node.witness = (self.root_piece(), False)
                             return _INNER, []
                     continue
                 assert isinstance(r, tuple)
@@ -722,8 +724,8 @@ class _Search:
                 for a in range(self.nx, len(self.axes)):
                     if pc.yd[a - self.nx] >= limits.max_depth:
                         ymask &= ~(1 << a)
-                if (ymask and ymin is not None and count < limits.max_pieces and ymin < limits.max_depth
-                        and (xscale is None or ymin < xscale) and self.examined < limits.max_boxes):
+                if (ymask and ymin is not None and count < limits.max_pieces and (xscale is None or ymin < xscale)
+                        and self.examined < limits.max_boxes):
                     a = self._choose_axis([pc], ymask, node.xd)
                     j = a - self.nx
                     lt, rt = self._split_piece_tensors(pc, a)
@@ -905,10 +907,8 @@ class _Search:
         if best is None:
             return None
         inner, f, corner = best
-        witness = {}
-        for j, v in enumerate(self.quantified):
-            lo, hi = self.box[v]
-            witness[v] = fraction_text(lo + (hi - lo) * Fraction(pc.yk[j] + (corner >> j & 1), 1 << pc.yd[j]))
+        ends = self._piece_box(pc)
+        witness = {v: ends[v][corner >> j & 1] for j, v in enumerate(self.quantified)}
         return {"inner": self._said(node, inner), "outer": [], "witness": witness}, f, 1 << _CUT_BITS
 
     def _piece_box(self, pc: _Piece) -> dict:
@@ -1037,6 +1037,8 @@ class _Search:
         if not isinstance(self.residual, tuple):
             if self.residual != self.complement:
                 self.inner_boxes.append(self._converted(_Node(0, zeros, zeros, [])))
+                if self.quantified and not self.complement:  # a matrix true everywhere: any y
+                    self.witnesses.append({"inner": 0, "box": self._piece_box(self.root_piece()), "every": True})
                 self.first_inner = self.clock() - self.started
                 self.inner_num = total
             self.undec_num = 0
@@ -1152,10 +1154,10 @@ class _Search:
                 self.first_inner = self.clock() - self.started
             self.inner_boxes.append(self._converted(node))
             self.inner_num += vol
-            if node.witness is not None and self.quantified and not self.complement:
+            # a projection's inner boxes (those of forall come from the complement's outside: none)
+            if node.witness is not None and self.quantified:
                 pc, every = node.witness
                 self.witnesses.append({"inner": len(self.inner_boxes) - 1, "box": self._piece_box(pc), "every": every})
-            node.witness = None
 
     def _take(self, items: Sized, pop: Callable[[], _Node]) -> _Node | None:
         """The first node ``pop`` gives from ``items`` that no other queue has given out yet."""
@@ -1300,8 +1302,9 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
     variables) a cut has a ``"witness"`` ``{y: exact}`` at which psi holds on its inner part, and no
     outer halfspaces.  ``volume.cut`` bounds the set's volume in the box with them: ``inner <= volume
     <= outer``.  ``WITNESS = {"inner": i, "box": {y: [lo, hi]}, "every": bool}`` for inner box ``i`` of
-    ``exists y: psi``: the quantified box that proved it (every: psi holds on the product of both
-    boxes; else an equation's sign certificate: some y of the box completes each x).
+    ``exists y: psi``, each one: the quantified box that proved it (every: psi holds on the product of
+    both boxes; else an equation's sign certificate, on a piece or over the whole quantified box:
+    some y of the box completes each x).
     Limits stop the refinement and are reported in ``stopped_by``; they never raise.
 
     ``cuts=False`` leaves the undecided boxes uncut (``cuts`` is empty and ``volume.cut`` repeats

@@ -341,6 +341,9 @@ WITNESS_CASES = [
      "x1^2 + y^2 + z^2 < 1 and x2 - y*z > 0 and z < x1",
      {"x1": ("-1", "1"), "x2": ("-1/3", "1/2"), "y": ("-1", "1"), "z": ("-1", "1")}, 6),
     ("exists y: y^2 = x and y > -1/2", "y^2 = x and y > -1/2", {"x": ("0", "1"), "y": ("-2", "2")}, 6),
+    # non-dyadic quantified bounds, and the sign-change rule of one equation (the whole box, some point)
+    ("exists y1: -x1*y1 + 3/7 = 0", "-x1*y1 + 3/7 = 0", {"x1": ("-5/2", "4"), "y1": ("-5/3", "-1/2")}, 6),
+    ("exists y: x*y > 1/3 and y < 2/3", "x*y > 1/3 and y < 2/3", {"x": ("1/3", "3"), "y": ("-3/7", "1")}, 7),
 ]
 
 
@@ -354,7 +357,8 @@ def test_inner_boxes_of_projections_have_their_witness_box(formula: str, matrix:
     rnd = random.Random(formula)
     out = approximate(formula, box, BoxLimits(max_depth=depth, max_boxes=5000))
     m = parse_formula(matrix)
-    assert out["witnesses"] and len({w["inner"] for w in out["witnesses"]}) == len(out["witnesses"])
+    # every inner box has its witness, once
+    assert out["witnesses"] and sorted(w["inner"] for w in out["witnesses"]) == list(range(len(out["inner"])))
     kinds = set()
     for w in out["witnesses"]:
         b = out["inner"][w["inner"]]
@@ -372,9 +376,17 @@ def test_inner_boxes_of_projections_have_their_witness_box(formula: str, matrix:
             sentence = f"exists {names}: {fixed} and {bounds} and ({matrix})"
             assert qe(sentence).truth is True, (formula, w)
     assert kinds == ({False} if "=" in matrix.replace("<=", "").replace(">=", "") else {True})
+    assert out["stats"]["sign_change_certificates"] == 0 or "y1" in out["quantified"]
 
 
 def test_no_witnesses_without_quantifiers_or_for_universal_ones() -> None:
     assert approximate("x^2 + y^2 < 1", {"x": ("-1", "1"), "y": ("-1", "1")}, BoxLimits(max_depth=5))["witnesses"] == []
     forall = approximate("forall y: x^2 + y^2 < 3/2", {"x": ("-1", "1"), "y": ("-1", "1")}, BoxLimits(max_depth=5))
     assert forall["inner"] and forall["witnesses"] == []
+    # forall y: p != 0 is decided by the sign rule of p = 0 in the complement: still no witness
+    ne = approximate("forall y: x*y - 1/3 != 0", {"x": ("1", "2"), "y": ("-1", "1")}, BoxLimits(max_depth=5))
+    assert ne["witnesses"] == []
+    # a matrix true everywhere: the whole quantified box, every point
+    true = approximate("exists y: x^2 + y^2 < 5", {"x": ("-1", "1"), "y": ("-1", "1")}, BoxLimits(max_depth=5))
+    whole = {"box": {"y": ["-1", "1"]}, "every": True}
+    assert true["witnesses"] == [{"inner": i, **whole} for i in range(len(true["inner"]))]

@@ -230,3 +230,38 @@ def test_a_simple_threshold_is_closed_at_once():
     # a threshold that is no simple number is still bracketed to the relative width
     a, b = _threshold(lambda c: c >= Fraction(1000, 7))
     assert a < Fraction(1000, 7) <= b and b - a <= max(1, abs(a), abs(b)) / 1024
+
+
+def test_cuts_out_of_time_keep_a_valid_upper_cut():
+    # the sentences run out after k of them: no cut before the upper cut's bracket exists, then an upper
+    # cut alone (the lower one given up), then both; each cut is checked by its own sentence
+    text = f"{BOX} and x^2 + y < p and x - y^2 + 1/2 < p and 2*p - x*y - 1 > 0"
+    blocks, matrix = prenex(to_nnf(parse_formula(text)))
+    split = MonotoneSplit.of(matrix, blocks, "p")
+    assert split is not None
+
+    def truth(sentence) -> bool:
+        return bool(qe(sentence).truth)
+
+    shapes = set()
+    for k in range(0, 30, 3):
+        calls = [0]
+
+        def decide(sentence, deadline, k=k, calls=calls):
+            if calls[0] == k:
+                raise BudgetExceededError("time_budget", 0, "out of time")
+            calls[0] += 1
+            return truth(sentence)
+
+        cuts = split.cuts(decide, None)
+        if cuts is None:
+            shapes.add("none")
+            continue
+        lo, hi = cuts
+        assert not truth(split.violated_at(hi))  # the slice is Q's from hi on
+        if lo is None:
+            shapes.add("upper")
+        else:
+            shapes.add("both")
+            assert not truth(split.nonempty_at(lo)) and lo < hi
+    assert shapes == {"none", "upper", "both"}
