@@ -438,8 +438,6 @@ class _Search:
             else:
                 self.affine.append(None)
                 self.root_tensors[pid] = c
-        # the axes of positive degree of each nonlinear polynomial, for the affine cuts of its boxes
-        self.cut_layouts = [[(a, la) for a, la in enumerate(lay) if la] for lay in self.layout]
         # cuts of undecided boxes without quantifiers; a projection's boxes get the slices' inner cuts
         # below instead (its outer part would need every piece)
         self.cuts = cuts and not quantified and self.nx <= MAX_CUT_AXES
@@ -447,9 +445,10 @@ class _Search:
         # quantified variables: 2^ny corners are tried)
         self.slices = (cuts and bool(quantified) and not complement and self.nx <= MAX_CUT_AXES
                        and len(quantified) <= MAX_SLICE_AXES)
-        # per polynomial: the size of the quantified axes' block (they are innermost), each quantified
-        # axis's offset of its upper face in it, and the free axes' layouts in the face
-        self.slice_layouts: list[tuple[int, list[tuple[int, int]], list[tuple[int, tuple[int, int, int]]]]] = []
+        # per polynomial, for the affine cuts: the size of the quantified axes' block (they are
+        # innermost; 1 without quantifiers), each quantified axis's offset of its upper face in it, and
+        # the free axes' layouts in the face (without quantifiers, the polynomial's own)
+        self.face_layouts: list[tuple[int, list[tuple[int, int]], list[tuple[int, tuple[int, int, int]]]]] = []
         for lay in self.layout:
             block = 1
             ypos = []
@@ -459,7 +458,7 @@ class _Search:
                     _outer, m, inner = ya
                     ypos.append((a - self.nx, (m - 1) * inner))
                     block = m * inner
-            self.slice_layouts.append((block, ypos, [(a, (la[0], la[1], la[2] // block))
+            self.face_layouts.append((block, ypos, [(a, (la[0], la[1], la[2] // block))
                                                      for a, la in enumerate(lay[:self.nx]) if la]))
         # order "gap" refines the box whose cut leaves the largest gap between inner and outer volume;
         # without cuts it is breadth first
@@ -783,26 +782,40 @@ class _Search:
         return False
 
     # -- affine cuts of an undecided box (cad.cuts)
-    def _affine_form(self, pid: int, node: _Node) -> tuple[tuple[int, ...], int]:
+    def _affine_form(self, pid: int, node: _Node, pc: _Piece | None = None, corner: int = 0
+                     ) -> tuple[tuple[int, ...], int]:
         """(g, c) with 2^M p = g.s + c (up to the root's positive factor) for an affine polynomial, in the
-        node box's coordinates s (M the node's largest depth)."""
+        node box's coordinates s, the quantified variables at the piece's corner ``corner`` (bit j: the
+        upper end of quantified axis j; M the largest depth)."""
         e0, terms = self.affine[pid]  # type: ignore[misc]
-        top = max(node.xd, default=0)
+        nx = self.nx
+        yk, yd = (pc.yk, pc.yd) if pc is not None else ((), ())
+        top = max(node.xd + yd, default=0)
         c = e0 << top
-        g = [0] * self.nx
+        g = [0] * nx
         for a, e in terms:
-            sh = top - node.xd[a]
-            c += (e * node.xk[a]) << sh
-            g[a] = e << sh
+            if a < nx:
+                sh = top - node.xd[a]
+                c += (e * node.xk[a]) << sh
+                g[a] = e << sh
+            else:
+                j = a - nx
+                c += (e * (yk[j] + (corner >> j & 1))) << (top - yd[j])
         return tuple(g), c
 
-    def _enclosure(self, pc: _Piece, pid: int, node: _Node) -> tuple[tuple[int, ...], int, int]:
-        """(g, lo, hi) with g.s + lo <= q p(s) <= g.s + hi (q > 0) in the node box's coordinates s."""
-        if self.affine[pid] is None:
-            g_, lo_, hi_, _q = affine_enclosure(self._tensor(pc, pid), self.cut_layouts[pid], self.nx)
-            return g_, lo_, hi_
-        g, c = self._affine_form(pid, node)
-        return g, c, c
+    def _enclosure(self, pc: _Piece, pid: int, node: _Node, corner: int = 0) -> tuple[tuple[int, ...], int, int]:
+        """(g, lo, hi) with g.s + lo <= q p(x, y0) <= g.s + hi (q > 0) in the node box's coordinates s, y0
+        the piece's corner ``corner`` (without quantifiers, p itself): the face's Bernstein
+        coefficients are those of p(x, y0)."""
+        if self.affine[pid] is not None:
+            g, c = self._affine_form(pid, node, pc, corner)
+            return g, c, c
+        block, ypos, layouts = self.face_layouts[pid]
+        coefficients = self._tensor(pc, pid)
+        if block > 1:
+            coefficients = coefficients[sum(pos for j, pos in ypos if corner >> j & 1)::block]
+        g_, lo_, hi_, _q = affine_enclosure(coefficients, layouts, self.nx)
+        return g_, lo_, hi_
 
     def _cut_of(self, r: tuple, enclose: Callable[[int], tuple[tuple[int, ...], int, int]]
                 ) -> tuple[list[Halfspace] | None, int, list[Halfspace], int]:
@@ -864,32 +877,6 @@ class _Search:
         polynomial's mean slope): they say nothing."""
         return [self._halfspace_json(node, h) for h in hs if any(h[0]) or halfspace_fraction(*h) < 1]
 
-    def _corner_enclosure(self, pc: _Piece, pid: int, node: _Node, corner: int) -> tuple[tuple[int, ...], int, int]:
-        """(g, lo, hi) enclosing q p(x, y0) on the free box, y0 the piece's corner ``corner`` (bit j: the
-        upper end of quantified axis j): the face's Bernstein coefficients are those of p(x, y0)."""
-        nx = self.nx
-        aff = self.affine[pid]
-        if aff is not None:
-            e0, terms = aff
-            top = max(node.xd + pc.yd, default=0)
-            c = e0 << top
-            g = [0] * nx
-            for a, e in terms:
-                if a < nx:
-                    sh = top - node.xd[a]
-                    c += (e * node.xk[a]) << sh
-                    g[a] = e << sh
-                else:
-                    j = a - nx
-                    c += (e * (pc.yk[j] + (corner >> j & 1))) << (top - pc.yd[j])
-            return tuple(g), c, c
-        block, ypos, layouts = self.slice_layouts[pid]
-        offset = sum(pos for j, pos in ypos if corner >> j & 1)
-        coefficients = self._tensor(pc, pid)
-        face = coefficients[offset::block] if block > 1 else coefficients
-        g_, lo_, hi_, _q = affine_enclosure(face, layouts, nx)
-        return g_, lo_, hi_
-
     def _slice_cut(self, node: _Node) -> tuple[dict, int, int] | None:
         """An inner cut of a projection: the free box's part where the matrix holds at one corner y0 of
         the quantified piece likeliest to be feasible, with y0 as its witness (outer bound: none)."""
@@ -899,7 +886,7 @@ class _Search:
         best: tuple[list[Halfspace], int, int] | None = None
         for corner in range(1 << len(self.quantified)):
             def at_corner(pid: int, corner: int = corner) -> tuple[tuple[int, ...], int, int]:
-                return self._corner_enclosure(pc, pid, node, corner)
+                return self._enclosure(pc, pid, node, corner)
 
             inner, f, _outer, _F = self._cut_of(pc.residual, at_corner)
             if inner is not None and f > 0 and (best is None or f > best[1]):
