@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from fractions import Fraction
 from functools import cmp_to_key, lru_cache
-from math import isqrt
+from math import gcd, isqrt
 from typing import Any, Callable, Iterator, Sequence, Union
 
 from flint import arb, arb_poly, fmpq, fmpq_mat, fmpq_mpoly_ctx, fmpq_poly, fmpz_poly
@@ -106,11 +106,33 @@ def _fallback_widen(h: fmpz_poly, lo: Fraction, hi: Fraction) -> tuple[Fraction,
 
 def real_roots(h: fmpz_poly) -> list[Coordinate]:
     """The real roots of an irreducible integer polynomial, ascending, as exact numbers."""
-    coeffs = tuple(int(c) for c in h.coeffs())
+    return real_roots_of(tuple(int(c) for c in h.coeffs()))
+
+
+def real_roots_of(coeffs: tuple[int, ...]) -> list[Coordinate]:
+    """real_roots of the irreducible polynomial with these integer coefficients (constant first;
+    primitive, positive leading coefficient)."""
     if len(coeffs) == 2:
         return [Fraction(-coeffs[0], coeffs[1])]
     ivs = _isolate_irreducible(coeffs)
     return [RealAlgebraic(coeffs, i + 1, lo, hi) for i, (lo, hi) in enumerate(ivs)]
+
+
+def quadratic_real_roots(c: int, b: int, a: int) -> list[tuple[Coordinate, int]]:
+    """The distinct real roots of a x^2 + b x + c (a != 0), each with its multiplicity: rational where
+    the discriminant is a square, else those of the irreducible quadratic."""
+    D = b * b - 4 * a * c
+    if D < 0:
+        return []
+    s = isqrt(D)
+    if s * s == D:
+        if D == 0:
+            return [(Fraction(-b, 2 * a), 2)]
+        return [(Fraction(-b - s, 2 * a), 1), (Fraction(-b + s, 2 * a), 1)]
+    g = gcd(gcd(a, b), c)
+    if a < 0:
+        g = -g
+    return [(r, 1) for r in real_roots_of((c // g, b // g, a // g))]
 
 
 # ---------------------------------------------------------------------------- numbers
@@ -293,22 +315,19 @@ def sort_exactly(values: list[Any], key: Callable[[Any], Coordinate] | None = No
     """Sort real algebraic numbers ascending, in place (or items by the number ``key`` gives): by the
     lower ends of their isolating intervals when that order separates them (each interval strictly
     below the next), else by exact comparison."""
-    of = key if key is not None else (lambda c: c)
-
-    def low(c: Coordinate) -> Fraction:
-        return c if isinstance(c, Fraction) else c.lo
-
-    def high(c: Coordinate) -> Fraction:
-        return c if isinstance(c, Fraction) else c.hi
-
+    numbers = values if key is None else [key(v) for v in values]
+    ends = [(c.lo, c.hi) if isinstance(c, RealAlgebraic) else (c, c) for c in numbers]
     # floor(lower end * 2^SORT_BITS), an integer key: it orders the lower ends except among equal keys,
     # whose misorder the separation test below catches (integer products, no Fraction comparisons)
-    values.sort(key=lambda v: (low(of(v)).numerator << SORT_BITS) // low(of(v)).denominator)
-    for a, b in zip(values, values[1:]):
-        h, lo = high(of(a)), low(of(b))
+    floors = [(lo.numerator << SORT_BITS) // lo.denominator for lo, _hi in ends]
+    order = sorted(range(len(values)), key=floors.__getitem__)
+    for i, j in zip(order, order[1:]):
+        h, lo = ends[i][1], ends[j][0]
         if not h.numerator * lo.denominator < lo.numerator * h.denominator:
+            of = key if key is not None else (lambda c: c)
             values.sort(key=cmp_to_key(lambda x, y: compare(of(x), of(y))))
             return
+    values[:] = [values[i] for i in order]
 
 
 SORT_BITS = 64
@@ -565,7 +584,7 @@ def _primitive_over_q(r: KPoly) -> KPoly:
     A positive factor changes neither roots nor signs; it stops the coefficient growth of
     repeated pseudo-remainders.
     """
-    from math import gcd, lcm
+    from math import lcm
 
     den = 1
     num = 0

@@ -34,7 +34,6 @@ every part of ``X x Y`` is certified false.  ``forall y: psi`` is ``not exists y
 
 from __future__ import annotations
 
-import gc
 import heapq
 import math
 import time
@@ -53,6 +52,7 @@ from .bernstein import (
     split_coefficients,
 )
 from .cells import exact_number
+from .collector import collector_paused
 from .cuts import MAX_CUT_AXES, Halfspace, affine_enclosure, halfspace_fraction, halfspace_units
 from .errors import InvalidInputError, NotSupportedError
 from .formula import (
@@ -939,15 +939,10 @@ class _Search:
             for pc in node.pieces:
                 for pid in pc.tensors:
                     self._tensor(pc, pid)
-        enabled = gc.isenabled()
-        gc.disable()
-        try:
+        with collector_paused():
             t = self.clock()
             out = self._undecided_box(node)[0] if undecided else self._node_box(node)
             spent = self.clock() - t
-        finally:
-            if enabled:
-                gc.enable()
         # a running mean, so that one slow conversion (a page fault, the other process) does not decide
         if undecided:
             self._undecided_seconds += (spent - self._undecided_seconds) / min(self._undecided_timed + 1, 64)
@@ -978,9 +973,7 @@ class _Search:
         """The output boxes of undecided nodes and their cuts (each naming its box's index), without the
         cycle collector: the boxes hold no cycles, and its full passes over a large queue's tensors made
         this conversion half as slow again as the reserve."""
-        enabled = gc.isenabled()
-        gc.disable()
-        try:
+        with collector_paused():
             boxes, cuts = [], []
             for i, n in enumerate(nodes):
                 box, cut = self._undecided_box(n, tally=True)
@@ -988,9 +981,6 @@ class _Search:
                 if cut is not None:
                     cuts.append({"undecided": i, **cut})
             return boxes, cuts
-        finally:
-            if enabled:
-                gc.enable()
 
     def run(self) -> dict:
         limits = self.limits

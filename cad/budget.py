@@ -46,9 +46,9 @@ class Budget:
         """:meth:`check` for ``phase`` as a function of no arguments (for long loops in other modules)."""
         return lambda: self.check(phase)
 
-    def count_cell(self) -> None:
-        """Count one more cell; raise past the cell budget or the deadline."""
-        self.cells += 1
+    def count_cells(self, n: int) -> None:
+        """Count n more cells; raise past the cell budget or the deadline."""
+        self.cells += n
         if self.cell_budget is not None and self.cells > self.cell_budget:
             raise BudgetExceededError("cell_budget", self.cell_budget,
                                       f"cell_budget of {self.cell_budget} cells exceeded")

@@ -31,6 +31,7 @@ from .algebraic import (
     kpoly_norm,
     kpoly_real_root_count,
     kpoly_trim,
+    quadratic_real_roots,
     real_roots,
     sort_exactly,
 )
@@ -506,8 +507,8 @@ class Lifter:
         """Cells built so far (counted against the budget's cell budget)."""
         return self.budget.cells
 
-    def _tick(self, level: int) -> None:
-        self.budget.count_cell()
+    def _count(self, level: int, cells: int) -> None:
+        self.budget.count_cells(cells)
         if self.progress:
             now = time.monotonic()
             if now - self._last_progress > 0.5:
@@ -527,8 +528,18 @@ class Lifter:
     def _rational_roots(self, R: fmpq_poly) -> tuple[int, Roots]:
         """(sign of the leading coefficient, [(key, root, multiplicity)] of the distinct real roots,
         by irreducible factor) of a rational residue."""
-        lc_sign, facs = univariate_factors_with_multiplicity(R)
         found: Roots = []
+        d = R.degree()
+        if d == 1 or d == 2:  # most residues: no factorisation (integer coefficients, R = num / den, den > 0)
+            cs = [int(c) for c in R.numer().coeffs()]
+            if d == 1:
+                q = Fraction(-cs[0], cs[1])
+                return (1 if cs[1] > 0 else -1), [(("q", q.numerator, q.denominator), q, 1)]
+            for x, e in quadratic_real_roots(*cs):
+                x = self._canon(x)
+                found.append((_key(x), x, e))
+            return (1 if cs[2] > 0 else -1), found
+        lc_sign, facs = univariate_factors_with_multiplicity(R)
         for h, e in facs:
             for r in real_roots(h):
                 r = self._canon(r)
@@ -548,7 +559,8 @@ class Lifter:
         return self._fixed[key]
 
     def _canon(self, c: Coordinate) -> Coordinate:
-        if isinstance(c, Fraction):
+        """One object per real algebraic number of the computation (their intervals refine once)."""
+        if not isinstance(c, RealAlgebraic):  # not isinstance(c, Fraction): see _key
             return c
         key = c.key()
         hit = self._root_cache.get(key)
@@ -574,7 +586,7 @@ class Lifter:
         k = cell.level + 1
         factors = self.pset.levels[k]
         coords = cell.coords()
-        rational = all(isinstance(c, Fraction) for c in coords)
+        rational = not any(isinstance(c, RealAlgebraic) for c in coords)
         K: NumberField | None = None
         reps: list[Rep] = []
         known: list[tuple[KPoly, tuple[int, ...]]] = []  # residues over a field, already computed
@@ -645,42 +657,43 @@ class Lifter:
             roots_of.append(mine)
         self._guard(k, nullified, cell, degrees)
         # order the distinct roots
-        distinct = list(values.values())
-        sort_exactly(distinct)
-        infos: list[RootInfo] = []
-        pos = {_key(r): i for i, r in enumerate(distinct)}
-        for r in distinct:
-            infos.append(RootInfo(r, [], []))
+        items = list(values.items())
+        sort_exactly(items, key=_second)
+        pos = {key: i for i, (key, _r) in enumerate(items)}
+        infos = [RootInfo(r, [], []) for _key_, r in items]
         for fid, mine in enumerate(roots_of):
-            ordered = sorted(mine, key=lambda key: pos[key])
-            for idx, key in enumerate(ordered):
-                if fid in nullified:
-                    infos[pos[key]].nullified_describers.append((fid, idx + 1, nullified[fid]))
-                else:
+            ordered = sorted(mine, key=pos.__getitem__)
+            if fid in nullified:
+                nu_f = nullified[fid]
+                for idx, key in enumerate(ordered):
+                    infos[pos[key]].nullified_describers.append((fid, idx + 1, nu_f))
+            else:
+                for idx, key in enumerate(ordered):
                     infos[pos[key]].describers.append((fid, idx + 1))
         root_sets = [set(m) for m in roots_of]
+        m = len(infos)
         if rational:
-            # the sign of a rational residue on the line follows from its roots and multiplicities
-            sector_signs: list[list[int]] = []
-            m = len(infos)
-            for fid in range(len(factors)):
-                s = residues[fid]
-                flips = sorted((pos[key] for key, e in multiplicities[fid].items() if e % 2), reverse=True)
-                per = [0] * (m + 1)
-                hi = m + 1
-                for p in flips:
-                    for i in range(p + 1, hi):
-                        per[i] = s
-                    s = -s
-                    hi = p + 1
-                for i in range(0, hi):
-                    per[i] = s
-                sector_signs.append(per)
-            by_sector = list(zip(*sector_signs)) if factors else [() for _ in range(m + 1)]
+            # the sign of a rational residue on the line follows from its roots and multiplicities: the
+            # leading coefficient's sign far right, flipped at each root of odd multiplicity (a nullified
+            # factor is 0 throughout)
+            flips: list[list[int]] = [[] for _ in infos]
+            s_left = list(residues)
+            for fid, mult in enumerate(multiplicities):
+                if fid in nullified:
+                    s_left[fid] = 0
+                    continue
+                for key, e in mult.items():
+                    if e % 2:
+                        flips[pos[key]].append(fid)
+                        s_left[fid] = -s_left[fid]
+            by_sector: list[tuple[int, ...]] = [tuple(s_left)]
+            for flip in flips:
+                for fid in flip:
+                    s_left[fid] = -s_left[fid]
+                by_sector.append(tuple(s_left))
         else:
             # over a field, a square-free residue changes sign at each of its roots: its signs on the
             # sectors come from the sign at +infinity, without evaluating it at each sample
-            m = len(infos)
             field_sectors: list[list[int] | None] = []
             for fid in range(len(factors)):
                 s0 = plus_infinity[fid]
@@ -703,12 +716,11 @@ class Lifter:
 
         def sector_signs_at(i: int, x: Coordinate | None) -> list[int]:
             if rational:
-                s = list(by_sector[i])
-            else:
-                s = [0 if fid in nullified else
-                     field_sectors[fid][i] if field_sectors[fid] is not None else  # type: ignore[index]
-                     _sign_kpoly_at(K, residues[fid], x)  # type: ignore[arg-type]
-                     for fid in range(nf)]
+                return list(by_sector[i])
+            s = [0 if fid in nullified else
+                 field_sectors[fid][i] if field_sectors[fid] is not None else  # type: ignore[index]
+                 _sign_kpoly_at(K, residues[fid], x)  # type: ignore[arg-type]
+                 for fid in range(nf)]
             for fid in nullified:
                 s[fid] = 0
             return s
@@ -719,6 +731,7 @@ class Lifter:
                 s = list(by_sector[i + 1])
                 for fid in zero_at[i]:
                     s[fid] = 0
+                return s
             else:
                 key = _key(info.value)
                 s = [0 if key in root_sets[fid] else
@@ -751,42 +764,52 @@ class Lifter:
             plan = _extreme_plan(plan, self.extremes)
         stack: list[Cell] = []
         infos = plan.infos
-        position = 0
         # a kept cell is built; a false one over a free cell is only recorded (its sign vector, for the
         # solution formula)
         record = free and self.record_false
         m = len(infos)
-        signs: list[int] = []
-        # sector 0, section 0, sector 1, ...: one placement for both kinds (a section's signs follow from
-        # the sector below it)
-        both = ("sector", "section") if self.sections else ("sector",)
-        for i, kind in ((j, kind) for j in range(m + 1) for kind in (both if j < m else ("sector",))):
-            x = None
-            if kind == "sector":
+        sections = self.sections
+        # cells are counted (budget, progress) once the stack is done or left early: a stack is at most a
+        # few hundred cells, and the budget is checked per cell only to the stack's precision anyway
+        position = 0  # the cell's index in the full stack
+        try:
+            # sector 0, section 0, sector 1, ...: one placement for both kinds (a section's signs follow
+            # from the sector below it)
+            for i in range(m + 1):
                 x = plan.sample(i) if keep is None or plan.eager else None
                 signs = plan.sector_signs(i, x)
-            else:
-                signs = plan.section_signs(i, signs)
-            self._tick(k)
-            verdict = keep(signs, kind) if keep is not None else None
-            if verdict is None or verdict:
-                if kind == "sector":
+                verdict = keep(signs, "sector") if keep is not None else None
+                if verdict is None or verdict:
                     stack.append(_stack_cell(k, cell, x if x is not None else plan.sample(i), "sector", nullified,
                                              signs, position, verdict, lower=infos[i - 1] if i else None,
                                              upper=infos[i] if i < m else None))
-                else:
+                    if verdict and stop_at_true:
+                        return stack
+                elif stop_at_false:
+                    return None
+                elif record:
+                    self._note_false(cell, signs)
+                position += 1
+                if i == m or not sections:
+                    continue
+                signs = plan.section_signs(i, signs)
+                verdict = keep(signs, "section") if keep is not None else None
+                if verdict is None or verdict:
                     root = plan.section_root(i)
                     sc = _stack_cell(k, cell, root.value, "section", nullified, signs, position, verdict, root=root)
                     sc.relative = plan.relative(i)
                     stack.append(sc)
-                if verdict and stop_at_true:
-                    return stack
-            elif stop_at_false:
-                return None
-            elif record:
-                self._note_false(cell, signs)
-            position += 1
-        return stack
+                    if verdict and stop_at_true:
+                        return stack
+                elif stop_at_false:
+                    return None
+                elif record:
+                    self._note_false(cell, signs)
+                position += 1
+            return stack
+        finally:
+            # the cells seen: those placed, and the one a stop returned at (or an exception left)
+            self._count(k, position + (position < (2 * m + 1 if sections else m + 1)))
 
     def _stack_over_field(self, cell: Cell, K: NumberField, known: list[tuple[KPoly, tuple[int, ...]]],
                           keep: Callable[[list[int], str], bool] | None, stop_at_true: bool,
@@ -918,8 +941,13 @@ LARGE_FIELD = 6  # from this degree of Q(theta) on, leaf stacks avoid norms
 
 
 def _key(r: Coordinate) -> tuple:
-    # integers hash much faster than Fractions
-    return ("q", r.numerator, r.denominator) if isinstance(r, Fraction) else ("a",) + r.key()
+    # integers hash much faster than Fractions; the test of RealAlgebraic first: isinstance(r, Fraction)
+    # goes through the ABCMeta check of numbers.Rational for every other type
+    return ("a",) + r.key() if isinstance(r, RealAlgebraic) else ("q", r.numerator, r.denominator)
+
+
+def _second(item: tuple[Any, Coordinate]) -> Coordinate:
+    return item[1]
 
 
 __all__ = ["Cell", "InvalidProjection", "Lifter", "NotWellOriented", "NullifiedConstraint", "RootInfo", "fraction",

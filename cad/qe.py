@@ -19,6 +19,7 @@ from .budget import Budget, seconds_text
 from .cells import coerce_point, exact_number
 from .cells import contains as cells_contain
 from .cells import contains_float as cells_contain_float
+from .collector import collector_paused
 from .errors import BudgetExceededError, InvalidInputError, NotSupportedError
 from .estimate import plane_guard
 from .evaluation import InheritedTruth, Matrix, build_tree
@@ -119,7 +120,13 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
     free cells of a new round take their truth from the round before where its tree decides them
     (:class:`InheritedTruth`); those cells are not lifted through the quantified levels again.
     """
-    opts = QeOptions.coerce(options)
+    with collector_paused():
+        return _qe(formula, variables, parameters, QeOptions.coerce(options), progress)
+
+
+def _qe(formula: str | Formula, variables: Sequence[str] | None, parameters: Sequence[str] | None,
+        opts: QeOptions, progress: Callable[[dict], None] | None) -> QeResult:
+    """qe, with the derivative augmentation's rounds."""
     t0 = time.monotonic()
     memo = ProjectionMemo()  # every round projects the same matrix: its order choices are made once
     try:

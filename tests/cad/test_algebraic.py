@@ -185,3 +185,32 @@ def test_refine_to_bits_two_ways(coeffs, bits):
             while b.hi - b.lo > Fraction(1, 2**bits) * (1 + abs(b.lo)):
                 b.refine(4)
             assert (a.lo, a.hi) == (b.lo, b.hi)
+
+
+# a, b, c biased to square discriminants (double and rational roots), a common content and a < 0
+_quadratic_coefficient = st.one_of(st.integers(-6, 6), st.integers(-10**30, 10**30))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(-4, 4).filter(bool), st.integers(-6, 6), st.integers(-6, 6), st.integers(1, 12),
+       _quadratic_coefficient, _quadratic_coefficient, _quadratic_coefficient.filter(bool), st.booleans())
+def test_quadratic_real_roots_are_those_of_the_factorisation(p, q, r, content, c, b, a, product):
+    """Two ways: the closed form of quadratic_real_roots against flint's factorisation and real_roots, on
+    random quadratics and on content * (p x + q) (p x + r), whose roots are rational (double when q = r)."""
+    from functools import cmp_to_key
+
+    from cad.algebraic import compare, quadratic_real_roots
+
+    if product:  # content * (p x + q) * (p x + r): a square discriminant, a double root when q == r
+        c, b, a = content * q * r, content * p * (q + r), content * p * p
+    mine = quadratic_real_roots(c, b, a)
+    expected = []
+    for h, e in fmpz_poly([c, b, a]).factor()[1]:
+        if h.degree() >= 1:
+            h = h if h.leading_coefficient() > 0 else -h
+            expected += [(x, int(e)) for x in real_roots(h)]
+    by_value = cmp_to_key(lambda u, v: compare(u[0], v[0]))
+    for (x, e), (y, f) in zip(sorted(mine, key=by_value), sorted(expected, key=by_value), strict=True):
+        assert e == f and compare(x, y) == 0
+        # the same canonical number: an irrational root keeps the primitive polynomial with a > 0
+        assert type(x) is type(y) and (isinstance(x, Fraction) or x.key() == y.key())

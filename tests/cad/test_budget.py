@@ -14,7 +14,7 @@ from cad.qe import qe
 def test_no_budget_never_raises():
     b = Budget()
     for _ in range(1000):
-        b.count_cell()
+        b.count_cells(1)
     b.check("anything")
     assert b.remaining() is None and b.cells == 1000
 
@@ -30,9 +30,9 @@ def test_a_spent_time_budget_names_the_phase():
 def test_the_cell_budget_counts_cells():
     b = Budget(cell_budget=3)
     for _ in range(3):
-        b.count_cell()
+        b.count_cells(1)
     with pytest.raises(BudgetExceededError, match="cell_budget of 3 cells"):
-        b.count_cell()
+        b.count_cells(1)
 
 
 def test_qe_counts_its_cells_against_the_budget():

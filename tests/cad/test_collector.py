@@ -1,0 +1,54 @@
+"""The cycle collector paused over the engine's computations, and restored after them."""
+
+from __future__ import annotations
+
+import gc
+
+import pytest
+
+from cad.collector import collector_paused
+from cad.errors import InvalidInputError
+from cad.qe import qe
+
+
+def test_paused_inside_restored_after_even_on_an_exception():
+    assert gc.isenabled()
+    with collector_paused():
+        assert not gc.isenabled()
+        with collector_paused():  # nested: the outer block's pause stays
+            assert not gc.isenabled()
+        assert not gc.isenabled()
+    assert gc.isenabled()
+    with pytest.raises(KeyError):
+        with collector_paused():
+            raise KeyError("inside")
+    assert gc.isenabled()
+
+
+def test_a_disabled_collector_stays_disabled():
+    gc.disable()
+    try:
+        with collector_paused():
+            pass
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+
+
+def test_qe_pauses_it_and_gives_it_back(monkeypatch: pytest.MonkeyPatch):
+    from cad.lifting import Lifter
+
+    seen: list[bool] = []
+    lift = Lifter.lift
+
+    def watched(self, *args, **kwargs):
+        seen.append(gc.isenabled())
+        return lift(self, *args, **kwargs)
+
+    monkeypatch.setattr(Lifter, "lift", watched)
+    qe("exists y: x^2 + y^2 < 1", variables=["x"])
+    assert seen and not any(seen)
+    assert gc.isenabled()
+    with pytest.raises(InvalidInputError):
+        qe("x^2 < 1", variables=["x", "x"])
+    assert gc.isenabled()
