@@ -17,8 +17,13 @@ __all__ = ["collector_paused"]
 
 
 @contextmanager
-def collector_paused() -> Iterator[None]:
-    """Run the block with the cycle collector disabled; restore its state after (nested calls too)."""
+def collector_paused(collect: bool = False) -> Iterator[None]:
+    """Run the block with the cycle collector disabled; restore its state after (nested calls too).
+
+    ``collect``: the outermost block ends with the young generation's collection that the pause
+    deferred (every object the block allocated and left alive is in it), so that its cost falls in
+    the block's time rather than on the caller's next allocation (for a timed computation; blocks
+    entered many times over small conversions leave it to the collector's own schedule)."""
     enabled = gc.isenabled()
     gc.disable()
     try:
@@ -26,3 +31,5 @@ def collector_paused() -> Iterator[None]:
     finally:
         if enabled:
             gc.enable()
+            if collect:
+                gc.collect(0)

@@ -120,14 +120,17 @@ def qe(formula: str | Formula, variables: Sequence[str] | None = None,
     free cells of a new round take their truth from the round before where its tree decides them
     (:class:`InheritedTruth`); those cells are not lifted through the quantified levels again.
     """
-    with collector_paused():
-        return _qe(formula, variables, parameters, QeOptions.coerce(options), progress)
+    t0 = time.monotonic()
+    with collector_paused(collect=True):
+        res = _qe(formula, variables, parameters, QeOptions.coerce(options), progress, t0)
+    # the collector's pass over the survivors, which the pause deferred to its end, is this call's cost
+    res.stats["seconds_total"] = round(time.monotonic() - t0, 6)
+    return res
 
 
 def _qe(formula: str | Formula, variables: Sequence[str] | None, parameters: Sequence[str] | None,
-        opts: QeOptions, progress: Callable[[dict], None] | None) -> QeResult:
-    """qe, with the derivative augmentation's rounds."""
-    t0 = time.monotonic()
+        opts: QeOptions, progress: Callable[[dict], None] | None, t0: float) -> QeResult:
+    """qe, with the derivative augmentation's rounds (``t0``: when the call began)."""
     memo = ProjectionMemo()  # every round projects the same matrix: its order choices are made once
     try:
         res, factors, tree = _solve(formula, variables, parameters, opts, progress, (), memo)
@@ -167,7 +170,6 @@ def _qe(formula: str | Formula, variables: Sequence[str] | None, parameters: Seq
         res.stats["derivatives_added"] = len(extra)
     if extra and res.formula is None and res.formula_status.startswith(_CLASH):
         res.formula_status += f"; {len(extra)} derivatives added did not separate them"
-    res.stats["seconds_total"] = round(time.monotonic() - t0, 6)
     return res
 
 

@@ -52,3 +52,20 @@ def test_qe_pauses_it_and_gives_it_back(monkeypatch: pytest.MonkeyPatch):
     with pytest.raises(InvalidInputError):
         qe("x^2 < 1", variables=["x", "x"])
     assert gc.isenabled()
+
+
+def test_the_outermost_block_collects_what_it_deferred():
+    events: list[tuple[str, int]] = []
+
+    def seen(phase: str, info: dict) -> None:
+        events.append((phase, info["generation"]))
+
+    gc.callbacks.append(seen)
+    try:
+        with collector_paused(collect=True):
+            with collector_paused(collect=True):  # nested: the outer block is still paused
+                [[] for _ in range(10_000)]
+            assert events == []  # no pass while paused, none at the nested block's end
+        assert ("start", 0) in events
+    finally:
+        gc.callbacks.remove(seen)
