@@ -934,15 +934,15 @@ class _Search:
         undecided box, with its cut, costs several inner ones: its own running mean)."""
         if undecided:
             # as in the output (_boxes_of): the halves' deferred de Casteljau splits done beforehand
-            # (siblings share them), and no cycle collector; measured with both, the sample was 1.4-1.6
-            # times the output's cost per box, and the budget's last quarter went unused
+            # (siblings share them); measured without that (and with the cycle collector, before the
+            # whole search ran without it), the sample was 1.4-1.6 times the output's cost per box,
+            # and the budget's last quarter went unused
             for pc in node.pieces:
                 for pid in pc.tensors:
                     self._tensor(pc, pid)
-        with collector_paused():
-            t = self.clock()
-            out = self._undecided_box(node)[0] if undecided else self._node_box(node)
-            spent = self.clock() - t
+        t = self.clock()
+        out = self._undecided_box(node)[0] if undecided else self._node_box(node)
+        spent = self.clock() - t
         # a running mean, so that one slow conversion (a page fault, the other process) does not decide
         if undecided:
             self._undecided_seconds += (spent - self._undecided_seconds) / min(self._undecided_timed + 1, 64)
@@ -970,17 +970,14 @@ class _Search:
         return out, None
 
     def _boxes_of(self, nodes: list[_Node]) -> tuple[list[dict], list[dict]]:
-        """The output boxes of undecided nodes and their cuts (each naming its box's index), without the
-        cycle collector: the boxes hold no cycles, and its full passes over a large queue's tensors made
-        this conversion half as slow again as the reserve."""
-        with collector_paused():
-            boxes, cuts = [], []
-            for i, n in enumerate(nodes):
-                box, cut = self._undecided_box(n, tally=True)
-                boxes.append(box)
-                if cut is not None:
-                    cuts.append({"undecided": i, **cut})
-            return boxes, cuts
+        """The output boxes of undecided nodes and their cuts (each naming its box's index)."""
+        boxes, cuts = [], []
+        for i, n in enumerate(nodes):
+            box, cut = self._undecided_box(n, tally=True)
+            boxes.append(box)
+            if cut is not None:
+                cuts.append({"undecided": i, **cut})
+        return boxes, cuts
 
     def run(self) -> dict:
         limits = self.limits
@@ -1308,7 +1305,11 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
     kind, free, qvars, exact, residual, polys = _prepare(formula, box)
     search = _Search(residual, polys, exact, free, qvars, limits, split, progress, time_budget,
                      complement=kind == "forall", order=order, started=setup, cuts=cuts)
-    out = search.run()
+    # the search holds no reference cycles (checked with gc.DEBUG_SAVEALL: none left after a run), and
+    # the collector's full passes over a large queue's tensors made the output's conversion half as
+    # slow again as its sampled reserve; the whole search about a tenth slower (the 4-point quadrotor)
+    with collector_paused(collect=True):
+        out = search.run()
     out["quantifier"] = kind
     out["limits"] = {"max_depth": limits.max_depth, "max_boxes": limits.max_boxes,
                      "tolerance": fraction_text(limits.tolerance), "max_pieces": limits.max_pieces,
