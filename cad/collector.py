@@ -1,35 +1,56 @@
-"""The cycle collector paused over a computation whose objects hold no cycles it could reclaim.
+"""The cycle collector paused over a computation, for the engine's millions of short-lived objects.
 
 CPython's collector traverses every tracked object young enough (and, in its full passes, the whole
 heap) each few hundred allocations. The engine allocates millions of short-lived lists and tuples
-that reference counting alone frees; its only cycles are the finished CAD tree's parent and child
-links, garbage when the tree is dropped, after the computation. Measured on qepcad_app_strip of
-benchmarks/classic.json: the collector took 0.09-0.11 s of a 0.59 s decomposition.
+that reference counting alone frees; measured on qepcad_app_strip of benchmarks/classic.json, the
+collector took 0.09-0.11 s of a 0.59 s decomposition. The cycles a computation does make (the CAD
+tree's parent and child links, recursive closures such as the matrix compiler's, a caught
+exception's frames, the tree of a round abandoned for Lazard's projection or refined by derivative
+augmentation, everything of the sentences a monotone split decides inside the outer call) wait for
+the first collection after the outermost pause ends: the memory they hold is bounded by one call
+(peak 6.4 -> 6.3 MB on qepcad_app_strip, 0.9 -> 1.3 MB on vehicle_deg3_symbolic_vmax, measured by
+tracemalloc). A progress callback runs with the collector paused too.
 """
 
 from __future__ import annotations
 
 import gc
+import threading
 from contextlib import contextmanager
 from typing import Iterator
 
 __all__ = ["collector_paused"]
 
+# the pauses of all threads nest in one count: the collector is disabled while any is open, and the
+# last to close restores what the first found (a thread reading gc.isenabled() while another's pause
+# held would otherwise leave it disabled for good)
+_lock = threading.Lock()
+_open = 0
+_was_enabled = False
+
 
 @contextmanager
 def collector_paused(collect: bool = False) -> Iterator[None]:
-    """Run the block with the cycle collector disabled; restore its state after (nested calls too).
+    """Run the block with the cycle collector disabled; restore its state after (nested blocks and
+    other threads' blocks too).
 
-    ``collect``: the outermost block ends with the young generation's collection that the pause
-    deferred (every object the block allocated and left alive is in it), so that its cost falls in
+    ``collect``: the last block to close ends with the young generation's collection that the pause
+    deferred (every object allocated and left alive meanwhile is in it), so that its cost falls in
     the block's time rather than on the caller's next allocation (for a timed computation; blocks
-    entered many times over small conversions leave it to the collector's own schedule)."""
-    enabled = gc.isenabled()
-    gc.disable()
+    entered many times over small steps leave it to the collector's own schedule)."""
+    global _open, _was_enabled
+    with _lock:
+        if _open == 0:
+            _was_enabled = gc.isenabled()
+            gc.disable()
+        _open += 1
     try:
         yield
     finally:
-        if enabled:
-            gc.enable()
-            if collect:
-                gc.collect(0)
+        with _lock:
+            _open -= 1
+            restore = _open == 0 and _was_enabled
+            if restore:
+                gc.enable()
+        if restore and collect:
+            gc.collect(0)

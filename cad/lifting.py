@@ -769,47 +769,50 @@ class Lifter:
         record = free and self.record_false
         m = len(infos)
         sections = self.sections
-        # cells are counted (budget, progress) once the stack is done or left early: a stack is at most a
-        # few hundred cells, and the budget is checked per cell only to the stack's precision anyway
+        # the cells seen (placed, and the one a stop returns at) are counted when the stack is left, once
+        # (budget and progress): the cell budget and the deadline are checked once a stack, so a stack
+        # that passes them is finished first; a stack left by an exception is not counted (the computation
+        # is abandoned, and the exception is not replaced by the budget's)
         position = 0  # the cell's index in the full stack
-        try:
-            # sector 0, section 0, sector 1, ...: one placement for both kinds (a section's signs follow
-            # from the sector below it)
-            for i in range(m + 1):
-                x = plan.sample(i) if keep is None or plan.eager else None
-                signs = plan.sector_signs(i, x)
-                verdict = keep(signs, "sector") if keep is not None else None
-                if verdict is None or verdict:
-                    stack.append(_stack_cell(k, cell, x if x is not None else plan.sample(i), "sector", nullified,
-                                             signs, position, verdict, lower=infos[i - 1] if i else None,
-                                             upper=infos[i] if i < m else None))
-                    if verdict and stop_at_true:
-                        return stack
-                elif stop_at_false:
-                    return None
-                elif record:
-                    self._note_false(cell, signs)
-                position += 1
-                if i == m or not sections:
-                    continue
-                signs = plan.section_signs(i, signs)
-                verdict = keep(signs, "section") if keep is not None else None
-                if verdict is None or verdict:
-                    root = plan.section_root(i)
-                    sc = _stack_cell(k, cell, root.value, "section", nullified, signs, position, verdict, root=root)
-                    sc.relative = plan.relative(i)
-                    stack.append(sc)
-                    if verdict and stop_at_true:
-                        return stack
-                elif stop_at_false:
-                    return None
-                elif record:
-                    self._note_false(cell, signs)
-                position += 1
-            return stack
-        finally:
-            # the cells seen: those placed, and the one a stop returned at (or an exception left)
-            self._count(k, position + (position < (2 * m + 1 if sections else m + 1)))
+        # sector 0, section 0, sector 1, ...: one placement for both kinds (a section's signs follow from
+        # the sector below it)
+        for i in range(m + 1):
+            x = plan.sample(i) if keep is None or plan.eager else None
+            signs = plan.sector_signs(i, x)
+            verdict = keep(signs, "sector") if keep is not None else None
+            if verdict is None or verdict:
+                stack.append(_stack_cell(k, cell, x if x is not None else plan.sample(i), "sector", nullified,
+                                         signs, position, verdict, lower=infos[i - 1] if i else None,
+                                         upper=infos[i] if i < m else None))
+                if verdict and stop_at_true:
+                    self._count(k, position + 1)
+                    return stack
+            elif stop_at_false:
+                self._count(k, position + 1)
+                return None
+            elif record:
+                self._note_false(cell, signs)
+            position += 1
+            if i == m or not sections:
+                continue
+            signs = plan.section_signs(i, signs)
+            verdict = keep(signs, "section") if keep is not None else None
+            if verdict is None or verdict:
+                root = plan.section_root(i)
+                sc = _stack_cell(k, cell, root.value, "section", nullified, signs, position, verdict, root=root)
+                sc.relative = plan.relative(i)
+                stack.append(sc)
+                if verdict and stop_at_true:
+                    self._count(k, position + 1)
+                    return stack
+            elif stop_at_false:
+                self._count(k, position + 1)
+                return None
+            elif record:
+                self._note_false(cell, signs)
+            position += 1
+        self._count(k, position)
+        return stack
 
     def _stack_over_field(self, cell: Cell, K: NumberField, known: list[tuple[KPoly, tuple[int, ...]]],
                           keep: Callable[[list[int], str], bool] | None, stop_at_true: bool,

@@ -69,3 +69,32 @@ def test_the_outermost_block_collects_what_it_deferred():
         assert ("start", 0) in events
     finally:
         gc.callbacks.remove(seen)
+
+
+def test_pauses_of_two_threads_nest():
+    # regression: each pause kept its own "was it enabled": B's pause, opened inside A's, lost the collector
+    # when A's ended, and a thread reading gc.isenabled() just before A's end could leave it disabled for good
+    import threading
+
+    a_in, b_in, a_out = threading.Event(), threading.Event(), threading.Event()
+    held: list[bool] = []
+
+    def a() -> None:
+        with collector_paused():
+            a_in.set()
+            b_in.wait(5)
+        a_out.set()
+
+    def b() -> None:
+        a_in.wait(5)
+        with collector_paused():
+            b_in.set()
+            a_out.wait(5)
+            held.append(not gc.isenabled())  # A's block has ended, B's holds
+
+    threads = [threading.Thread(target=a), threading.Thread(target=b)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(10)
+    assert held == [True] and gc.isenabled()

@@ -224,3 +224,37 @@ def test_fixed_roots_two_ways(ys, xs):
                                                        [to_fmpq(x), fmpq(0)], 2)
             assert R2 == R and nu == (0,)
             assert lifter._rational_roots(R2) == (sign, found)
+
+
+def test_cells_are_counted_once_a_stack_and_an_error_inside_one_stays_itself():
+    """The cells a stack saw count when it is left (all of them, or up to the one a stop returns at);
+    an exception inside a stack, the budget spent, propagates as itself (regression: a count in a
+    ``finally`` replaced it by BudgetExceededError)."""
+    import pytest
+
+    from cad.budget import Budget
+    from cad.errors import BudgetExceededError
+
+    pset = _pset(["y^2 - x", "y - 1"])
+    assert pset is not None
+    lifter = Lifter(pset, Budget(cell_budget=10 ** 6))
+    root = Cell(0, None, None, "root")
+    base = lifter.lift(root)
+    assert base is not None and lifter.cells == len(base)
+    over = next(c for c in base if c.kind == "sector" and c.coords()[0] > 1)  # y^2 = x has two roots there
+    full = lifter.lift(over)
+    assert full is not None and lifter.cells == len(base) + len(full) == len(base) + 7
+    seen = lifter.cells
+    lifter.lift(over, lambda signs, kind: kind == "section", stop_at_true=True)  # returns at the 2nd cell
+    assert lifter.cells == seen + 2
+    spent = Budget(cell_budget=lifter.cells)  # spent: the next stack passes it
+    spent.cells = lifter.cells
+    lifter.budget = spent
+    with pytest.raises(BudgetExceededError):
+        lifter.lift(over, lambda signs, kind: False)
+
+    def refuse(signs: list[int], kind: str) -> bool:
+        raise KeyError("from keep")
+
+    with pytest.raises(KeyError):
+        lifter.lift(over, refuse)
