@@ -769,49 +769,42 @@ class Lifter:
         record = free and self.record_false
         m = len(infos)
         sections = self.sections
-        # the cells seen (placed, and the one a stop returns at) are counted when the stack is left, once
-        # (budget and progress): the cell budget and the deadline are checked once a stack, so a stack
-        # that passes them is finished first; a stack left by an exception is not counted (the computation
-        # is abandoned, and the exception is not replaced by the budget's)
-        position = 0  # the cell's index in the full stack
         # sector 0, section 0, sector 1, ...: one placement for both kinds (a section's signs follow from
-        # the sector below it)
-        for i in range(m + 1):
-            x = plan.sample(i) if keep is None or plan.eager else None
-            signs = plan.sector_signs(i, x)
-            verdict = keep(signs, "sector") if keep is not None else None
+        # the sector below it); j is the cell's index in the full stack. The cells seen (all, or up to the
+        # one a stop returns at) are counted once, when the stack is left (budget and progress): the cell
+        # budget and the deadline are checked once a stack, so a stack that passes them is finished first;
+        # a stack left by an exception is not counted (the computation is abandoned, and the exception is
+        # not replaced by the budget's)
+        placed = 2 * m + 1 if sections else m + 1
+        signs: list[int] = []
+        for j in range(placed):
+            i, kind = (j >> 1, "section" if j & 1 else "sector") if sections else (j, "sector")
+            x = None
+            if kind == "sector":
+                x = plan.sample(i) if keep is None or plan.eager else None
+                signs = plan.sector_signs(i, x)
+            else:
+                signs = plan.section_signs(i, signs)
+            verdict = keep(signs, kind) if keep is not None else None
             if verdict is None or verdict:
-                stack.append(_stack_cell(k, cell, x if x is not None else plan.sample(i), "sector", nullified,
-                                         signs, position, verdict, lower=infos[i - 1] if i else None,
-                                         upper=infos[i] if i < m else None))
+                if kind == "sector":
+                    stack.append(_stack_cell(k, cell, x if x is not None else plan.sample(i), "sector", nullified,
+                                             signs, j, verdict, lower=infos[i - 1] if i else None,
+                                             upper=infos[i] if i < m else None))
+                else:
+                    root = plan.section_root(i)
+                    sc = _stack_cell(k, cell, root.value, "section", nullified, signs, j, verdict, root=root)
+                    sc.relative = plan.relative(i)
+                    stack.append(sc)
                 if verdict and stop_at_true:
-                    self._count(k, position + 1)
+                    self._count(k, j + 1)
                     return stack
             elif stop_at_false:
-                self._count(k, position + 1)
+                self._count(k, j + 1)
                 return None
             elif record:
                 self._note_false(cell, signs)
-            position += 1
-            if i == m or not sections:
-                continue
-            signs = plan.section_signs(i, signs)
-            verdict = keep(signs, "section") if keep is not None else None
-            if verdict is None or verdict:
-                root = plan.section_root(i)
-                sc = _stack_cell(k, cell, root.value, "section", nullified, signs, position, verdict, root=root)
-                sc.relative = plan.relative(i)
-                stack.append(sc)
-                if verdict and stop_at_true:
-                    self._count(k, position + 1)
-                    return stack
-            elif stop_at_false:
-                self._count(k, position + 1)
-                return None
-            elif record:
-                self._note_false(cell, signs)
-            position += 1
-        self._count(k, position)
+        self._count(k, placed)
         return stack
 
     def _stack_over_field(self, cell: Cell, K: NumberField, known: list[tuple[KPoly, tuple[int, ...]]],
