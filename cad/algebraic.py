@@ -110,8 +110,7 @@ def real_roots(h: fmpz_poly) -> list[Coordinate]:
 
 
 def real_roots_of(coeffs: tuple[int, ...]) -> list[Coordinate]:
-    """real_roots of the irreducible polynomial with these integer coefficients (constant first;
-    primitive, positive leading coefficient)."""
+    """real_roots of the irreducible primitive polynomial sum c_i x^i (c_n > 0), from its coefficients."""
     if len(coeffs) == 2:
         return [Fraction(-coeffs[0], coeffs[1])]
     ivs = _isolate_irreducible(coeffs)

@@ -34,6 +34,7 @@ every part of ``X x Y`` is certified false.  ``forall y: psi`` is ``not exists y
 
 from __future__ import annotations
 
+import gc
 import heapq
 import math
 import time
@@ -1083,6 +1084,9 @@ class _Search:
                 mixed += self._corner_mixed(n, n.pieces)
                 checked += 1
         boxes, cuts = self._boxes_of(undecided)
+        # the young collection the paused collector deferred (approximate runs the search without it),
+        # here so that its cost is in the output's seconds (0.29 s after 108,000 boxes, about 5%)
+        gc.collect(0)
         out = self._output(self.inner_boxes, boxes, self.inner_num, self.undec_num, total, elapsed, stopped_by, mixed)
         out["cuts"] = cuts
         out["witnesses"] = self.witnesses
@@ -1306,9 +1310,9 @@ def approximate(formula: str | Formula, box: Mapping[str, Sequence[object]], lim
     search = _Search(residual, polys, exact, free, qvars, limits, split, progress, time_budget,
                      complement=kind == "forall", order=order, started=setup, cuts=cuts)
     # the search holds no reference cycles (checked with gc.DEBUG_SAVEALL: none left after a run), and
-    # the collector's full passes over a large queue's tensors made the output's conversion half as
-    # slow again as its sampled reserve; the whole search about a tenth slower (the 4-point quadrotor)
-    with collector_paused(collect=True):
+    # the collector's full passes over a large queue's tensors made it about half as fast
+    # (quadrotor_theta_3d in benchmarks/boxes_bench.py: 8.7k boxes decided a second with it, 17.9k without)
+    with collector_paused():
         out = search.run()
     out["quantifier"] = kind
     out["limits"] = {"max_depth": limits.max_depth, "max_boxes": limits.max_boxes,

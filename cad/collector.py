@@ -2,14 +2,16 @@
 
 CPython's collector traverses every tracked object young enough (and, in its full passes, the whole
 heap) each few hundred allocations. The engine allocates millions of short-lived lists and tuples
-that reference counting alone frees; measured on qepcad_app_strip of benchmarks/classic.json, the
-collector took 0.09-0.11 s of a 0.59 s decomposition. The cycles a computation does make (the CAD
-tree's parent and child links, recursive closures such as the matrix compiler's, a caught
-exception's frames, the tree of a round abandoned for Lazard's projection or refined by derivative
-augmentation, everything of the sentences a monotone split decides inside the outer call) wait for
-the first collection after the outermost pause ends: the memory they hold is bounded by one call
-(peak 6.4 -> 6.3 MB on qepcad_app_strip, 0.9 -> 1.3 MB on vehicle_deg3_symbolic_vmax, measured by
-tracemalloc). A progress callback runs with the collector paused too.
+that reference counting alone frees. Measured with gc.callbacks, its passes took 0.015-0.06 s of
+qepcad_app_strip of benchmarks/classic.json (three runs in one process), but half of the box
+search's time (quadrotor_theta_3d, whose queue of Bernstein tensors every full pass traverses). The
+cycles a computation does make (the CAD tree's parent and child links, recursive closures such as
+the matrix compiler's, a caught exception's frames, the tree of a round abandoned for Lazard's
+projection or refined by derivative augmentation, everything of the sentences a monotone split
+decides inside the outer call) wait for the first collection after the outermost pause ends: the
+memory they hold is bounded by one call (peak 6.4 -> 6.3 MB on qepcad_app_strip, 0.9 -> 1.3 MB on
+vehicle_deg3_symbolic_vmax, measured by tracemalloc). While any thread's pause is open the collector
+stays off; a progress callback runs with it paused too.
 """
 
 from __future__ import annotations

@@ -508,6 +508,7 @@ class Lifter:
         return self.budget.cells
 
     def _count(self, level: int, cells: int) -> None:
+        """Count a stack's cells against the budget, and report progress every half second."""
         self.budget.count_cells(cells)
         if self.progress:
             now = time.monotonic()
@@ -660,7 +661,7 @@ class Lifter:
         items = list(values.items())
         sort_exactly(items, key=_second)
         pos = {key: i for i, (key, _r) in enumerate(items)}
-        infos = [RootInfo(r, [], []) for _key_, r in items]
+        infos = [RootInfo(r, [], []) for _k, r in items]
         for fid, mine in enumerate(roots_of):
             ordered = sorted(mine, key=pos.__getitem__)
             if fid in nullified:
@@ -770,7 +771,7 @@ class Lifter:
         m = len(infos)
         sections = self.sections
         # sector 0, section 0, sector 1, ...: one placement for both kinds (a section's signs follow from
-        # the sector below it); j is the cell's index in the full stack. The cells seen (all, or up to the
+        # the sector below it); j is the cell's index in this stack (its position). The cells seen (all, or up to the
         # one a stop returns at) are counted once, when the stack is left (budget and progress): the cell
         # budget and the deadline are checked once a stack, so a stack that passes them is finished first;
         # a stack left by an exception is not counted (the computation is abandoned, and the exception is
@@ -943,6 +944,7 @@ def _key(r: Coordinate) -> tuple:
 
 
 def _second(item: tuple[Any, Coordinate]) -> Coordinate:
+    """The number of a (key, number) item."""
     return item[1]
 
 

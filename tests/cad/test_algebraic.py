@@ -214,3 +214,14 @@ def test_quadratic_real_roots_are_those_of_the_factorisation(p, q, r, content, c
         assert e == f and compare(x, y) == 0
         # the same canonical number: an irrational root keeps the primitive polynomial with a > 0
         assert type(x) is type(y) and (isinstance(x, Fraction) or x.key() == y.key())
+
+
+def test_sort_exactly_falls_back_to_exact_comparison_where_intervals_overlap():
+    """Isolating intervals that do not separate (sqrt 2 and sqrt 3 both in [1, 2], rationals inside it):
+    the order of the lower ends is not the order of the numbers, and the exact comparison decides."""
+    from cad.algebraic import RealAlgebraic, sort_exactly
+
+    values = [RealAlgebraic((-2, 0, 1), 2, Fraction(1), Fraction(2)), Fraction(5, 4), Fraction(3, 2),
+              RealAlgebraic((-3, 0, 1), 2, Fraction(1), Fraction(2))]
+    sort_exactly(values)
+    assert [str(v) for v in values] == ["5/4", "root(x^2 - 2, 2)", "3/2", "root(x^2 - 3, 2)"]

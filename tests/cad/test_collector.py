@@ -98,3 +98,12 @@ def test_pauses_of_two_threads_nest():
     for t in threads:
         t.join(10)
     assert held == [True] and gc.isenabled()
+
+
+def test_the_box_search_runs_paused():
+    from cad.boxes import BoxLimits, approximate
+
+    seen: list[bool] = []  # the search reports its progress at least once, at its end
+    approximate("x^2 + y^2 < 1", {"x": (-2, 2), "y": (-2, 2)}, BoxLimits(max_depth=6, max_boxes=200),
+                progress=lambda _report: seen.append(gc.isenabled()))
+    assert seen and not any(seen) and gc.isenabled()

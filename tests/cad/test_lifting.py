@@ -247,6 +247,8 @@ def test_cells_are_counted_once_a_stack_and_an_error_inside_one_stays_itself():
     seen = lifter.cells
     lifter.lift(over, lambda signs, kind: kind == "section", stop_at_true=True)  # returns at the 2nd cell
     assert lifter.cells == seen + 2
+    assert lifter.lift(over, lambda signs, kind: kind == "sector", stop_at_false=True) is None  # the 2nd too
+    assert lifter.cells == seen + 4
     spent = Budget(cell_budget=lifter.cells)  # spent: the next stack passes it
     spent.cells = lifter.cells
     lifter.budget = spent
@@ -258,3 +260,25 @@ def test_cells_are_counted_once_a_stack_and_an_error_inside_one_stays_itself():
 
     with pytest.raises(KeyError):
         lifter.lift(over, refuse)
+
+
+def test_a_stack_without_sections_is_the_full_stacks_sectors():
+    """Lifter(sections=False) (full_dimensional_only): the sectors of the full stack, each at its index
+    among the sectors, with the same samples and signs, and counted as m + 1 cells."""
+    pset = _pset(["y^2 - x", "y - 1", "y^3 - x*y + 1"])
+    assert pset is not None
+    root = Cell(0, None, None, "root")
+    full, sectors = Lifter(pset), Lifter(pset, sections=False)
+    counted = 0
+    for c1 in full.lift(root) or []:
+        if c1.kind != "sector":
+            continue
+        both = full.lift(c1)
+        only = sectors.lift(c1)
+        assert both is not None and only is not None
+        expected = [c for c in both if c.kind == "sector"]
+        assert len(only) == len(expected) == (len(both) + 1) // 2 > 1
+        for i, (a, b) in enumerate(zip(only, expected, strict=True)):
+            assert a.kind == "sector" and a.position == i and a.coord == b.coord and a.signs == b.signs
+        counted += len(expected)
+    assert sectors.cells == counted > 0
