@@ -117,9 +117,12 @@ def real_roots_of(coeffs: tuple[int, ...]) -> list[Coordinate]:
     return [RealAlgebraic(coeffs, i + 1, lo, hi) for i, (lo, hi) in enumerate(ivs)]
 
 
-def quadratic_real_roots(c: int, b: int, a: int) -> list[tuple[Coordinate, int]]:
-    """The distinct real roots of a x^2 + b x + c (a != 0), each with its multiplicity: rational where
-    the discriminant is a square, else those of the irreducible quadratic."""
+def low_degree_real_roots(coeffs: Sequence[int]) -> list[tuple[Coordinate, int]]:
+    """The distinct real roots of c_0 + c_1 x (+ c_2 x^2), c_n != 0, each with its multiplicity: rational
+    where the discriminant is a square, else those of the irreducible quadratic."""
+    if len(coeffs) == 2:
+        return [(Fraction(-coeffs[0], coeffs[1]), 1)]
+    c, b, a = coeffs
     D = b * b - 4 * a * c
     if D < 0:
         return []

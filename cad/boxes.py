@@ -1085,7 +1085,8 @@ class _Search:
                 checked += 1
         boxes, cuts = self._boxes_of(undecided)
         # the young collection the paused collector deferred (approximate runs the search without it),
-        # here so that its cost is in the output's seconds (0.29 s after 108,000 boxes, about 5%)
+        # here so that its cost is in the output's seconds (0.3-0.7 s after 107,000 boxes written out,
+        # quadrotor_theta_3d at depth 26: up to a sixth of the output)
         gc.collect(0)
         out = self._output(self.inner_boxes, boxes, self.inner_num, self.undec_num, total, elapsed, stopped_by, mixed)
         out["cuts"] = cuts
@@ -1108,10 +1109,10 @@ class _Search:
             verdict = _OUTSIDE if verdict is _INNER else _INNER
         if verdict is _UNDECIDED:
             node.pieces = pieces
+            self._pending += 1
             if not self.gap_order:
                 self.queue.append(node)
-            self._pending += 1
-            if self.gap_order:
+            else:
                 # the box's share of the gap between the cuts' bounds, largest first
                 pc0 = pieces[0]
                 node.cut = cut = self._cut_of(pc0.residual, lambda pid: self._enclosure(pc0, pid, node))

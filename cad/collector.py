@@ -9,8 +9,8 @@ cycles a computation does make (the CAD tree's parent and child links, recursive
 the matrix compiler's, a caught exception's frames, the tree of a round abandoned for Lazard's
 projection or refined by derivative augmentation, everything of the sentences a monotone split
 decides inside the outer call) wait for the first collection after the outermost pause ends: the
-memory they hold is bounded by one call (peak 6.4 -> 6.3 MB on qepcad_app_strip, 0.9 -> 1.3 MB on
-vehicle_deg3_symbolic_vmax, measured by tracemalloc). While any thread's pause is open the collector
+memory they hold is bounded by one call (peak 9.8 -> 9.4 MB on qepcad_app_strip, 1.2 -> 1.3 MB on
+vehicle_deg3_symbolic_vmax, traced by tracemalloc from the call's start). While any thread's pause is open the collector
 stays off; a progress callback runs with it paused too.
 """
 

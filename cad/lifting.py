@@ -31,7 +31,7 @@ from .algebraic import (
     kpoly_norm,
     kpoly_real_root_count,
     kpoly_trim,
-    quadratic_real_roots,
+    low_degree_real_roots,
     real_roots,
     sort_exactly,
 )
@@ -533,13 +533,10 @@ class Lifter:
         d = R.degree()
         if d == 1 or d == 2:  # most residues: no factorisation (integer coefficients, R = num / den, den > 0)
             cs = [int(c) for c in R.numer().coeffs()]
-            if d == 1:
-                q = Fraction(-cs[0], cs[1])
-                return (1 if cs[1] > 0 else -1), [(("q", q.numerator, q.denominator), q, 1)]
-            for x, e in quadratic_real_roots(*cs):
+            for x, e in low_degree_real_roots(cs):
                 x = self._canon(x)
                 found.append((_key(x), x, e))
-            return (1 if cs[2] > 0 else -1), found
+            return (1 if cs[-1] > 0 else -1), found
         lc_sign, facs = univariate_factors_with_multiplicity(R)
         for h, e in facs:
             for r in real_roots(h):

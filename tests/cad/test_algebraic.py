@@ -194,16 +194,16 @@ _quadratic_coefficient = st.one_of(st.integers(-6, 6), st.integers(-10**30, 10**
 @settings(max_examples=300, deadline=None)
 @given(st.integers(-4, 4).filter(bool), st.integers(-6, 6), st.integers(-6, 6), st.integers(1, 12),
        _quadratic_coefficient, _quadratic_coefficient, _quadratic_coefficient.filter(bool), st.booleans())
-def test_quadratic_real_roots_are_those_of_the_factorisation(p, q, r, content, c, b, a, product):
-    """Two ways: the closed form of quadratic_real_roots against flint's factorisation and real_roots, on
+def test_low_degree_real_roots_are_those_of_the_factorisation(p, q, r, content, c, b, a, product):
+    """Two ways: the closed form of low_degree_real_roots against flint's factorisation and real_roots, on
     random quadratics and on content * (p x + q) (p x + r), whose roots are rational (double when q = r)."""
     from functools import cmp_to_key
 
-    from cad.algebraic import compare, quadratic_real_roots
+    from cad.algebraic import compare, low_degree_real_roots
 
     if product:  # content * (p x + q) * (p x + r): a square discriminant, a double root when q == r
         c, b, a = content * q * r, content * p * (q + r), content * p * p
-    mine = quadratic_real_roots(c, b, a)
+    mine = low_degree_real_roots([c, b, a])
     expected = []
     for h, e in fmpz_poly([c, b, a]).factor()[1]:
         if h.degree() >= 1:

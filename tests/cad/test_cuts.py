@@ -289,14 +289,15 @@ def test_no_cuts_beyond_max_cut_axes() -> None:
 def test_gap_order_refines_the_largest_gap_first() -> None:
     # with the same number of boxes written out, the gap order leaves a smaller gap than breadth first
     # (the disk's boundary boxes all have the same gap at one depth; a thin ellipse's do not). No time
-    # budget: both runs stop on the count of boxes written out, so no clock takes part
-    # (stopped_by == "max_output" says which limit ended them, not how fast)
+    # budget: both runs end on the count of boxes written out (300 each), so no clock takes part
     formula, box = "x^2 + 40*y^2 < 1 and x + y < 1/2", {"x": ("-1", "1"), "y": ("-1", "1")}
     gap = approximate(formula, box, BoxLimits(max_depth=30, max_boxes=10 ** 6, max_output=300), order="gap")
     breadth = approximate(formula, box, BoxLimits(max_depth=30, max_boxes=10 ** 6, max_output=300), order="breadth")
     width = {o: F(r["volume"]["cut"]["outer"]) - F(r["volume"]["cut"]["inner"]) for o, r in
              (("gap", gap), ("breadth", breadth))}
-    assert gap["stopped_by"] == breadth["stopped_by"] == "max_output" and width["gap"] < width["breadth"]
+    assert all(r["limits"]["time_budget"] is None and len(r["inner"]) + len(r["undecided"]) == 300
+               for r in (gap, breadth))
+    assert width["gap"] < width["breadth"]
     # without cuts (a quantified formula) the gap order is breadth first
     q = "exists y: x^2 + y^2 < 1"
     a, b = (approximate(q, box, BoxLimits(max_depth=6), order=o) for o in ("gap", "breadth"))
