@@ -277,6 +277,28 @@ def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, 
             assert t is not None
             return t
 
+        if j >= nfree:
+            # a quantified leaf stack whose rootless quadratics already fix the matrix's truth has that
+            # truth in every cell: it is not built
+            fixed = lifter.rootless_signs(cell)
+            if fixed:
+                def known_sign(aid: int) -> int | None:
+                    s = below[aid]
+                    if s == 0:
+                        return 0
+                    for fid, odd in top[aid]:
+                        v = fixed.get(fid)
+                        if v is None:
+                            return None
+                        if v < 0 and odd:
+                            s = -s
+                    return s
+
+                t = matrix.truth(known_sign)
+                if t is not None:
+                    lifter.rootless_stacks += 1
+                    cell.truth = t
+                    return t
         if q == "forall":
             got = lifter.lift(cell, keep, stop_at_false=True, free=j < nfree)
             res = got is not None

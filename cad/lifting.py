@@ -47,6 +47,7 @@ from .flintbridge import (
 )
 from .leaves import KRoot, coordinate_of
 from .projection import BoxPruner, ProjectionFactor, ProjectionSet, invariance_degrees, may_vanish_on
+from .rootless import RootlessQuadratics
 
 
 @dataclass
@@ -437,6 +438,8 @@ class Lifter:
         # the sides ("L", "R") of the top level's one-sided bounds of a free last variable whose
         # same-side resultants were left out: its stacks are extreme stacks (see _extreme_plan)
         self.extremes: dict[int, str] = {}
+        self._rootless: RootlessQuadratics | None = None
+        self.rootless_stacks = 0  # quantified leaf stacks decided by rootless quadratics, not lifted
 
     def _guard(self, k: int, nullified: dict[int, tuple[int, ...]], cell: Cell | None = None,
                degrees: list[int] | None = None) -> None:
@@ -467,6 +470,13 @@ class Lifter:
                                                                                             cell.coords())))):
             raise NotWellOriented(f"a factor of level {k} {problem} over a cell of level {k - 1} "
                                   f"of dimension {cell.dimension}")
+
+    def rootless_signs(self, cell: Cell) -> dict[int, int]:
+        """{top-level factor id: sign} of the quadratics without a real root over the sample of ``cell`` (a
+        cell of level n - 1), from the signs of its path (cad.rootless)."""
+        if self._rootless is None:
+            self._rootless = RootlessQuadratics(self.pset)
+        return self._rootless.signs(cell.path())
 
     def _delineate(self, cell: Cell, k: int) -> bool:
         """Whether a factor of level k nullified over ``cell`` is replaced by a delineating

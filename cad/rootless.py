@@ -1,0 +1,93 @@
+"""Top-level quadratic factors without a real root over a sample, read off the signs its path already
+knows: a x^2 + b x + c with b^2 - 4ac < 0 has the sign of a on the whole line (a != 0 there).
+
+When every factor of a quadratic's discriminant and leading coefficient is a projection factor of a
+lower level, their signs at a cell's sample are in the cell's path, so the quadratic's sign over
+the stack costs a product of known signs instead of a root isolation. Partial CAD evaluation
+(cad.evaluation) uses it to decide a quantified leaf stack whose truth those signs already fix.
+
+Deciding a stack without building it also skips the lifting's checks of the projection's hypotheses
+over it (McCallum's: no top-level factor vanishes identically or drops degree; the equational
+constraint's: it is not nullified). So the signs are given only where every top-level factor has a
+leading coefficient known to be nonzero at the sample: then none is nullified and none drops
+degree, and the checks would have passed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol
+
+from flint import fmpq_mpoly
+
+from .flintbridge import coefficients_in, discriminant, signed_factorization
+from .projection import ProjectionSet
+
+__all__ = ["RootlessQuadratics"]
+
+# a polynomial as its constant sign times projection factors: (sign, ((level, id, exponent), ...))
+Product = tuple[int, tuple[tuple[int, int, int], ...]]
+
+
+class _Signed(Protocol):
+    signs: list[int]
+
+
+def _as_product(p: fmpq_mpoly, pset: ProjectionSet, below: int) -> Product | None:
+    """p as a product of projection factors of levels below ``below``; None when one is not one."""
+    if p.is_zero():
+        return None
+    sgn, facs = signed_factorization(p)
+    items = []
+    for g, e in facs:
+        at = pset.index.get(str(g))
+        if at is None or at[0] >= below:
+            return None
+        items.append((at[0], at[1], e))
+    return sgn, tuple(items)
+
+
+def _sign(prod: Product, path: Sequence[_Signed]) -> int:
+    """The sign of the product at the sample of ``path`` (path[l - 1] is the cell of level l)."""
+    s, items = prod
+    for lvl, fid, e in items:
+        v = path[lvl - 1].signs[fid]
+        if v == 0:
+            return 0
+        if v < 0 and e % 2:
+            s = -s
+    return s
+
+
+class RootlessQuadratics:
+    """The top level's quadratic factors whose discriminant and leading coefficient the levels below
+    decide, and the leading coefficients that show every top-level factor keeps its degree."""
+
+    def __init__(self, pset: ProjectionSet):
+        n = pset.n
+        self.leads: list[Product] = []
+        self.rules: list[tuple[int, Product, Product]] = []  # (factor id, discriminant, leading coefficient)
+        for fac in pset.levels[n]:
+            by_power = coefficients_in(fac.poly, n - 1)
+            degree = max(by_power)
+            lead = _as_product(by_power[degree], pset, n)
+            if lead is None:  # a factor whose degree the signs below cannot vouch for: no stack is decided
+                self.leads, self.rules = [], []
+                return
+            self.leads.append(lead)
+            if degree == 2:
+                disc = _as_product(discriminant(fac.poly, n - 1), pset, n)
+                if disc is not None:
+                    self.rules.append((fac.id, disc, lead))
+
+    def signs(self, path: Sequence[_Signed]) -> dict[int, int]:
+        """{factor id: sign on the whole line} of the top-level quadratics without a real root over the
+        sample of ``path`` (a cell of level n - 1 and its ancestors); empty when a top-level factor's
+        leading coefficient vanishes there."""
+        if not self.rules or any(_sign(lead, path) == 0 for lead in self.leads):
+            return {}
+        out = {}
+        for fid, disc, lead in self.rules:
+            if _sign(disc, path) < 0:
+                out[fid] = _sign(lead, path)
+        return out
