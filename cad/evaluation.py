@@ -3,9 +3,10 @@ only while its truth is undecided.
 
 A cell's truth is three-valued from the signs known at its level (:class:`Matrix`); leaves are
 evaluated from the signs of their stack and only the true ones are built; quantified levels
-short-circuit (``exists`` stops at the first true cell, ``forall`` at the first false one); over
-an open set (strict relations, existential quantifiers only) sections are decided from their
-neighbouring sectors, and over a closed set (non-strict relations, existential variables bounded by
+short-circuit (``exists`` stops at the first true cell, ``forall`` at the first false one), and a
+quantified leaf stack whose top-level quadratics without a real root (cad.rootless) fix the truth is
+not built; over an open set (strict relations, existential quantifiers only) sections are decided
+from their neighbouring sectors, and over a closed set (non-strict relations, existential variables bounded by
 constants) a free leaf section beside a true sector is true without lifting its quantified levels.
 
 :class:`InheritedTruth` reads the truth of the free cells of a refined decomposition (Brown's
@@ -277,9 +278,10 @@ def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, 
             assert t is not None
             return t
 
+        fixed: dict[int, int] = {}
         if j >= nfree:
             # a quantified leaf stack whose rootless quadratics already fix the matrix's truth has that
-            # truth in every cell: it is not built
+            # truth in every cell: it is not built (otherwise their roots are not isolated)
             fixed = lifter.rootless_signs(cell)
             if fixed:
                 def known_sign(aid: int) -> int | None:
@@ -300,11 +302,11 @@ def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, 
                     cell.truth = t
                     return t
         if q == "forall":
-            got = lifter.lift(cell, keep, stop_at_false=True, free=j < nfree)
+            got = lifter.lift(cell, keep, stop_at_false=True, free=j < nfree, rootless=fixed)
             res = got is not None
             cell.children = None
         else:
-            got = lifter.lift(cell, keep, stop_at_true=(q == "exists"), free=j < nfree)
+            got = lifter.lift(cell, keep, stop_at_true=(q == "exists"), free=j < nfree, rootless=fixed)
             assert got is not None
             res = bool(got)
             cell.children = got if j < nfree else None

@@ -578,8 +578,8 @@ class Lifter:
         return hit
 
     def lift(self, cell: Cell, keep: Callable[[list[int], str], bool] | None = None,
-             stop_at_true: bool = False, stop_at_false: bool = False, free: bool = True
-             ) -> list[Cell] | None:
+             stop_at_true: bool = False, stop_at_false: bool = False, free: bool = True,
+             rootless: Mapping[int, int] | None = None) -> list[Cell] | None:
         """The stack over ``cell``: sectors and sections of level cell.level + 1.
 
         With ``keep(signs, kind)`` (for leaves), only the cells it accepts are built and their
@@ -589,8 +589,10 @@ class Lifter:
         rejected cells are not kept (Cell.false_leaves), and its multiple roots may come from balls
         too (see _stack_over_field). Over a number field the roots come from certified balls where
         those isolate them; a section's exact coordinate is computed only if it is lifted or output
-        (Cell.coords).
+        (Cell.coords). ``rootless`` ({factor id: sign}, from rootless_signs) names factors without a
+        real root over the sample: their roots are not isolated.
         """
+        rootless = rootless or {}
         k = cell.level + 1
         factors = self.pset.levels[k]
         coords = cell.coords()
@@ -608,7 +610,8 @@ class Lifter:
                 known = [_field_residue_by_terms(self._terms(k, fac), fac.poly, K, reps, k, powers) for fac in factors]
                 # below the top level a nullified factor may need a delineating derivative: norms then
                 if keep is not None or not (self._delineate(cell, k) and any(any(nu) for _, nu in known)):
-                    by_balls = self._stack_over_field(cell, K, known, keep, stop_at_true, stop_at_false, free)
+                    by_balls = self._stack_over_field(cell, K, known, keep, stop_at_true, stop_at_false, free,
+                                                      rootless)
                     if by_balls is not False:
                         return by_balls  # type: ignore[return-value]
         residues: list = []
@@ -631,7 +634,7 @@ class Lifter:
                     if any(nu) and self._delineate(cell, k):
                         R, nu = _delineating_residue(
                             fac.poly, k, lambda d: _rational_residue(d, self.names, coords, k))  # type: ignore[arg-type]
-                    lc_sign, found = self._rational_roots(R)
+                    lc_sign, found = (rootless[fac.id], []) if fac.id in rootless else self._rational_roots(R)
                 degrees.append(R.degree())
                 residues.append(lc_sign)
                 mine = []
@@ -817,7 +820,8 @@ class Lifter:
 
     def _stack_over_field(self, cell: Cell, K: NumberField, known: list[tuple[KPoly, tuple[int, ...]]],
                           keep: Callable[[list[int], str], bool] | None, stop_at_true: bool,
-                          stop_at_false: bool, free: bool = True) -> list[Cell] | None | bool:
+                          stop_at_false: bool, free: bool = True, rootless: Mapping[int, int] | None = None
+                          ) -> list[Cell] | None | bool:
         """A stack over a point of a number field without norms (see leaves). A section keeps its
         root as a KRoot, which becomes Q-algebraic (one norm) only when the section is lifted or
         output (Cell.coords): a quantified leaf's never does.
@@ -840,7 +844,9 @@ class Lifter:
         # a multiple root split off exactly (square-free decomposition over K): over a small field, in a
         # stack whose cells are not output (elsewhere the norms' or Sturm's roots give its samples and labels)
         split = not free and K.degree < LARGE_FIELD
-        roots = ball_roots(K, list(enumerate(residues)), self.check_deadline, split)
+        # a rootless residue keeps the sign of its leading coefficient: no balls for it
+        roots = ball_roots(K, [(fid, R) for fid, R in enumerate(residues) if not (rootless and fid in rootless)],
+                           self.check_deadline, split)
         by_balls = roots is not None
         if roots is None:
             if K.degree < LARGE_FIELD or keep is None:

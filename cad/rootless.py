@@ -4,7 +4,8 @@ knows: a x^2 + b x + c with b^2 - 4ac < 0 has the sign of a on the whole line (a
 When every factor of a quadratic's discriminant and leading coefficient is a projection factor of a
 lower level, their signs at a cell's sample are in the cell's path, so the quadratic's sign over
 the stack costs a product of known signs instead of a root isolation. Partial CAD evaluation
-(cad.evaluation) uses it to decide a quantified leaf stack whose truth those signs already fix.
+(cad.evaluation) uses it to decide a quantified leaf stack whose truth those signs already fix; in
+the other quantified leaf stacks the lifting isolates no roots of those quadratics.
 
 Deciding a stack without building it also skips the lifting's checks of the projection's hypotheses
 over it (McCallum's: no top-level factor vanishes identically or drops degree; the equational

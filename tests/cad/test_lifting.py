@@ -187,8 +187,8 @@ def test_quantified_leaf_stacks_two_ways(monkeypatch):
     monkeypatch.undo()
     real_lift = Lifter.lift
 
-    def as_free(self, cell, keep=None, stop_at_true=False, stop_at_false=False, free=True):
-        return real_lift(self, cell, keep, stop_at_true, stop_at_false, True)
+    def as_free(self, cell, keep=None, stop_at_true=False, stop_at_false=False, free=True, rootless=None):
+        return real_lift(self, cell, keep, stop_at_true, stop_at_false, True, rootless)
 
     monkeypatch.setattr(Lifter, "lift", as_free)
     monkeypatch.setattr(evaluation.Matrix, "leaf_verdicts", lambda self, below: {})
