@@ -39,6 +39,11 @@ RELATIVE_WIDTH = Fraction(1, 1024)
 MAX_STEPS = 40
 SEARCH_STEPS = 20
 SIMPLE_DENOMINATOR = 4
+# The fewest sentences still to come for cuts worth having (a bracket and a few halvings): once their mean
+# cost so far, times this, exceeds the time left to the cuts, the search stops, and no sentence may take
+# more than this fraction of that time (the degree-4 vehicle with a symbolic torque bound spent its 30 s
+# share on five sentences without a bracket, where the degree-3 one's take 30 ms each)
+MIN_SENTENCES = 10
 
 
 @dataclass(frozen=True)
@@ -119,19 +124,38 @@ class MonotoneSplit:
             f = Quantified(kind, vs, f)
         return f
 
-    def cuts(self, decide: Callable[[Formula, float | None], bool], deadline: float | None
-             ) -> tuple[Fraction | None, Fraction] | None:
+    def cuts(self, decide: Callable[[Formula, float | None], bool], deadline: float | None,
+             clock: Callable[[], float] = time.monotonic) -> tuple[Fraction | None, Fraction] | None:
         """(L, H): the slice is empty for d*p <= d*L (L None: no such cut was found) and equal to
         Q's for d*p >= d*H; None when no H was found (Q unbounded in the p-relations, or the sentences
-        ran out of time before one). Out of time while bisecting, a bracket is as valid, only wider.
-        ``decide(sentence, deadline)`` is the engine's truth."""
+        ran out of time before one, or their pace said they would: MIN_SENTENCES). Out of time while
+        bisecting, a bracket is as valid, only wider. ``decide(sentence, deadline)`` is the engine's
+        truth; ``clock`` the time the deadline is on."""
         d = self.direction
+        started = clock()
+        asked = 0
+
+        def paced(sentence: Formula) -> bool:
+            nonlocal asked
+            if deadline is None:
+                return decide(sentence, None)
+            now = clock()
+            if asked and (now - started) / asked * MIN_SENTENCES > deadline - now:
+                raise BudgetExceededError(
+                    "time_budget", deadline - started, phase="the cuts of a monotone parameter",
+                    forecast=f"{MIN_SENTENCES} more sentences at {(now - started) / asked:.2f} s each "
+                             f"would take longer than the {max(0.0, deadline - now):.1f} s left to the cuts")
+            # nor may one sentence take more than its share of those still to come (they grow with the
+            # slice: 0.2 s, 2.8 s three times, then over 20 s, on that vehicle)
+            truth = decide(sentence, now + (deadline - now) / MIN_SENTENCES)
+            asked += 1
+            return truth
 
         def constant(c: Fraction) -> bool:
-            return not decide(self.violated_at(d * c), deadline)
+            return not paced(self.violated_at(d * c))
 
         def empty(c: Fraction) -> bool:
-            return not decide(self.nonempty_at(d * c), deadline)
+            return not paced(self.nonempty_at(d * c))
 
         try:
             high = _threshold(constant)

@@ -265,3 +265,40 @@ def test_cuts_out_of_time_keep_a_valid_upper_cut():
             shapes.add("both")
             assert not truth(split.nonempty_at(lo)) and lo < hi
     assert shapes == {"none", "upper", "both"}
+
+
+def test_the_cuts_stop_when_their_sentences_would_not_fit_their_time():
+    """On a simulated clock (no wall-clock time), against a deadline 100 units away: sentences of 1 unit
+    each find the cuts of the unlimited search; sentences just under 100 / MIN_SENTENCES units stop the
+    search after the first (MIN_SENTENCES more would not fit in what is left); and a sentence is given at
+    most 1 / MIN_SENTENCES of the time left, so a longer one runs out and ends the search without a cut."""
+    from cad.monotone import MIN_SENTENCES
+
+    text = f"{BOX} and x^2 + y < p and x - y^2 + 1/2 < p and 2*p - x*y - 1 > 0"
+    blocks, matrix = prenex(to_nnf(parse_formula(text)))
+    split = MonotoneSplit.of(matrix, blocks, "p")
+    assert split is not None
+    unlimited = split.cuts(lambda s, d: bool(qe(s).truth), None)
+    assert unlimited is not None
+
+    def run(cost: float, deadline: float = 100.0) -> tuple[object, list[float]]:
+        now = [0.0]
+        given: list[float] = []
+
+        def decide(sentence, dl):
+            given.append(dl - now[0])
+            if now[0] + cost > dl:
+                now[0] = dl
+                raise BudgetExceededError("time_budget", dl, "out of time")
+            now[0] += cost
+            return bool(qe(sentence).truth)
+
+        return split.cuts(decide, deadline, clock=lambda: now[0]), given
+
+    cheap, given = run(1.0)
+    assert cheap == unlimited and len(given) > MIN_SENTENCES
+    assert all(g <= 100.0 / MIN_SENTENCES for g in given)
+    costly, given = run(100.0 / (MIN_SENTENCES + 0.5))  # within a sentence's share, but too many for the rest
+    assert costly is None and len(given) == 1
+    slow, given = run(3 * 100.0 / MIN_SENTENCES)
+    assert slow is None and given == [pytest.approx(100.0 / MIN_SENTENCES)]
