@@ -281,26 +281,33 @@ def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, 
         fixed: dict[int, int] = {}
         if j >= nfree:
             # a quantified leaf stack whose rootless quadratics already fix the matrix's truth has that
-            # truth in every cell: it is not built (otherwise their roots are not isolated)
-            fixed = lifter.rootless_signs(cell)
-            if fixed:
+            # truth in every cell: it is not built (otherwise their roots are not isolated); the signs
+            # that hold between the top-level conjunction's bounds decide it only when they make the
+            # matrix false (beyond the bounds a bound is false; the tightest bounds' own atoms stay
+            # unknown, so they could not make it true either)
+            fixed, between = lifter.rootless_signs(cell)
+
+            def known(signs: dict[int, int]) -> Callable[[int], int | None]:
                 def known_sign(aid: int) -> int | None:
                     s = below[aid]
                     if s == 0:
                         return 0
                     for fid, odd in top[aid]:
-                        v = fixed.get(fid)
+                        v = signs.get(fid)
                         if v is None:
                             return None
                         if v < 0 and odd:
                             s = -s
                     return s
+                return known_sign
 
-                t = matrix.truth(known_sign)
-                if t is not None:
-                    lifter.rootless_stacks += 1
-                    cell.truth = t
-                    return t
+            t = matrix.truth(known(fixed)) if fixed else None
+            if t is None and len(between) > len(fixed) and matrix.truth(known(between)) is False:
+                t = False
+            if t is not None:
+                lifter.rootless_stacks += 1
+                cell.truth = t
+                return t
         if q == "forall":
             got = lifter.lift(cell, keep, stop_at_false=True, free=j < nfree, rootless=fixed)
             res = got is not None

@@ -440,6 +440,8 @@ class Lifter:
         self.extremes: dict[int, str] = {}
         self._rootless: RootlessQuadratics | None = None
         self.rootless_stacks = 0  # quantified leaf stacks decided by rootless quadratics, not lifted
+        # constant bounds (lo, hi) of the top level's variable in the top-level conjunction (cad.rootless)
+        self.leaf_bounds: tuple[Fraction | None, Fraction | None] | None = None
 
     def _guard(self, k: int, nullified: dict[int, tuple[int, ...]], cell: Cell | None = None,
                degrees: list[int] | None = None) -> None:
@@ -471,11 +473,12 @@ class Lifter:
             raise NotWellOriented(f"a factor of level {k} {problem} over a cell of level {k - 1} "
                                   f"of dimension {cell.dimension}")
 
-    def rootless_signs(self, cell: Cell) -> dict[int, int]:
-        """{top-level factor id: sign} of the quadratics without a real root over the sample of ``cell`` (a
-        cell of level n - 1), from the signs of its path (cad.rootless)."""
+    def rootless_signs(self, cell: Cell) -> tuple[dict[int, int], dict[int, int]]:
+        """({top-level factor id: sign} of the quadratics without a real root over the sample of ``cell`` (a
+        cell of level n - 1), the same with the signs between leaf_bounds added), from the signs of its
+        path (cad.rootless)."""
         if self._rootless is None:
-            self._rootless = RootlessQuadratics(self.pset)
+            self._rootless = RootlessQuadratics(self.pset, self.leaf_bounds)
         return self._rootless.signs(cell.path())
 
     def _delineate(self, cell: Cell, k: int) -> bool:

@@ -354,6 +354,8 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
                     well_oriented=operator == "mccallum", box=needless)
     if constraint is not None:
         lifter.constraint = (len(order), constraint[2])
+    if nfree < len(order):
+        lifter.leaf_bounds = _constant_bounds(matrix, order[-1])
     bound_signs: tuple[dict[int, int], list[str]] | None = None
     if extremes is not None:
         paired = extremes.paired()

@@ -77,7 +77,8 @@ def test_rootless_quadratics_against_a_count_of_real_roots(quads, points):
     rootless = RootlessQuadratics(pset)
     for x, y in points:
         path = _path(pset, [x, y])
-        got = rootless.signs(path)
+        got, between = rootless.signs(path)
+        assert between == got  # no constant bounds were given: no more signs
         for fac in pset.levels[3]:
             count = _real_roots(fac.poly, [x, y], 3)
             quadratic = max(coefficients_in(fac.poly, 2)) == 2
@@ -94,9 +95,10 @@ def test_no_sign_where_a_leading_coefficient_vanishes():
     """Over y = 0 the top-level factor y*z + 1 drops degree: the lifting must see that stack (McCallum's
     hypotheses are checked there), so no factor is given a sign, even the rootless z^2 + 1."""
     pset = _pset("exists z: z^2 + 1 > 0 and y*z + 1 > 0", ["x", "y", "z"])
-    rootless = RootlessQuadratics(pset)
-    assert rootless.signs(_path(pset, [F(1), F(1)]))  # z^2 + 1 is rootless everywhere
-    assert rootless.signs(_path(pset, [F(1), F(0)])) == {}
+    rootless = RootlessQuadratics(pset, (F(-1), F(1)))
+    whole, between = rootless.signs(_path(pset, [F(1), F(1)]))
+    assert whole and between  # z^2 + 1 is rootless everywhere; y*z + 1 = z + 1 > 0 on (-1, 1] only at its end
+    assert rootless.signs(_path(pset, [F(1), F(0)])) == ({}, {})
 
 
 def test_no_rule_when_a_leading_coefficient_is_not_a_projection_factor():
@@ -108,6 +110,46 @@ def test_no_rule_when_a_leading_coefficient_is_not_a_projection_factor():
     level, _ = pset.index.pop(key)
     assert level == 2
     assert RootlessQuadratics(pset).rules == [] and RootlessQuadratics(pset).leads == []
+    assert RootlessQuadratics(pset, (F(0), F(1))).ends == []
+
+
+def _roots_between(f, point: list[Fraction], n: int, lo: Fraction, hi: Fraction) -> int:
+    """The number of real roots of f(point, x_n) in the closed interval [lo, hi], exactly."""
+    from cad.algebraic import compare, real_roots
+
+    g = substitute_rationals(f, {i: fmpq(v.numerator, v.denominator) for i, v in enumerate(point)})
+    u = to_univariate(g, n - 1)
+    return sum(1 for h in univariate_factors(u) for r in real_roots(h) if compare(r, lo) >= 0 and compare(r, hi) <= 0)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(_coef, _coef, _coef, _coef, st.booleans()), min_size=1, max_size=3),
+       st.tuples(st.fractions(-2, 0, max_denominator=3), st.fractions(0, 2, max_denominator=3)),
+       st.lists(st.tuples(st.fractions(-3, 3, max_denominator=4), st.fractions(-3, 3, max_denominator=4)),
+                min_size=1, max_size=6))
+def test_signs_between_the_bounds_against_exact_evaluation(quads, bounds, points):
+    """Between constant bounds lo <= z <= hi: a factor given a sign s there (and not on the whole line) has
+    no real root in [lo, hi] and the value s at lo, exactly; convex and concave quadratics and lines in z,
+    some tangent to the bounds or vanishing at them."""
+    lo, hi = bounds
+    if lo == hi:
+        hi = lo + 1
+    atoms = [f"z - ({lo}) >= 0", f"z - ({hi}) <= 0"]
+    for a, b, c, d, linear in quads:
+        lead = ("1" if a % 2 else "(-1 - x^2)") if not linear else "0"
+        atoms.append(f"{lead}*z^2 + ({b} + y)*z + ({c})*x + ({d}) > 0")
+    pset = _pset("exists z: " + " and ".join(atoms), ["x", "y", "z"])
+    rootless = RootlessQuadratics(pset, (lo, hi))
+    for x, y in points:
+        whole, between = rootless.signs(_path(pset, [x, y]))
+        assert whole.items() <= between.items()
+        for fac in pset.levels[3]:
+            if fac.id in between and fac.id not in whole:
+                assert _roots_between(fac.poly, [x, y], 3, lo, hi) == 0, (str(fac.poly), x, y, lo, hi)
+                v = fac.poly(fmpq(x.numerator, x.denominator), fmpq(y.numerator, y.denominator),
+                             fmpq(lo.numerator, lo.denominator))
+                assert between[fac.id] == ((v > 0) - (v < 0)) != 0
+        event(f"signs between the bounds only: {len(between) - len(whole)}")
 
 
 # ---------------------------------------------------------------------------- two ways through qe
@@ -118,21 +160,25 @@ _op = st.sampled_from(["<", "<=", ">", ">=", "!="])
 
 def _without(monkeypatch, text: str, free: list[str]):
     with monkeypatch.context() as m:
-        m.setattr(Lifter, "rootless_signs", lambda self, cell: {})
+        m.setattr(Lifter, "rootless_signs", lambda self, cell: ({}, {}))
         return qe(text, variables=free, options={"time_budget": 20})
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                 HealthCheck.function_scoped_fixture])
 @given(st.lists(st.tuples(_poly, _op), min_size=2, max_size=4), st.sampled_from(["exists", "forall"]),
-       st.sampled_from(["and", "or"]), st.booleans())
-def test_decided_leaf_stacks_change_no_answer(monkeypatch, parts, q, conn, two):
+       st.sampled_from(["and", "or"]), st.booleans(),
+       st.sampled_from([None, (">=", "<="), (">", "<"), (">=", "<")]))
+def test_decided_leaf_stacks_change_no_answer(monkeypatch, parts, q, conn, two, bounded):
     """Two ways: the same cells and solution formula with the rootless stacks decided and with every leaf
-    stack lifted (exists and forall, and/or, one or two free variables)."""
+    stack lifted (exists and forall, and/or, one or two free variables, with and without constant bounds
+    of the quantified variable)."""
     free = ["x", "y"] if two else ["x"]
     body = f" {conn} ".join(f"{p} {op} 0" for p, op in parts)
     if not two:
         body = body.replace("y", "(x - 1/2)")
+    if bounded:  # constant bounds of z in the top-level conjunction (signs between them)
+        body = f"z {bounded[0]} -1 and z {bounded[1]} 2 and ({body})"
     text = f"{q} z: {body}"
     try:
         fast = qe(text, variables=free, options={"time_budget": 20})
@@ -148,7 +194,8 @@ def test_decided_leaf_stacks_change_no_answer(monkeypatch, parts, q, conn, two):
 
 def test_the_strip_decides_stacks_and_keeps_its_answer(monkeypatch):
     """QEPCAD B's strip (benchmarks/classic.json): quantified leaf stacks are decided by the rootless
-    quadratics 2 x1^2 - x x1 + 2 - y and 4 x1^2 - x x1 + 4 - y, with the answer of full lifting."""
+    quadratics 2 x1^2 - x x1 + 2 - y and 4 x1^2 - x x1 + 4 - y and by the signs between 0 <= x1 <= 2,
+    with the answer of full lifting."""
     text = ("exists x1: 0 <= x1 and x1 <= 2 and 2*(x1^2 + 1) <= y + x1*x and y + x1*x <= 4*(x1^2 + 1) and "
             "-(x1^2 + 1) <= x1*(y + x1*x) - x*(x1^2 + 1) and x1*(y + x1*x) - x*(x1^2 + 1) <= x1^2 + 1")
     fast = qe(text, variables=["x", "y"])
