@@ -4,10 +4,11 @@ only while its truth is undecided.
 A cell's truth is three-valued from the signs known at its level (:class:`Matrix`); leaves are
 evaluated from the signs of their stack and only the true ones are built; quantified levels
 short-circuit (``exists`` stops at the first true cell, ``forall`` at the first false one), and a
-quantified leaf stack whose top-level quadratics without a real root (cad.rootless) fix the truth is
-not built; over an open set (strict relations, existential quantifiers only) sections are decided
-from their neighbouring sectors, and over a closed set (non-strict relations, existential variables bounded by
-constants) a free leaf section beside a true sector is true without lifting its quantified levels.
+quantified leaf stack whose top-level factors without a real root (on the line, or between the
+top-level conjunction's constant bounds: cad.rootless) fix the truth is not built; over an open set
+(strict relations, existential quantifiers only) sections are decided from their neighbouring
+sectors, and over a closed set (non-strict relations, existential variables bounded by constants) a
+free leaf section beside a true sector is true without lifting its quantified levels.
 
 :class:`InheritedTruth` reads the truth of the free cells of a refined decomposition (Brown's
 derivative augmentation) off the earlier one, so that its quantified levels are not lifted again.
@@ -280,7 +281,7 @@ def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, 
 
         fixed: dict[int, int] = {}
         if j >= nfree:
-            # a quantified leaf stack whose rootless quadratics already fix the matrix's truth has that
+            # a quantified leaf stack whose rootless factors already fix the matrix's truth has that
             # truth in every cell: it is not built (otherwise their roots are not isolated); the signs
             # that hold between the top-level conjunction's bounds decide it only when they make the
             # matrix false (beyond the bounds a bound is false; the tightest bounds' own atoms stay

@@ -47,7 +47,7 @@ from .flintbridge import (
 )
 from .leaves import KRoot, coordinate_of
 from .projection import BoxPruner, ProjectionFactor, ProjectionSet, invariance_degrees, may_vanish_on
-from .rootless import RootlessQuadratics
+from .rootless import RootlessFactors
 
 
 @dataclass
@@ -438,8 +438,8 @@ class Lifter:
         # the sides ("L", "R") of the top level's one-sided bounds of a free last variable whose
         # same-side resultants were left out: its stacks are extreme stacks (see _extreme_plan)
         self.extremes: dict[int, str] = {}
-        self._rootless: RootlessQuadratics | None = None
-        self.rootless_stacks = 0  # quantified leaf stacks decided by rootless quadratics, not lifted
+        self._rootless: RootlessFactors | None = None
+        self.rootless_stacks = 0  # quantified leaf stacks decided by rootless factors (cad.rootless), not lifted
         # constant bounds (lo, hi) of the top level's variable in the top-level conjunction (cad.rootless)
         self.leaf_bounds: tuple[Fraction | None, Fraction | None] | None = None
 
@@ -478,7 +478,7 @@ class Lifter:
         cell of level n - 1), the same with the signs between leaf_bounds added), from the signs of its
         path (cad.rootless)."""
         if self._rootless is None:
-            self._rootless = RootlessQuadratics(self.pset, self.leaf_bounds)
+            self._rootless = RootlessFactors(self.pset, self.leaf_bounds, self.check_deadline)
         return self._rootless.signs(cell.path())
 
     def _delineate(self, cell: Cell, k: int) -> bool:

@@ -396,7 +396,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     if lifter.closure_true:
         stats["sections_true_by_closure"] = lifter.closure_true
     if lifter.rootless_stacks:
-        stats["leaf_stacks_decided_by_rootless_quadratics"] = lifter.rootless_stacks
+        stats["leaf_stacks_decided_by_rootless_factors"] = lifter.rootless_stacks
     if inherit is not None:
         stats["free_cells_inherited"] = inherit.cells
 

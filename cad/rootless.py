@@ -21,7 +21,7 @@ degree, and the checks would have passed.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from fractions import Fraction
 from typing import Protocol
 
@@ -30,7 +30,7 @@ from flint import fmpq_mpoly
 from .flintbridge import coefficients_in, discriminant, signed_factorization, substitute_rationals, to_fmpq
 from .projection import ProjectionSet
 
-__all__ = ["RootlessQuadratics"]
+__all__ = ["RootlessFactors"]
 
 # a polynomial as its constant sign times projection factors: (sign, ((level, id, exponent), ...))
 Product = tuple[int, tuple[tuple[int, int, int], ...]]
@@ -66,13 +66,14 @@ def _sign(prod: Product, path: Sequence[_Signed]) -> int:
     return s
 
 
-class RootlessQuadratics:
+class RootlessFactors:
     """The top level's quadratic factors whose discriminant and leading coefficient the levels below
     decide, the linear and quadratic ones whose values at the constant ``bounds`` (lo, hi) of the top
     level's variable they decide, and the leading coefficients that show every top-level factor keeps
-    its degree."""
+    its degree (``check`` runs before each factor's discriminant and factorisations: the time budget)."""
 
-    def __init__(self, pset: ProjectionSet, bounds: tuple[Fraction | None, Fraction | None] | None = None):
+    def __init__(self, pset: ProjectionSet, bounds: tuple[Fraction | None, Fraction | None] | None = None,
+                 check: Callable[[], None] | None = None):
         n = pset.n
         self.leads: list[Product] = []
         self.rules: list[tuple[int, Product, Product]] = []  # (factor id, discriminant, leading coefficient)
@@ -80,6 +81,8 @@ class RootlessQuadratics:
         self.ends: list[tuple[int, Product, Product, Product | None]] = []
         lo, hi = bounds if bounds is not None else (None, None)
         for fac in pset.levels[n]:
+            if check is not None:
+                check()
             by_power = coefficients_in(fac.poly, n - 1)
             degree = max(by_power)
             lead = _as_product(by_power[degree], pset, n)

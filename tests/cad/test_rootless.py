@@ -1,5 +1,6 @@
-"""cad.rootless: the top level's rootless quadratics, read off the signs below, against a direct count of
-real roots at rational points; and partial CAD evaluation with and without the stacks they decide."""
+"""cad.rootless: the top level's factors without a real root (on the line, or between constant bounds), read off
+the signs below, against a direct count of real roots at rational points; and partial CAD evaluation with and
+without the stacks they decide."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from cad.lifting import Lifter
 from cad.preprocess import prenex, to_nnf
 from cad.projection import ProjectionSet, project
 from cad.qe import qe
-from cad.rootless import RootlessQuadratics
+from cad.rootless import RootlessFactors
 
 F = Fraction
 
@@ -74,7 +75,7 @@ def test_rootless_quadratics_against_a_count_of_real_roots(quads, points):
         atoms.append(f"{lead}*z^2 + ({b})*x*z + ({c})*y + ({d}) > 0")
     text = "exists z: " + " and ".join(atoms)
     pset = _pset(text, ["x", "y", "z"])
-    rootless = RootlessQuadratics(pset)
+    rootless = RootlessFactors(pset)
     for x, y in points:
         path = _path(pset, [x, y])
         got, between = rootless.signs(path)
@@ -95,7 +96,7 @@ def test_no_sign_where_a_leading_coefficient_vanishes():
     """Over y = 0 the top-level factor y*z + 1 drops degree: the lifting must see that stack (McCallum's
     hypotheses are checked there), so no factor is given a sign, even the rootless z^2 + 1."""
     pset = _pset("exists z: z^2 + 1 > 0 and y*z + 1 > 0", ["x", "y", "z"])
-    rootless = RootlessQuadratics(pset, (F(-1), F(1)))
+    rootless = RootlessFactors(pset, (F(-1), F(1)))
     whole, between = rootless.signs(_path(pset, [F(1), F(1)]))
     assert whole and between  # z^2 + 1 is rootless everywhere; y*z + 1 = z + 1 > 0 on (-1, 1] only at its end
     assert rootless.signs(_path(pset, [F(1), F(0)])) == ({}, {})
@@ -105,12 +106,12 @@ def test_no_rule_when_a_leading_coefficient_is_not_a_projection_factor():
     """A leading coefficient whose factors the levels below do not hold (here dropped by hand) cannot
     vouch for the degree: nothing is given a sign."""
     pset = _pset("exists z: z^2 + 1 > 0 and (x + y)*z^2 + z + 1 > 0", ["x", "y", "z"])
-    assert RootlessQuadratics(pset).rules
+    assert RootlessFactors(pset).rules
     key = "x + y"
     level, _ = pset.index.pop(key)
     assert level == 2
-    assert RootlessQuadratics(pset).rules == [] and RootlessQuadratics(pset).leads == []
-    assert RootlessQuadratics(pset, (F(0), F(1))).ends == []
+    assert RootlessFactors(pset).rules == [] and RootlessFactors(pset).leads == []
+    assert RootlessFactors(pset, (F(0), F(1))).ends == []
 
 
 def _roots_between(f, point: list[Fraction], n: int, lo: Fraction, hi: Fraction) -> int:
@@ -139,7 +140,7 @@ def test_signs_between_the_bounds_against_exact_evaluation(quads, bounds, points
         lead = ("1" if a % 2 else "(-1 - x^2)") if not linear else "0"
         atoms.append(f"{lead}*z^2 + ({b} + y)*z + ({c})*x + ({d}) > 0")
     pset = _pset("exists z: " + " and ".join(atoms), ["x", "y", "z"])
-    rootless = RootlessQuadratics(pset, (lo, hi))
+    rootless = RootlessFactors(pset, (lo, hi))
     for x, y in points:
         whole, between = rootless.signs(_path(pset, [x, y]))
         assert whole.items() <= between.items()
@@ -155,7 +156,7 @@ def test_signs_between_the_bounds_against_exact_evaluation(quads, bounds, points
 # ---------------------------------------------------------------------------- two ways through qe
 _poly = st.sampled_from(["z^2 + x*z + y", "z^2 - 2*x*z + y", "2*z^2 - x*z + 2 - y", "z^2 + y*z + x^2 + 1",
                          "3*z^2 - x", "z^2 + x^2 + y^2 - 1", "z - x", "z + y - 1", "x*z^2 + z + y"])
-_op = st.sampled_from(["<", "<=", ">", ">=", "!="])
+_op = st.sampled_from(["<", "<=", ">", ">=", "!=", "="])
 
 
 def _without(monkeypatch, text: str, free: list[str]):
@@ -187,8 +188,8 @@ def test_decided_leaf_stacks_change_no_answer(monkeypatch, parts, q, conn, two, 
         event("over the time budget")
         return
     assert fast.cells == slow.cells and fast.formula == slow.formula, text
-    decided = fast.stats.get("leaf_stacks_decided_by_rootless_quadratics", 0)
-    assert "leaf_stacks_decided_by_rootless_quadratics" not in slow.stats
+    decided = fast.stats.get("leaf_stacks_decided_by_rootless_factors", 0)
+    assert "leaf_stacks_decided_by_rootless_factors" not in slow.stats
     event("stacks decided" if decided else "none decided")
 
 
@@ -200,6 +201,6 @@ def test_the_strip_decides_stacks_and_keeps_its_answer(monkeypatch):
             "-(x1^2 + 1) <= x1*(y + x1*x) - x*(x1^2 + 1) and x1*(y + x1*x) - x*(x1^2 + 1) <= x1^2 + 1")
     fast = qe(text, variables=["x", "y"])
     slow = _without(monkeypatch, text, ["x", "y"])
-    assert fast.stats["leaf_stacks_decided_by_rootless_quadratics"] > 0
+    assert fast.stats["leaf_stacks_decided_by_rootless_factors"] > 0
     assert fast.cells == slow.cells and fast.formula == slow.formula
     assert fast.stats["cells_built"] < slow.stats["cells_built"]
