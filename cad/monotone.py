@@ -125,12 +125,14 @@ class MonotoneSplit:
         return f
 
     def cuts(self, decide: Callable[[Formula, float | None], bool], deadline: float | None,
-             clock: Callable[[], float] = time.monotonic) -> tuple[Fraction | None, Fraction] | None:
+             clock: Callable[[], float] = time.monotonic, stopped: list[str] | None = None
+             ) -> tuple[Fraction | None, Fraction] | None:
         """(L, H): the slice is empty for d*p <= d*L (L None: no such cut was found) and equal to
         Q's for d*p >= d*H; None when no H was found (Q unbounded in the p-relations, or the sentences
         ran out of time before one, or their pace said they would: MIN_SENTENCES). Out of time while
         bisecting, a bracket is as valid, only wider. ``decide(sentence, deadline)`` is the engine's
-        truth; ``clock`` the time the deadline is on."""
+        truth; ``clock`` the time the deadline is on; ``stopped`` receives the reason of each search
+        (H's, L's) that time ended before it had a bracket."""
         d = self.direction
         started = clock()
         asked = 0
@@ -159,14 +161,18 @@ class MonotoneSplit:
 
         try:
             high = _threshold(constant)
-        except BudgetExceededError:
+        except BudgetExceededError as e:
+            if stopped is not None:
+                stopped.append(f"upper cut: {e}")
             return None
         if high is None:
             return None
         try:
             # the slice is empty below some c iff it is empty at a point under the upper cut
             low = _threshold(lambda c: not empty(c), start=high[1])
-        except BudgetExceededError:
+        except BudgetExceededError as e:
+            if stopped is not None:
+                stopped.append(f"lower cut: {e}")
             low = None  # no lower cut found in time: the decomposition starts at the upper cut's side
         lower = None if low is None else d * low[0]
         return lower, d * high[1]

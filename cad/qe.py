@@ -447,10 +447,13 @@ def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str],
             raise BudgetExceededError("time_budget", left, "the cuts of a monotone parameter ran out of time")
         return bool(qe(sentence, options={"time_budget": left, "solution_formula": False}).truth)
 
-    cuts = split.cuts(decide, deadline_for_cuts(budget.deadline))
+    stopped: list[str] = []
+    cuts = split.cuts(decide, deadline_for_cuts(budget.deadline), stopped=stopped)
     var = split.var
     info: dict[str, Any] = {"variable": var, "grows_with": "+" if split.direction > 0 else "-",
                             "sentences": sentences, "seconds_cuts": round(time.monotonic() - t_cut, 6)}
+    if stopped:
+        info["stopped"] = stopped
     if cuts is None:
         stats["monotone_split"] = {**info, "used": False}
         return None

@@ -281,9 +281,12 @@ def test_the_cuts_stop_when_their_sentences_would_not_fit_their_time():
     unlimited = split.cuts(lambda s, d: bool(qe(s).truth), None)
     assert unlimited is not None
 
+    reasons: list[str] = []
+
     def run(cost: float, deadline: float = 100.0) -> tuple[object, list[float]]:
         now = [0.0]
         given: list[float] = []
+        reasons.clear()
 
         def decide(sentence, dl):
             given.append(dl - now[0])
@@ -293,12 +296,14 @@ def test_the_cuts_stop_when_their_sentences_would_not_fit_their_time():
             now[0] += cost
             return bool(qe(sentence).truth)
 
-        return split.cuts(decide, deadline, clock=lambda: now[0]), given
+        return split.cuts(decide, deadline, clock=lambda: now[0], stopped=reasons), given
 
     cheap, given = run(1.0)
-    assert cheap == unlimited and len(given) > MIN_SENTENCES
+    assert cheap == unlimited and len(given) > MIN_SENTENCES and reasons == []
     assert all(g <= 100.0 / MIN_SENTENCES for g in given)
     costly, given = run(100.0 / (MIN_SENTENCES + 0.5))  # within a sentence's share, but too many for the rest
     assert costly is None and len(given) == 1
+    assert len(reasons) == 1 and reasons[0].startswith("upper cut:") and "more sentences at" in reasons[0]
     slow, given = run(3 * 100.0 / MIN_SENTENCES)
     assert slow is None and given == [pytest.approx(100.0 / MIN_SENTENCES)]
+    assert reasons == ["upper cut: out of time"]
