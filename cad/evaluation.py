@@ -262,20 +262,21 @@ def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, 
                 t = verdicts[key] = evaluate(signs)
             return t
 
-        def evaluate(signs: list[int]) -> bool:
-            def leaf_sign(aid: int) -> int:
-                s = below[aid]
-                if s == 0:
-                    return 0
-                for fid, odd in top[aid]:
-                    v = signs[fid]
-                    if v == 0:
-                        return 0
-                    if v < 0 and odd:
-                        s = -s
-                return s
+        def atom_sign(aid: int, top_sign: Callable[[int], int | None]) -> int | None:
+            # the sign below times the top-level factors' signs (None while one of them is unknown)
+            s = below[aid]
+            if s == 0:
+                return 0
+            for fid, odd in top[aid]:
+                v = top_sign(fid)
+                if v is None or v == 0:
+                    return v
+                if v < 0 and odd:
+                    s = -s
+            return s
 
-            t = matrix.truth(leaf_sign)
+        def evaluate(signs: list[int]) -> bool:
+            t = matrix.truth(lambda aid: atom_sign(aid, signs.__getitem__))
             assert t is not None
             return t
 
@@ -286,21 +287,10 @@ def build_tree(cell: Cell, matrix: Matrix, lifter: Lifter, quant: list, n: int, 
             # that hold between the top-level conjunction's bounds decide it only when they make the
             # matrix false (beyond the bounds a bound is false; the tightest bounds' own atoms stay
             # unknown, so they could not make it true either)
-            fixed, between = lifter.rootless_signs(cell)
+            fixed, between = lifter.rootless_signs(path)
 
             def known(signs: dict[int, int]) -> Callable[[int], int | None]:
-                def known_sign(aid: int) -> int | None:
-                    s = below[aid]
-                    if s == 0:
-                        return 0
-                    for fid, odd in top[aid]:
-                        v = signs.get(fid)
-                        if v is None:
-                            return None
-                        if v < 0 and odd:
-                            s = -s
-                    return s
-                return known_sign
+                return lambda aid: atom_sign(aid, signs.get)
 
             t = matrix.truth(known(fixed)) if fixed else None
             if t is None and len(between) > len(fixed) and matrix.truth(known(between)) is False:

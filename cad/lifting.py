@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Any, Callable, Mapping, cast
+from typing import Any, Callable, Mapping, Sequence, cast
 
 from flint import fmpq, fmpq_mpoly, fmpq_poly, fmpz_poly
 
@@ -473,13 +473,13 @@ class Lifter:
             raise NotWellOriented(f"a factor of level {k} {problem} over a cell of level {k - 1} "
                                   f"of dimension {cell.dimension}")
 
-    def rootless_signs(self, cell: Cell) -> tuple[dict[int, int], dict[int, int]]:
-        """({top-level factor id: sign} of the quadratics without a real root over the sample of ``cell`` (a
-        cell of level n - 1), the same with the signs between leaf_bounds added), from the signs of its
-        path (cad.rootless)."""
+    def rootless_signs(self, path: Sequence[Cell]) -> tuple[dict[int, int], dict[int, int]]:
+        """({top-level factor id: sign} of the quadratics without a real root over the sample of the cell of
+        level n - 1 whose ``path`` (Cell.path) this is, the same with the signs between leaf_bounds added),
+        from the signs along it (cad.rootless)."""
         if self._rootless is None:
             self._rootless = RootlessFactors(self.pset, self.leaf_bounds, self.check_deadline)
-        return self._rootless.signs(cell.path())
+        return self._rootless.signs(path)
 
     def _delineate(self, cell: Cell, k: int) -> bool:
         """Whether a factor of level k nullified over ``cell`` is replaced by a delineating

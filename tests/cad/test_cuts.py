@@ -293,11 +293,12 @@ def test_gap_order_refines_the_largest_gap_first() -> None:
     formula, box = "x^2 + 40*y^2 < 1 and x + y < 1/2", {"x": ("-1", "1"), "y": ("-1", "1")}
     gap = approximate(formula, box, BoxLimits(max_depth=30, max_boxes=10 ** 6, max_output=300), order="gap")
     breadth = approximate(formula, box, BoxLimits(max_depth=30, max_boxes=10 ** 6, max_output=300), order="breadth")
-    width = {o: F(r["volume"]["cut"]["outer"]) - F(r["volume"]["cut"]["inner"]) for o, r in
-             (("gap", gap), ("breadth", breadth))}
     assert all(r["limits"]["time_budget"] is None and len(r["inner"]) + len(r["undecided"]) == 300
                for r in (gap, breadth))
-    assert width["gap"] < width["breadth"]
+    # the exact volume between the certified inner and outer parts, of the same 300 boxes each
+    unresolved_gap = F(gap["volume"]["cut"]["outer"]) - F(gap["volume"]["cut"]["inner"])
+    unresolved_breadth = F(breadth["volume"]["cut"]["outer"]) - F(breadth["volume"]["cut"]["inner"])
+    assert unresolved_gap < unresolved_breadth
     # without cuts (a quantified formula) the gap order is breadth first
     q = "exists y: x^2 + y^2 < 1"
     a, b = (approximate(q, box, BoxLimits(max_depth=6), order=o) for o in ("gap", "breadth"))

@@ -161,7 +161,7 @@ _op = st.sampled_from(["<", "<=", ">", ">=", "!=", "="])
 
 def _without(monkeypatch, text: str, free: list[str]):
     with monkeypatch.context() as m:
-        m.setattr(Lifter, "rootless_signs", lambda self, cell: ({}, {}))
+        m.setattr(Lifter, "rootless_signs", lambda self, path: ({}, {}))
         return qe(text, variables=free, options={"time_budget": 20})
 
 
