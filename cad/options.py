@@ -39,6 +39,10 @@ class QeOptions:
     full_dimensional_only: bool = _option(
         False, "Return only full-dimensional cells (sectors, no lower-dimensional cells); formulas of strict "
         "inequalities (<, >, !=) only.", answer=True)
+    open_coverings: bool = _option(
+        False, "With full_dimensional_only, for a formula whose quantifiers are all exists: decide the "
+        "full-dimensional cells by open cylindrical algebraic coverings (a characterization per sample, no "
+        "projection of the whole set; the cells come without a formula).", answer=True)
     simplify: bool = _option(
         True, "Preprocess the input: eliminate innermost quantified variables by equations linear in them "
         "(Gauss elimination), merge relations on the same polynomial and drop relations implied by the others "

@@ -20,6 +20,7 @@ from .cells import coerce_point, exact_number
 from .cells import contains as cells_contain
 from .cells import contains_float as cells_contain_float
 from .collector import collector_paused
+from .coverings import OpenCoverings
 from .errors import BudgetExceededError, InvalidInputError, NotSupportedError
 from .estimate import plane_guard
 from .evaluation import InheritedTruth, Matrix, build_tree
@@ -262,6 +263,8 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     order = free_order + bound
     nfree = len(free_order)
 
+    if opts.open_coverings and not opts.full_dimensional_only:
+        raise InvalidInputError("open_coverings needs full_dimensional_only (it decides sectors only)")
     if opts.full_dimensional_only and any(r.op not in ("<", ">", "!=") for r in _atoms(matrix)):
         raise NotSupportedError("full_dimensional_only needs a formula of strict inequalities (<, >, !=) only")
 
@@ -287,6 +290,9 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         stats.update(variable_order=order, heuristic=heuristic)
         if candidates:
             stats["order_candidates_sotd"] = candidates
+    if opts.open_coverings:  # no projection of the whole set, so no block order to choose by one
+        return _covering_result(matrix, order, nfree, quant_kinds, free_order, params, input_text, stats, budget,
+                                t0), [], None
     if opts.simplify and any(1 < len(vs) <= MAX_PERMUTED for _, vs in blocks):
         # Brown's order within a block can be the costlier one (qepcad_app_forall_bx of classic.json without
         # Gauss elimination: forall b, x builds 14,088 cells in Brown's order x, b and 4,635 in b, x, whose sotd
@@ -490,6 +496,26 @@ def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str],
     if not cells and not opts.full_dimensional_only:
         formula, status = "false", "exact"
     return QeResult(free_order, params, None, cells, formula, status, out, input_text), factors
+
+
+def _covering_result(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[str], free_order: list[str],
+                     params: list[str], input_text: str, stats: dict, budget: Budget, t0: float) -> QeResult:
+    """The full-dimensional cells (a sentence's truth) by open coverings (:mod:`cad.coverings`)."""
+    if any(kind != "exists" for kind in quant_kinds):
+        raise NotSupportedError("open_coverings needs a formula whose quantifiers are all exists")
+    t_cov = time.monotonic()
+    search = OpenCoverings(matrix, order, nfree, budget)
+    if nfree == 0:
+        truth = search.decide()
+        stats["open_coverings"] = dict(search.stats)
+        return _constant_result(truth, free_order, params, input_text, stats, t0)
+    cells = search.cells()
+    stats["open_coverings"] = {**search.stats, "polynomials": len(search.polys),
+                               "seconds": round(time.monotonic() - t_cov, 6)}
+    stats["cells_true"] = len(cells)
+    stats["seconds_total"] = round(time.monotonic() - t0, 6)
+    status = "unavailable: open coverings give cells only (exact on the full-dimensional cells only)"
+    return QeResult(free_order, params, None, cells, None, status, stats, input_text)
 
 
 def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[str], ctx: Any,

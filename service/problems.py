@@ -30,8 +30,14 @@ ANSWER_OPTIONS = {f.name: f.default for f in dataclasses.fields(QeOptions) if f.
 
 
 def answer_options(options: Mapping[str, Any]) -> dict[str, Any]:
-    """The options of a request that belong in its id, every one of them given (defaults filled in)."""
-    return {k: options.get(k, default) for k, default in ANSWER_OPTIONS.items()}
+    """The options of a request that belong in its id, every one of them given (defaults filled in; one
+    added after ids were published only when it differs from its default, so that those ids stay)."""
+    out = {k: options.get(k, default) for k, default in ANSWER_OPTIONS.items()}
+    return {k: v for k, v in out.items() if k not in LATER_OPTIONS or v != ANSWER_OPTIONS[k]}
+
+
+# answer options added after result ids were published
+LATER_OPTIONS = frozenset({"open_coverings"})
 
 
 def _bound_variables(f: Formula) -> set[str]:
