@@ -53,10 +53,11 @@ from .flintbridge import (
     to_univariate,
     univariate_factors,
 )
-from .formula import And, Const, Formula, Or, Rel, sign_satisfies
+from .formula import And, Const, Formula, Or, Rel, atoms, sign_satisfies
 from .output import sample_entry, unbounded
+from .preprocess import prenex, to_nnf
 
-__all__ = ["OpenCoverings", "Interval", "STRICT", "WITNESS_CELLS"]
+__all__ = ["OpenCoverings", "Interval", "STRICT", "WITNESS_CELLS", "applies"]
 
 STRICT = ("<", ">", "!=")
 # intervals per covering of a free level that may end at a root only a witness cell brought (see the
@@ -66,6 +67,12 @@ WITNESS_CELLS = 4
 # resamples of one level before the level below moves its sample instead (a polynomial that
 # vanishes identically over the sample does so over a lower-dimensional set of the levels below)
 RESAMPLES = 16
+
+
+def applies(f: Formula) -> bool:
+    """Whether the search decides f: in prenex form every quantifier is exists and every relation strict."""
+    blocks, matrix = prenex(to_nnf(f))
+    return all(kind == "exists" for kind, _ in blocks) and all(a.op in STRICT for a in atoms(matrix))
 
 
 class _Resample(Exception):

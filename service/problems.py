@@ -14,6 +14,7 @@ from typing import Any
 
 from cad.approx import approx_float
 from cad.boxes import approximate
+from cad.coverings import applies as coverings_apply
 from cad.cuts import MAX_CUT_AXES
 from cad.formula import Formula, Quantified, atoms, free_variables, parse_formula, parse_number, tokenize
 from cad.options import QeOptions
@@ -116,6 +117,11 @@ def qe_plan(formula: str, variables: list[str] | None, parameters: list[str] | N
     payload = {"formula": text, "variables": variables, "parameters": parameters or None,
                "options": engine_options}
     return Plan("qe", make_id("qe", canonical), canonical_json(canonical), "qe", payload, budget)
+
+
+def open_cells_apply(formula: str) -> bool:
+    """Whether open coverings can give the full-dimensional cells of a built system (exists only, strict)."""
+    return coverings_apply(parse_formula(formula))
 
 
 def approximate_plan(formula: str, box: dict[str, list[Fraction]], limits: dict[str, Any],

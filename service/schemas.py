@@ -459,8 +459,12 @@ class FeasibleSetResponse(BaseModel):
                                            "approx, attained}, the minimum time.")
     qe: QeResponse | None = Field(None, description="The exact set (method cad, or auto when exact is true), a QE "
                                   "result with its own id.")
+    full_dimensional: QeResponse | None = Field(
+        None, description="Method auto when the exact route stopped and the system has only exists and strict "
+        "relations: its exact full-dimensional cells by open coverings (a QE result with its own id; the "
+        "lower-dimensional cells are not decided, and there is no formula).")
     boxes: ApproximateResponse | None = Field(None, description="Certified boxes (method boxes, or auto's fallback "
-                                              "when exact is false).")
+                                              "when exact is false and there are no full-dimensional cells).")
 
 
 class ConstraintCheck(BaseModel):

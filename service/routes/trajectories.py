@@ -20,7 +20,7 @@ from service.engine import ProgressSink, to_json
 from service.errors import ServiceError
 from service.exact import ExactRoute, literal_texts, to_fraction
 from service.ids import canonical_json, make_id
-from service.problems import answer_options, approximate_plan, qe_plan, time_budget
+from service.problems import answer_options, approximate_plan, open_cells_apply, qe_plan, time_budget
 from service.responses import ERRORS, accepted, json_text, result_response
 from service.schemas import (
     CheckByReference,
@@ -109,13 +109,18 @@ async def _feasible(compute: Computations, settings: Settings, fs_id: str, canon
         except ServiceError as err:
             if body.method != "auto" or err.code != "budget_exceeded":
                 raise
-            if unboxed:
-                raise _unboxed_error(unboxed, err) from None
-            remaining = max(1.0, budget - (anyio.current_time() - started))
             out["exact"] = False
             out["exact_stopped"] = err.message
-            out["boxes"] = await _boxes(compute, settings, body, built, remaining, progress, err, fallback)
             store = False  # a fallback depends on the budget: a later request may get the exact set
+            cells = await _open_cells(compute, settings, built, opts, budget - (anyio.current_time() - started),
+                                      progress)
+            if cells is not None:
+                out["full_dimensional"] = cells
+            else:
+                if unboxed:
+                    raise _unboxed_error(unboxed, err) from None
+                remaining = max(1.0, budget - (anyio.current_time() - started))
+                out["boxes"] = await _boxes(compute, settings, body, built, remaining, progress, err, fallback)
         else:
             out["exact"] = True
             out["qe"] = {"id": plan.id, **json.loads(text)}
@@ -133,6 +138,29 @@ async def _feasible(compute: Computations, settings: Settings, fs_id: str, canon
 
 # Share of the time budget that method "auto" gives the exact route before it turns to boxes.
 AUTO_EXACT_SHARE = 0.5
+# Share of what is left that the open coverings get before the boxes (see _open_cells).
+AUTO_COVERINGS_SHARE = 0.5
+
+
+async def _open_cells(compute: Computations, settings: Settings, built: dict[str, Any], opts: dict[str, Any],
+                      left: float, progress: ProgressSink | None) -> dict[str, Any] | None:
+    """Method auto after the exact route stopped: the exact full-dimensional cells by open coverings
+    (cad.coverings) when the system has only exists and strict relations and they fit their share of
+    the time left; None otherwise (the boxes follow)."""
+    if left <= 1.0 or not await anyio.to_thread.run_sync(lambda: open_cells_apply(built["formula"])):
+        return None
+    options = {**opts, "full_dimensional_only": True, "open_coverings": True,
+               "time_budget": left * AUTO_COVERINGS_SHARE}
+    plan = await anyio.to_thread.run_sync(
+        lambda: qe_plan(built["formula"], built.get("variables"), built.get("parameters"), options, settings,
+                        trusted=True))
+    try:
+        text, _ = await compute.result(plan, progress)
+    except ServiceError as err:
+        if err.code not in ("budget_exceeded", "not_supported"):
+            raise
+        return None
+    return {"id": plan.id, **json.loads(text)}
 # boxes written out for a trajectory request without limits: with the service's caps on depth and
 # boxes examined the 4-point quadrotor problem would write 84,782 boxes (and their cuts); 20,000 boxes
 # with their cuts are 16.5 MB of JSON there
@@ -197,7 +225,7 @@ def _unboxed_error(missing: list[str], stopped: ServiceError) -> ServiceError:
 def _mark_cached(text: str, cached: bool) -> str:
     """Nested results report whether this answer needed a computation."""
     d = json.loads(text)
-    for key in ("qe", "boxes"):
+    for key in ("qe", "full_dimensional", "boxes"):
         if isinstance(d.get(key), dict):
             d[key] = {"cached": cached, **{k: v for k, v in d[key].items() if k != "cached"}}
     return json.dumps(d, separators=(",", ":"))
@@ -211,9 +239,11 @@ def _mark_cached(text: str, cached: bool) -> str:
     description="Builds the semi-algebraic system on the Bézier control points (models.builder) and "
     "describes its solution set exactly (result under \"qe\" with its own id usable with "
     "/v1/qe/{id}/contains) or by certified boxes (result under \"boxes\"). Method \"auto\" (the "
-    "default) answers exactly when that fits half the time budget and otherwise certified boxes "
-    "with \"exact\": false and the reason (the whole budget when no box can bound a symbolic "
-    "parameter: there is no fallback then); \"cad\" and \"boxes\" ask for one route only.",
+    "default) answers exactly when that fits half the time budget; otherwise, with \"exact\": false "
+    "and the reason, the exact full-dimensional cells by open coverings (under \"full_dimensional\": "
+    "systems of strict relations only, in half the time left) or else certified boxes (the whole "
+    "budget goes to the exact route when no box can bound a symbolic parameter and the coverings do "
+    "not apply); \"cad\" and \"boxes\" ask for one route only.",
     responses={202: {"model": JobAccepted, "description": "Accepted as a job (\"async\": true)"}, **ERRORS},
 )
 async def feasible_set(

@@ -73,3 +73,27 @@ def test_auto_without_a_possible_fallback_gives_the_exact_route_the_whole_budget
     assert r.status_code == 200, r.text
     body = r.json()
     assert body["exact"] is False and body["exact_stopped"].startswith("time_budget of 2 s exceeded")
+
+
+def test_auto_gives_the_open_coverings_cells_of_a_strict_system_before_boxes(client: TestClient) -> None:
+    """A strict system whose exact route stops (here a cell budget of 10): the exact full-dimensional cells
+    by open coverings, under "full_dimensional" with their own id, and no boxes; they contain a random point
+    off the exact answer's curves exactly when the exact answer (method cad, default budget) does."""
+    import random
+
+    req = _planner("vehicle_deg5_project_2")
+    req["flat_outputs"]["V"]["degree"] = 4
+    req["keep"] = ["V_1", "V_2"]
+    r = client.post("/v1/trajectories/feasible-set", json={**req, "options": {"cell_budget": 10}})
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body["exact"] is False and "cell_budget" in body["exact_stopped"] and body.get("boxes") is None
+    cells = body["full_dimensional"]
+    assert cells["formula"] is None and "full-dimensional" in cells["formula_status"] and cells["cells"]
+    exact = client.post("/v1/trajectories/feasible-set", json={**req, "method": "cad"})  # (budgets: no part of ids)
+    assert exact.status_code == 200 and exact.json()["exact"] is True, exact.text
+    rng = random.Random(4)
+    pts = [{"V_1": f"{rng.randint(-500, 2500)}/1009", "V_2": f"{rng.randint(-2000, 6000)}/1013"} for _ in range(80)]
+    got = client.post(f"/v1/qe/{cells['id']}/contains", json={"points": pts}).json()["contains"]
+    want = client.post(f"/v1/qe/{exact.json()['qe']['id']}/contains", json={"points": pts}).json()["contains"]
+    assert got == want and any(got) and not all(got)
