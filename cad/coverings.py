@@ -83,6 +83,20 @@ class _Resample(Exception):
         self.level = level
 
 
+class _Sample:
+    """A rational point of the first k levels, with its flint values and a cache key made once."""
+
+    __slots__ = ("values", "flint", "key")
+
+    def __init__(self, values: tuple[Fraction, ...]):
+        self.values = values
+        self.flint = [fmpq(x.numerator, x.denominator) for x in values]
+        self.key = tuple((x.numerator, x.denominator) for x in values)
+
+    def extended(self, t: Fraction) -> _Sample:
+        return _Sample((*self.values, t))
+
+
 @dataclass(eq=False)
 class Interval:
     """An open interval (lower, upper) of one level over a sample of the levels below (None: infinite),
@@ -129,6 +143,7 @@ class OpenCoverings:
         # came from a witness's substitution
         self._clean: set[int] = set(self.atom_factors)
         self._witness: dict[int, Fraction] = {}
+        self._zeros = [fmpq(0)] * self.n
 
     # ------------------------------------------------------------------ polynomials
     def _id(self, f: fmpq_mpoly) -> int:
@@ -154,13 +169,13 @@ class OpenCoverings:
             return ("const", f.value)
         raise NotSupportedError(f"open coverings need a quantifier-free matrix of and/or, not {type(f).__name__}")
 
-    def _sign(self, i: int, point: Sequence[Fraction]) -> int:
+    def _sign(self, i: int, point: _Sample) -> int:
         """sign f_i(point) for a point of at least f_i's level."""
         k = self.levels[i]
-        v = self.polys[i](*[fmpq(x.numerator, x.denominator) for x in point[:k]], *([fmpq(0)] * (self.n - k)))
+        v = self.polys[i](*point.flint[:k], *self._zeros[k:])
         return (v > 0) - (v < 0)
 
-    def _truth(self, node: _Node, k: int, point: Sequence[Fraction]) -> tuple[bool | None, frozenset[int]]:
+    def _truth(self, node: _Node, k: int, point: _Sample) -> tuple[bool | None, frozenset[int]]:
         """The matrix's truth at a rational point of level k (None: it depends on later variables) and the
         factors that fix it: a smallest deciding child's, or all children's."""
         tag = node[0]
@@ -198,13 +213,13 @@ class OpenCoverings:
             return None, frozenset()
         return not decisive, frozenset().union(*others)
 
-    def roots(self, i: int, s: Sequence[Fraction]) -> list[Coordinate]:
+    def roots(self, i: int, s: _Sample) -> list[Coordinate]:
         """The real roots, ascending, of f_i(s, x_k) (k its level; s rational of length k - 1)."""
-        key = (i, tuple(s))
+        key = (i, s.key)
         out = self._roots.get(key)
         if out is None:
             k = self.levels[i]
-            g = substitute_rationals(self.polys[i], {j: fmpq(x.numerator, x.denominator) for j, x in enumerate(s)})
+            g = substitute_rationals(self.polys[i], dict(enumerate(s.flint)))
             u = to_univariate(g, k - 1)
             if u.is_zero():
                 raise _Resample(k - 1)  # f_i vanishes identically over s
@@ -268,24 +283,28 @@ class OpenCoverings:
         return frozenset(out)
 
     # ------------------------------------------------------------------ intervals and coverings
-    def _interval(self, reasons: frozenset[int], s: Sequence[Fraction], t: Fraction, k: int) -> Interval:
+    def _interval(self, reasons: frozenset[int], s: _Sample, t: Fraction, k: int) -> Interval:
         """The interval around t of the level-k reasons over s."""
         main = frozenset(i for i in reasons if self.levels[i] == k)
         below = frozenset(i for i in reasons if self.levels[i] < k)
         lo = hi = None
         lo_p = hi_p = None
         for i in main:
-            for r in self.roots(i, s):
-                c = compare(r, t)
+            roots = self.roots(i, s)
+            a, b = 0, len(roots)  # bisection: the first root above t
+            while a < b:
+                m = (a + b) // 2
+                c = compare(roots[m], t)
                 if c == 0:
                     raise _Resample(k)
                 if c < 0:
-                    if lo is None or compare(r, lo) > 0:
-                        lo, lo_p = r, i
+                    a = m + 1
                 else:
-                    if hi is None or compare(r, hi) < 0:
-                        hi, hi_p = r, i
-                    break
+                    b = m
+            if a and (lo is None or compare(roots[a - 1], lo) > 0):
+                lo, lo_p = roots[a - 1], i
+            if a < len(roots) and (hi is None or compare(roots[a], hi) < 0):
+                hi, hi_p = roots[a], i
         return Interval(lo, lo_p, hi, hi_p, main, below, t)
 
     @staticmethod
@@ -338,22 +357,26 @@ class OpenCoverings:
                 return out
             reach = best.upper
 
-    def _sample(self, k: int, s: Sequence[Fraction], covering: list[Interval], attempt: int) -> Fraction | None:
-        """A rational in the first gap, in its lowest sector of the atoms' level-k roots (moved towards the
-        gap's lower end on a resample); None when the line is covered."""
+    def _atom_roots(self, k: int, s: _Sample) -> list[Coordinate]:
+        """The real roots, ascending, of the level-k atoms' factors over s."""
+        out = [r for i in self.atom_factors if self.levels[i] == k for r in self.roots(i, s)]
+        sort_exactly(out)
+        return out
+
+    def _sample(self, atom_roots: list[Coordinate], covering: list[Interval], attempt: int) -> Fraction | None:
+        """A rational in the first gap, in its lowest sector of the atoms' roots (moved towards the gap's
+        lower end on a resample); None when the line is covered."""
         gap = self._gap(covering)
         if gap is None:
             return None
         lo, hi = gap
-        inside = [r for i in self.atom_factors if self.levels[i] == k for r in self.roots(i, s)
-                  if (lo is None or compare(r, lo) > 0) and (hi is None or compare(r, hi) < 0)]
-        sort_exactly(inside)
-        t = between(lo, inside[0] if inside else hi)
+        first = next((r for r in atom_roots if lo is None or compare(r, lo) > 0), None)
+        t = between(lo, first if first is not None and (hi is None or compare(first, hi) < 0) else hi)
         for _ in range(attempt):
             t = between(lo, t)
         return t
 
-    def _covering(self, k: int, s: list[Fraction], substitute: bool = False) -> tuple[bool, list[Interval]]:
+    def _covering(self, k: int, s: _Sample, substitute: bool = False) -> tuple[bool, list[Interval]]:
         """Level k over the rational sample s: (True, [a true interval]) for a quantified level with a
         witness, else (False, the intervals found); a free level returns every interval with its truth.
         With ``substitute`` a free level's intervals may rest on witness cells, until ``witnesses`` of them
@@ -362,12 +385,13 @@ class OpenCoverings:
         free = k <= self.nfree
         found: list[Interval] = []
         allowance = self.witnesses if substitute and free else 0  # tainted intervals it may still take
+        atom_roots = self._atom_roots(k, s)
         while True:
             self.budget.check("the open coverings")
             attempt = 0
             while True:
                 try:
-                    t = self._sample(k, s, found, attempt)
+                    t = self._sample(atom_roots, found, attempt)
                     if t is None:
                         return False, found
                     iv = self._decide(k, s, t, free, substitute and (k < self.nfree or allowance > 0))
@@ -394,10 +418,10 @@ class OpenCoverings:
         """Whether the interval ends at a root that only a witness's substitution brought."""
         return any(b is not None and b not in self._clean for b in (iv.lower_poly, iv.upper_poly))
 
-    def _decide(self, k: int, s: list[Fraction], t: Fraction, free: bool, substitute: bool) -> Interval:
+    def _decide(self, k: int, s: _Sample, t: Fraction, free: bool, substitute: bool) -> Interval:
         """The interval of level k around t over s, with its truth (and sub-covering at a free level)."""
         self.stats["samples"] += 1
-        point = s + [t]
+        point = s.extended(t)
         truth, reasons = self._truth(self.tree, k, point)
         sub: list[Interval] | None = None
         witness: dict[int, Fraction] = {}
@@ -439,14 +463,14 @@ class OpenCoverings:
         """The truth of the sentence (no free variables)."""
         if self.nfree:
             raise ValueError("decide() is for sentences; use cells()")
-        truth, _ = self._truth(self.tree, 0, [])
+        truth, _ = self._truth(self.tree, 0, _Sample(()))
         if truth is not None:
             return truth
-        return self._run(lambda: self._covering(1, [])[0])
+        return self._run(lambda: self._covering(1, _Sample(()))[0])
 
     def covering(self) -> list[Interval]:
         """The good covering of the first free level, each interval with its truth and sub-covering."""
-        return self._run(lambda: self._good(self._covering(1, [], self.witnesses > 0)[1]))
+        return self._run(lambda: self._good(self._covering(1, _Sample(()), self.witnesses > 0)[1]))
 
     def _run(self, work: Any) -> Any:
         while True:
@@ -465,7 +489,7 @@ class OpenCoverings:
     def _bound(self, poly: int | None, value: Coordinate | None, s: Sequence[Fraction]) -> dict[str, Any] | None:
         if poly is None or value is None:
             return None
-        roots = self.roots(poly, s)
+        roots = self.roots(poly, _Sample(tuple(s)))
         index = next(j for j, r in enumerate(roots) if compare(r, value) == 0) + 1
         return {"poly": str(from_flint(self.polys[poly])), "index": index, "approx": approx_float(value)}
 
