@@ -288,6 +288,11 @@ def coord_text(c: Coordinate) -> str:
     return str(c)
 
 
+def _below(x: Fraction, y: Fraction) -> bool:
+    """x < y on numerators and denominators (positive): Fraction's own comparison is several times slower."""
+    return x.numerator * y.denominator < y.numerator * x.denominator
+
+
 def compare(a: Coordinate, b: Coordinate) -> int:
     """Exact comparison of two real algebraic numbers: -1, 0 or 1."""
     if isinstance(a, Fraction) and isinstance(b, Fraction):
@@ -296,9 +301,9 @@ def compare(a: Coordinate, b: Coordinate) -> int:
         if a.key() == b.key():
             return 0
         while True:  # distinct numbers: the intervals separate eventually
-            if a.hi < b.lo:
+            if _below(a.hi, b.lo):
                 return -1
-            if b.hi < a.lo:
+            if _below(b.hi, a.lo):
                 return 1
             a.refine(4)
             b.refine(4)
@@ -306,9 +311,9 @@ def compare(a: Coordinate, b: Coordinate) -> int:
         return -compare(b, a)
     assert isinstance(a, RealAlgebraic) and isinstance(b, Fraction)
     while True:  # a is irrational, so a != b
-        if a.hi < b:
+        if _below(a.hi, b):
             return -1
-        if a.lo > b:
+        if _below(b, a.lo):
             return 1
         a.refine(4)
 

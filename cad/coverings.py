@@ -32,7 +32,7 @@ from fractions import Fraction
 from functools import cmp_to_key
 from typing import Any, Sequence
 
-from flint import fmpq, fmpq_mpoly
+from flint import fmpq, fmpq_mpoly, fmpq_poly
 
 from .algebraic import Coordinate, between, compare, low_degree_real_roots, real_roots, sort_exactly
 from .approx import approx_float
@@ -50,7 +50,6 @@ from .flintbridge import (
     signed_factorization,
     substitute_rationals,
     to_flint,
-    to_univariate,
     univariate_factors,
 )
 from .formula import And, Const, Formula, Or, Rel, atoms, sign_satisfies
@@ -144,6 +143,8 @@ class OpenCoverings:
         self._clean: set[int] = set(self.atom_factors)
         self._witness: dict[int, Fraction] = {}
         self._zeros = [fmpq(0)] * self.n
+        self._zero = self.ctx.from_dict({})
+        self._coefficients: dict[int, list[fmpq_mpoly]] = {}
 
     # ------------------------------------------------------------------ polynomials
     def _id(self, f: fmpq_mpoly) -> int:
@@ -219,8 +220,13 @@ class OpenCoverings:
         out = self._roots.get(key)
         if out is None:
             k = self.levels[i]
-            g = substitute_rationals(self.polys[i], dict(enumerate(s.flint)))
-            u = to_univariate(g, k - 1)
+            coefficients = self._coefficients.get(i)
+            if coefficients is None:
+                co = coefficients_in(self.polys[i], k - 1)
+                coefficients = self._coefficients[i] = [co.get(d, self._zero) for d in range(max(co) + 1)]
+            # each coefficient in x_k evaluated at s (the later generators at 0: they do not occur)
+            values = (*s.flint, *self._zeros[len(s.flint):])
+            u = fmpq_poly([c(*values) for c in coefficients])
             if u.is_zero():
                 raise _Resample(k - 1)  # f_i vanishes identically over s
             if u.degree() <= 0:
