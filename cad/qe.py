@@ -243,7 +243,8 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         names = sorted(free - set(params))
         rest, heuristic, candidates = brown_order(matrix, names), "brown", {}
         quant_kinds_ = [kind for kind, vs in blocks for _ in vs]
-        if opts.simplify and 1 < len(names) and not isinstance(matrix, Const) \
+        # (open coverings project no whole set, so a projection's size cannot choose their order)
+        if opts.simplify and 1 < len(names) and not isinstance(matrix, Const) and not opts.open_coverings \
                 and linear_conjunction(matrix, quant_kinds_) is None:
             # a monotone split in the first parameter decomposes the set between its cuts, where the
             # parameter is bounded: there the bounding box prunes the candidates' projections (the

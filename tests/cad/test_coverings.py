@@ -13,7 +13,7 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from cad.cells import cell_contains
+from cad.cells import bound_entries, cell_contains
 from cad.coverings import OpenCoverings
 from cad.errors import InvalidInputError, NotSupportedError
 from cad.formula import parse_formula, parse_polynomial
@@ -40,9 +40,9 @@ def _curves(text: str, results: list[list[dict]]) -> list:
     for cells in results:
         for cell in cells:
             for cond in cell["conditions"]:
-                for key in ("lower", "upper"):
+                for key in ("lower", "upper", "equals"):
                     if cond.get(key):
-                        polys.append(parse_polynomial(cond[key]["poly"]))
+                        polys += [parse_polynomial(e["poly"]) for e, _ in bound_entries(cond[key], None)]
     return polys
 
 
@@ -186,3 +186,46 @@ def test_vehicle_with_two_control_points_eliminated_against_z3():
     for p, inside, truth in zip(pts, res.contains(pts), truths, strict=False):
         if truth is not None:
             assert inside == truth, p
+
+
+def _benchmark_problems() -> list[tuple[str, str, list[str] | None, list[str]]]:
+    """(name, formula, variables, parameters) of every benchmark problem the coverings apply to, but two: the
+    CAD does not decompose vehicle_deg5_project_2 (above) and the coverings do not finish
+    vehicle_deg4_symbolic_umax (4 free variables) in a minute."""
+    from cad.coverings import applies
+    from models.builder import build_problem
+
+    root = PLANNER.parent
+    out = []
+    for p in json.loads((root / "planner.json").read_text()):
+        if p["name"] in ("vehicle_deg5_project_2", "vehicle_deg4_symbolic_umax"):
+            continue
+        prob = build_problem(p["request"])
+        variables = list(prob.parameters) + list(prob.variables) if prob.variables else None
+        out.append((p["name"], prob.formula, variables, list(prob.parameters)))
+    for kind in ("problems", "classic"):
+        for p in json.loads((root / f"{kind}.json").read_text()):
+            out.append((p["name"], p["formula"], list(p["variables"]), list(p.get("parameters", []))))
+    return [case for case in out if applies(parse_formula(case[1]))]
+
+
+@pytest.mark.parametrize("name,text,variables,parameters", _benchmark_problems(), ids=lambda v: v if isinstance(
+    v, str) and " " not in v else "")
+def test_benchmark_problems_against_the_cads_full_dimensional_cells(name, text, variables, parameters):
+    cov = qe(text, variables=variables, parameters=parameters, options=OPTIONS)
+    cad = qe(text, variables=variables, parameters=parameters, options={"full_dimensional_only": True})
+    if cad.truth is not None:
+        assert cov.truth == cad.truth
+        return
+    names = cad.free_variables
+    polys = _curves(text, [cov.cells, cad.cells])
+    # the cells' own samples (in the other answer too) and random points around them, off every curve
+    rng = random.Random(name)
+    pts = []
+    for cell in cov.cells + cad.cells:
+        sample = {e["var"]: F(e["exact"]) for e in cell["sample"]}
+        pts.append(sample)
+        pts.append({v: x + F(rng.randint(-50, 50), 997) for v, x in sample.items()})
+    pts = [p for p in pts if set(p) == set(names) and _off_curves(p, polys)]
+    assert pts
+    assert cov.contains(pts) == cad.contains(pts)
