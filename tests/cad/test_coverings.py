@@ -166,6 +166,7 @@ def test_the_option_checks_its_conditions():
         qe("forall y: x*y + y^2 + 1 > 0", variables=["x"], options=OPTIONS)
 
 
+@pytest.mark.slow
 def test_vehicle_with_two_control_points_eliminated_against_z3():
     """planner.json's vehicle_deg5_project_2, whose CAD's plane has some 2 million resultants: every cell's
     sample and random points of the implied box, in a cell exactly when z3 finds V_3, V_4."""
@@ -209,6 +210,7 @@ def _benchmark_problems() -> list[tuple[str, str, list[str] | None, list[str]]]:
     return [case for case in out if applies(parse_formula(case[1]))]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,text,variables,parameters", _benchmark_problems(), ids=lambda v: v if isinstance(
     v, str) and " " not in v else "")
 def test_benchmark_problems_against_the_cads_full_dimensional_cells(name, text, variables, parameters):
