@@ -395,12 +395,13 @@ class OpenCoverings:
         while True:
             self.budget.check("the open coverings")
             attempt = 0
+            plain = False  # this sample again, without witnesses
             while True:
                 try:
                     t = self._sample(atom_roots, found, attempt)
                     if t is None:
                         return False, found
-                    iv = self._decide(k, s, t, free, substitute and (k < self.nfree or allowance > 0))
+                    iv = self._decide(k, s, t, free, substitute and not plain and (k < self.nfree or allowance > 0))
                     if allowance == 0 and k < self.nfree and self._tainted(iv):
                         iv = self._decide(k, s, t, free, False)
                         self.stats["rebuilt_without_witnesses"] += 1
@@ -408,8 +409,14 @@ class OpenCoverings:
                 except _Resample as e:
                     if e.level != k:
                         raise
-                    attempt += 1
                     self.stats["resamples"] += 1
+                    if substitute and free and not plain:
+                        # a witness's polynomials can vanish at the very sample they came from (a witness
+                        # equal to a coordinate of it): moving the sample would only bring a new such witness
+                        plain = True
+                        continue
+                    plain = False
+                    attempt += 1
                     if attempt > RESAMPLES and k > 1:
                         raise _Resample(k - 1) from None
                     if attempt > 4 * RESAMPLES:

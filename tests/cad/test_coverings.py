@@ -91,6 +91,14 @@ def test_chosen_formulas_against_the_cads_full_dimensional_cells(text, free):
     _agree_with_cad(text, free, seed=len(text))
 
 
+@pytest.mark.parametrize("text", ["exists w: y*w - x*y + 2 != 0", "exists w: y*(w - x) + 2 > 0 and w^2 < x^2 + 1"])
+def test_a_witness_whose_polynomials_vanish_at_its_own_sample(text):
+    """Regression (found by the review): the witness w = 0 made the characterization's leading coefficient
+    -x vanish at the sample x = 0, and so at every later sample (each brought its own witness): "no sample
+    off the reasons' roots". A resample first tries the same sample without witnesses."""
+    _agree_with_cad(text, ["x", "y"], seed=9)
+
+
 def test_a_zeno_sequence_of_witness_cells_is_cut_off():
     """Regression: with witness cells limited only per covering of y, the covering of x never closed (each
     witness z0 gave x < 1/z0, approaching -1/sqrt(3) and never reaching it); with the limit on intervals that
