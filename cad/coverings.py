@@ -246,6 +246,8 @@ class OpenCoverings:
         key = (kind, f, g)
         out = self._projected.get(key)
         if out is None:
+            # one covering's characterization can take many resultants: the budget is checked before each
+            self.budget.check("the open coverings' projections")
             a = self.polys[f]
             p: fmpq_mpoly | None
             if kind == "lc":

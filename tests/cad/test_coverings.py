@@ -239,3 +239,23 @@ def test_benchmark_problems_against_the_cads_full_dimensional_cells(name, text, 
     pts = [p for p in pts if set(p) == set(names) and _off_curves(p, polys)]
     assert pts
     assert cov.contains(pts) == cad.contains(pts)
+
+
+def test_the_budget_is_checked_before_every_new_projection():
+    """Regression (the review): the budget was checked between samples only, and one covering's
+    characterization can take many resultants; now before each new one (no clock: the checks are counted)."""
+    from cad.budget import Budget
+
+    class Counting(Budget):
+        def __init__(self) -> None:
+            super().__init__()
+            self.phases: list[str] = []
+
+        def check(self, phase: str) -> None:
+            self.phases.append(phase)
+
+    budget = Counting()
+    search = _search("exists z, w: z^2 + w^2 < 1 and x*z + y*w > 1/2", ["x", "y"], budget=budget)
+    search.cells()
+    projections = sum(1 for p in budget.phases if p == "the open coverings' projections")
+    assert projections >= search.stats["resultants"] > 0  # and the leading coefficients and discriminants
