@@ -12,6 +12,8 @@ from .errors import InvalidInputError
 
 # The projection operators a computation may ask for; "auto" computes both and lifts the smaller.
 Projection = Literal["auto", "mccallum", "lazard"]
+# Where the parameters go in the variable order (see cad.ordering.trailing_parameters).
+ParameterPosition = Literal["auto", "first"]
 
 
 def _option(default: Any, doc: str, *, answer: bool, **bounds: float) -> Any:
@@ -61,6 +63,14 @@ class QeOptions:
         "checked during lifting and replaced by Lazard's where the input is not well oriented; lazard: "
         "Lazard's; auto: both are computed and the smaller (sum of total degrees) is lifted.", answer=True)
 
+    parameter_position: ParameterPosition = _option(
+        "auto", "Where the parameters go in the variable order. first: before the other free variables, so that "
+        "instantiate restricts the cells; auto: first, unless the formula is a quantifier-free conjunction whose "
+        "plane is out of reach with them first (counted in resultants, cad.ordering.TRAIL_PAIRS) and far smaller "
+        "with them last: then they go last, stats.parameters_last names them, and instantiate decomposes the "
+        "instance anew.",
+        answer=True)
+
     @staticmethod
     def coerce(o: QeOptions | Mapping[str, Any] | None) -> QeOptions:
         if o is None:
@@ -83,4 +93,4 @@ def option_fields() -> dict[str, tuple[Any, Any]]:
     return {f.name: (f, hints[f.name]) for f in dataclasses.fields(QeOptions)}
 
 
-__all__ = ["QeOptions", "Projection", "option_fields"]
+__all__ = ["QeOptions", "ParameterPosition", "Projection", "option_fields"]

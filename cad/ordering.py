@@ -8,6 +8,13 @@ variables of a quantifier block commute, so each block of at most ``MAX_PERMUTED
 the same way (innermost block first, the chosen free order fixed). Brown's order is projected first; each later
 candidate gets at most ``SLACK`` times the time the best one so far needed (at least
 ``MIN_CANDIDATE_SECONDS``), so a bad order costs little.
+
+Parameters lead the order, so that an answer can be instantiated by restriction, unless that order's
+plane is out of reach (:func:`trailing_parameters`): a symbolic bound u < Umax of a quantifier-free
+conjunction is one-sided in Umax, so with Umax last its level needs no resultant between bounds (the
+extreme stacks of cad.onesided) and the rest projects as if Umax were a number, while with Umax first
+every pair of bounds meets in the projection (the degree-4 vehicle's plane: 1,775 factors, 1.6 million
+resultants, against 20 factors with Umax last).
 """
 
 from __future__ import annotations
@@ -25,6 +32,16 @@ from .onesided import OneSidedBounds
 from .projection import BoxPruner, ProjectionSet, project
 
 MAX_PERMUTED = 3
+# the leading parameters' plane is too costly above this many resultants, and the 4-dimensional
+# lifting over it more so: the degree-3 vehicle with its torque bound and speed limit symbolic needs
+# 33,930 (its decomposition ran past 300 s; 21 with both last: 0.14 s), the degree-4 one with the torque
+# bound symbolic 3,632,860 (276 with it last: 4.8 s); the chapter's degree-3 one with the torque bound
+# symbolic needs 406 (10 with it last) and stays first, for instantiation by restriction
+TRAIL_PAIRS = 5_000
+# the trailing order must need this many times fewer, or the parameters stay first
+TRAIL_GAIN = 10
+# seconds each probe of trailing_parameters may project before its plane (levels n .. 3)
+TRAIL_PROBE_SECONDS = 2.0
 SLACK = 3.0
 MIN_CANDIDATE_SECONDS = 0.5
 OVER_CELLS = "predicted over the cell budget"  # an order's plane estimate (cad.estimate) is too crowded
@@ -214,5 +231,75 @@ def block_sotd_orders(matrix: Formula, free_order: Sequence[str], blocks: Sequen
     return out, tried
 
 
-__all__ = ["OVER_CELLS", "block_orders", "block_sotd_orders", "brown_order", "projection_sotd", "smallest_projection",
-           "sotd_order", "ProjectionMemo", "MAX_PERMUTED"]
+class _PlaneReached(Exception):
+    """The probe's projection reached its plane: levels 2 .. n are final."""
+
+    def __init__(self, factors: int):
+        super().__init__(factors)
+        self.factors = factors
+
+
+def plane_pairs(matrix: Formula, order: Sequence[str], seconds: float) -> int | None:
+    """The resultants of the plane (level 2) of the projection in ``order`` (McCallum's, box-pruned,
+    one-sided pairs of a free last variable left out): the pairs of its factors, counted as its
+    projection starts (or those of a level above it with more than TRAIL_PAIRS). None when the levels
+    above it take more than ``seconds``."""
+    ctx = make_context(list(order))
+    pset, _ = ProjectionSet.of_atoms(matrix, ctx, len(order))
+    box = BoxPruner.of(matrix, {})
+    pairs = OneSidedBounds.of(matrix, ctx, box, uniform=True).keeps if isinstance(matrix, And) else None
+    deadline = time.monotonic() + seconds
+
+    def check() -> None:
+        if time.monotonic() > deadline:
+            raise BudgetExceededError("time_budget", seconds, "plane probe over its time")
+
+    def reached(ps: ProjectionSet) -> None:
+        raise _PlaneReached(len(ps.levels[2]))
+
+    def level(info: dict) -> None:
+        # a level above the plane with as many pairs is out of reach as well (counted, not timed, so
+        # that the outcome does not depend on the machine's speed)
+        n = len(pset.levels[info["level"]])
+        if n * (n - 1) // 2 > TRAIL_PAIRS:
+            raise _PlaneReached(n)
+
+    try:
+        project(pset, deadline, progress=level, check=check, needless=box, operator="mccallum", pair_filter=pairs,
+                before_plane=reached)
+    except _PlaneReached as e:
+        return e.factors * (e.factors - 1) // 2
+    except BudgetExceededError:
+        return None
+    return 0  # fewer than two levels: no plane
+
+
+def trailing_parameters(matrix: Formula, params: Sequence[str], rest: Sequence[str], deadline: float | None
+                        ) -> tuple[list[str], dict[str, Any]] | None:
+    """The parameters in the order in which they follow ``rest`` (the other free variables, in their
+    order), when the quantifier-free ``matrix`` with them leading needs more than TRAIL_PAIRS resultants
+    for its plane and a trailing order TRAIL_GAIN times fewer; with the plane's resultants per order
+    probed. None: the parameters lead."""
+    if not params or not rest or not isinstance(matrix, And):
+        return None
+    seconds = TRAIL_PROBE_SECONDS if deadline is None else min(TRAIL_PROBE_SECONDS,
+                                                               max(0.0, deadline - time.monotonic()) / 4)
+    lead = plane_pairs(matrix, [*params, *rest], seconds)
+    probed: dict[str, Any] = {",".join([*params, *rest]): "over its time" if lead is None else lead}
+    if lead is not None and lead <= TRAIL_PAIRS:
+        return None
+    tails = [list(p) for p in permutations(params)] if len(params) <= MAX_PERMUTED else [list(params)]
+    best: tuple[int, list[str]] | None = None
+    for tail in tails:
+        n = plane_pairs(matrix, [*rest, *tail], seconds)
+        probed[",".join([*rest, *tail])] = "over its time" if n is None else n
+        if n is not None and (best is None or n < best[0]):
+            best = (n, tail)
+    if best is None or (lead is not None and best[0] * TRAIL_GAIN > lead):
+        return None
+    return best[1], probed
+
+
+__all__ = ["OVER_CELLS", "TRAIL_GAIN", "TRAIL_PAIRS", "block_orders", "block_sotd_orders", "brown_order",
+           "plane_pairs", "projection_sotd", "smallest_projection", "sotd_order", "trailing_parameters",
+           "ProjectionMemo", "MAX_PERMUTED"]

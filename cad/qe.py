@@ -53,11 +53,19 @@ from .lifting import Cell, InvalidProjection, Lifter
 from .monotone import MonotoneSplit, cylinder_beyond, deadline_for_cuts, formula_beyond
 from .onesided import OneSidedBounds
 from .options import Projection, QeOptions
-from .ordering import MAX_PERMUTED, ProjectionMemo, block_orders, block_sotd_orders, brown_order, sotd_order
+from .ordering import (
+    MAX_PERMUTED,
+    ProjectionMemo,
+    block_orders,
+    block_sotd_orders,
+    brown_order,
+    sotd_order,
+    trailing_parameters,
+)
 from .output import Describer, output_cells, sample_entry, unbounded
 from .poly import Poly
 from .polyhedra import Polyhedron, linear_conjunction
-from .preprocess import prenex, simplify, to_nnf
+from .preprocess import prenex, simplify, substitute_formula, to_nnf
 from .projection import OPERATORS, BoxPruner, ProjectionSet, project
 from .solution import solution_formula
 
@@ -98,9 +106,11 @@ class QeResult:
         """Float membership for plotting: 1 inside, 0 outside, -1 too close to call."""
         return cells_contain_float(self.cells, self.free_variables, points)
 
-    def instantiate(self, values: Mapping[str, Any]) -> QeResult:
-        """Cells over the remaining variables once the leading parameters take rational values."""
-        return instantiate(self, values)
+    def instantiate(self, values: Mapping[str, Any], options: QeOptions | Mapping[str, Any] | None = None
+                    ) -> QeResult:
+        """Cells over the remaining variables once the leading parameters (or trailing ones, see
+        :func:`instantiate`) take rational values."""
+        return instantiate(self, values, options)
 
 
 def _atoms(f: Formula) -> list[Rel]:
@@ -234,13 +244,21 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     heuristic: str | None = None
     candidates: dict[str, int] = {}
     choose_later = False  # the order is chosen between a monotone split's cuts
+    trailing: list[str] = []  # parameters placed after the other free variables
+    probed: dict[str, Any] = {}
+    if params and not blocks and opts.parameter_position == "auto" and opts.simplify:
+        others = rest if variables is not None else brown_order(matrix, sorted(free - set(params)))
+        placed = trailing_parameters(matrix, params, others, deadline)
+        if placed is not None:
+            trailing, probed = placed
+            params = []
 
     def smallest_sotd() -> tuple[list[str], str, dict[str, Any]]:
-        return sotd_order(matrix, params, rest, bound, deadline, blocks[-1][0] if blocks else None, memo,
-                          opts.cell_budget)
+        return sotd_order(matrix, params, rest, [*trailing, *bound], deadline, blocks[-1][0] if blocks else None,
+                          memo, opts.cell_budget)
 
     if variables is None:
-        names = sorted(free - set(params))
+        names = sorted(free - set(params) - set(trailing))
         rest, heuristic, candidates = brown_order(matrix, names), "brown", {}
         quant_kinds_ = [kind for kind, vs in blocks for _ in vs]
         # (open coverings project no whole set, so a projection's size cannot choose their order)
@@ -254,8 +272,11 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
                 MonotoneSplit.of(matrix, blocks, params[0]) is not None
             if not choose_later:
                 rest, heuristic, candidates = smallest_sotd()
-    free_order = params + rest
+    free_order = params + rest + trailing
     stats: dict[str, Any] = {"variable_order": free_order + bound, "heuristic": heuristic}
+    if trailing:
+        stats["parameters_last"] = trailing
+        stats["plane_resultants_by_order"] = probed
     if eliminated:
         stats["eliminated_by_equations"] = eliminated
     if candidates:
@@ -286,7 +307,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
             return (*done, None)
     if choose_later:  # no split after all: choose the order of the whole set
         rest, heuristic, candidates = smallest_sotd()
-        free_order = params + rest
+        free_order = params + rest + trailing
         order = free_order + bound
         stats.update(variable_order=order, heuristic=heuristic)
         if candidates:
@@ -732,16 +753,29 @@ def _constant_result(truth: bool, free_order: list[str], params: list[str], text
 
 
 # ---------------------------------------------------------------------------- instantiation
-def instantiate(res: QeResult, values: Mapping[str, Any]) -> QeResult:
-    """Restrict a result to given values of its leading parameters, without a new decomposition."""
+def instantiate(res: QeResult, values: Mapping[str, Any],
+                options: QeOptions | Mapping[str, Any] | None = None) -> QeResult:
+    """Restrict a result to given values of its leading parameters, without a new decomposition; values
+    of parameters the order put last (``stats["parameters_last"]``) are substituted into the input and
+    the instance decomposed anew (with ``options``), since no cell of a trailing variable is a cell of
+    the others once it is fixed."""
     from .formula import parse_formula as _pf
 
     names = res.free_variables
     given = list(values)
+    trailing = list(res.stats.get("parameters_last") or [])
+    if given and set(given) <= set(trailing):
+        point = {v: exact_number(values[v], v) for v in given}
+        instance = qe(substitute_formula(_pf(res.input_formula), point), [v for v in names if v not in point],
+                      options=options)
+        instance.stats["instantiated"] = {v: str(point[v]) for v in given}
+        instance.stats["decomposed_anew"] = "the parameters follow the other variables in the order"
+        return instance
     lead = names[: len(given)]
     if set(given) != set(lead):
+        also = f", or for some of the trailing parameters {trailing}" if trailing else ""
         raise InvalidInputError(f"instantiate needs values for the leading variables {lead} "
-                                f"(the parameters, in order); got {given}", given)
+                                f"(the parameters, in order){also}; got {given}", given)
     point = {v: exact_number(values[v], v) for v in lead}
     rest = names[len(lead):]
     from .cells import condition_holds
@@ -765,7 +799,6 @@ def instantiate(res: QeResult, values: Mapping[str, Any]) -> QeResult:
     if formula is not None and res.formula_status.startswith("exact"):
         from .formula import normalize_atoms
         from .preprocess import simplify as simplify_formula
-        from .preprocess import substitute_formula
 
         # constant atoms fold away, and relations merge: an instance reads as simply as a fresh answer
         formula = to_text(simplify_formula(normalize_atoms(substitute_formula(_pf(formula), point)), set(rest)))

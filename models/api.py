@@ -101,6 +101,8 @@ def feasible_set(request: Mapping[str, Any], *, time_budget: float | None = None
     if progress is not None:
         progress({"phase": "building"})
     prob = build_problem(built_from)
+    if prob.horizon_symbol:
+        opts.parameter_position = "first"  # the minimum time is read off the cells of the leading horizon
     res = _cad_qe(prob.formula, variables=prob.variables, parameters=prob.parameters, options=opts,
                   progress=progress)
     out: dict[str, Any] = {"method": method}

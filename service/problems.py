@@ -38,7 +38,7 @@ def answer_options(options: Mapping[str, Any]) -> dict[str, Any]:
 
 
 # answer options added after result ids were published
-LATER_OPTIONS = frozenset({"open_coverings"})
+LATER_OPTIONS = frozenset({"open_coverings", "parameter_position"})
 
 
 def _bound_variables(f: Formula) -> set[str]:

@@ -55,12 +55,12 @@ def test_every_engine_option_is_a_flag_of_qe(capsys: pytest.CaptureFixture[str],
     monkeypatch.setattr(api, "_options", spy)
     flags = ["--time-budget", "600", "--cell-budget", "100000", "--full-dimensional-only", "--no-simplify",
              "--no-solution-formula", "--no-merge", "--no-monotone-split", "--no-equational-constraints",
-             "--projection", "lazard", "--open-coverings"]
+             "--projection", "lazard", "--open-coverings", "--parameter-position", "first"]
     status, out, _ = _run(capsys, "qe", "x^2 + y^2 < 1", "--variables", "x,y", *flags)
     assert status == 0 and out["formula"] is None and "open_coverings" in out["stats"]
     wanted = {"time_budget": 600.0, "cell_budget": 100000, "full_dimensional_only": True, "simplify": False,
               "solution_formula": False, "merge": False, "monotone_split": False, "equational_constraints": False,
-              "projection": "lazard", "open_coverings": True}
+              "projection": "lazard", "open_coverings": True, "parameter_position": "first"}
     assert set(wanted) == {f.name for f in dataclasses.fields(QeOptions)}  # a new option needs a flag here
     assert seen == [wanted]
     defaults = dataclasses.asdict(QeOptions())

@@ -120,7 +120,9 @@ async def contains(
     operation_id="qe_instantiate",
     summary="Cells over the remaining free variables for given parameter values",
     description="Substitutes exact values for some leading free variables (parameters) in the stored "
-    "decomposition, without recomputing it. The instance is stored under its own id.",
+    "decomposition, without recomputing it. Parameters that the variable order put last (stats.parameters_last: "
+    "their leading order was out of reach) are substituted into the input instead, and the instance is "
+    "decomposed anew. The instance is stored under its own id.",
     responses=ERRORS,
 )
 async def instantiate(

@@ -89,6 +89,8 @@ async def _feasible(compute: Computations, settings: Settings, fs_id: str, canon
     store = True
     if body.method in ("cad", "auto"):
         opts = body.options.model_dump()
+        if built.get("horizon_symbol"):
+            opts["parameter_position"] = "first"  # the minimum time is read off the cells of the leading horizon
         started = anyio.current_time()
         unboxed: list[str] = []
         fallback: dict[str, list[Fraction]] | None = None
