@@ -437,7 +437,7 @@ class Lifter:
         self.constraint: tuple[int, frozenset[int]] | None = None
         # the sides ("L", "R") of the top level's one-sided bounds of a free last variable whose
         # same-side resultants were left out: its stacks are extreme stacks (see _extreme_plan)
-        self.extremes: dict[int, str] = {}
+        self.extremes: dict[int, dict[int, str]] = {}  # level -> factor id -> side
         self._rootless: RootlessFactors | None = None
         self.rootless_stacks = 0  # quantified leaf stacks decided by rootless factors (cad.rootless), not lifted
         # constant bounds (lo, hi) of the top level's variable in the top-level conjunction (cad.rootless)
@@ -774,8 +774,8 @@ class Lifter:
         """The stack over ``cell`` from its plan: sectors and sections in ascending order. With
         ``keep``, cells it rejects are counted but not built, and their samples never computed
         unless the plan needs them for the signs."""
-        if self.extremes and k == self.pset.n:
-            plan = _extreme_plan(plan, self.extremes)
+        if k in self.extremes:
+            plan = _extreme_plan(plan, self.extremes[k])
         stack: list[Cell] = []
         infos = plan.infos
         # a kept cell is built; a false one over a free cell is only recorded (its sign vector, for the
@@ -905,7 +905,7 @@ class Lifter:
 
 
 def _extreme_plan(plan: _StackPlan, sides: Mapping[int, str]) -> _StackPlan:
-    """The extreme stack of a free last variable (cad.onesided): of the roots of the one-sided
+    """The extreme stack of a free variable (cad.onesided): of the roots of the one-sided
     bounds (factor id -> side) only the largest lower one (lambda, described as the max of them all)
     and the smallest upper one (mu, the min) stay; the cells between the remaining roots take their
     samples and signs from the full stack's cell just above their lower end."""

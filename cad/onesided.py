@@ -40,6 +40,14 @@ max(l_1, ..., l_m) < v (every entry with its closedness), one bounded by mu min(
 The sides hold on the bounding box only. Outside it every point is false; that the description
 of a base cell reaching outside it stays exact rests on the same argument as the box pruning of
 the projection (cad.projection.BoxPruner), and the tests check membership at points outside the box.
+
+A free level n-1 gets extreme stacks too when no factor of level n involves x_{n-1}
+(:func:`independent_of_last`; two symbolic bounds, u < Umax and V <= Vmax, each in its own
+variable): then level n projects nothing that involves x_{n-1}, so the factors of level n-1 are
+its conjuncts' own, and those of level n are delineable over every cell of level n-1 that lies over
+one cell C of level n-2, whatever x_{n-1} is. The argument above, with level n-1 for n, makes
+lambda and mu of x_{n-1} a stack over C on whose cells its conjuncts have fixed truths, and over
+each such cell level n's stack is built as before.
 """
 
 from __future__ import annotations
@@ -77,14 +85,15 @@ class OneSidedBounds:
 
     @staticmethod
     def of(matrix: Formula, ctx: fmpq_mpoly_ctx, box: BoxPruner | None, exclude: Collection[str] = (),
-           uniform: bool = False) -> OneSidedBounds:
-        """The one-sided factors of the last generator of ``ctx`` among the conjuncts of ``matrix``
+           uniform: bool = False, level: int | None = None) -> OneSidedBounds:
+        """The one-sided factors of the last generator of ``ctx`` (or of generator ``level``, 1-based,
+        for a free level that :func:`independent_of_last` admits) among the conjuncts of ``matrix``
         (whose innermost block must be existential, or, with ``uniform``, which must be free of
         quantifiers); factors in ``exclude`` (added to the projection for another reason) have no
         side. With ``uniform`` the bounds of one side are all strict or all closed: those of the
         side's smaller kind (the closed ones on a tie) get no side."""
-        n = len(ctx.names())
-        top = n - 1  # generator index of the last variable
+        n = len(ctx.names()) if level is None else level
+        top = n - 1  # generator index of the bounded variable
         seen: dict[str, int] = {}
         for atom in atoms(matrix):
             for g, _ in signed_factorization(to_flint(atom.poly, ctx))[1]:
@@ -143,4 +152,10 @@ def _sign(c: fmpq_mpoly, box: BoxPruner | None) -> int:
     return box.sign(c) if box is not None else 0
 
 
-__all__ = ["OneSidedBounds"]
+def independent_of_last(last: Collection[fmpq_mpoly], n: int) -> bool:
+    """Whether no factor of the last level ``n`` (``last``: all of them, before the projection) involves
+    generator n-1."""
+    return n >= 2 and all(degree_in(g, n - 2) == 0 for g in last)
+
+
+__all__ = ["OneSidedBounds", "independent_of_last"]

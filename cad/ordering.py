@@ -13,8 +13,8 @@ Parameters lead the order, so that an answer can be instantiated by restriction,
 plane is out of reach (:func:`trailing_parameters`): a symbolic bound u < Umax of a quantifier-free
 conjunction is one-sided in Umax, so with Umax last its level needs no resultant between bounds (the
 extreme stacks of cad.onesided) and the rest projects as if Umax were a number, while with Umax first
-every pair of bounds meets in the projection (the degree-4 vehicle's plane: 1,775 factors, 1.6 million
-resultants, against 20 factors with Umax last).
+every pair of bounds meets in the projection (the degree-4 vehicle's plane: 2,696 factors and 3,632,860
+resultants, against 24 factors and 276 with Umax last).
 """
 
 from __future__ import annotations
@@ -282,8 +282,10 @@ def trailing_parameters(matrix: Formula, params: Sequence[str], rest: Sequence[s
     probed. None: the parameters lead."""
     if not params or not rest or not isinstance(matrix, And):
         return None
+    # the cap is the budget's only where the budget is shorter: a probe cut by time counts as out of reach,
+    # the one case where the choice depends on the machine's speed
     seconds = TRAIL_PROBE_SECONDS if deadline is None else min(TRAIL_PROBE_SECONDS,
-                                                               max(0.0, deadline - time.monotonic()) / 4)
+                                                               max(0.0, deadline - time.monotonic()))
     lead = plane_pairs(matrix, [*params, *rest], seconds)
     probed: dict[str, Any] = {",".join([*params, *rest]): "over its time" if lead is None else lead}
     if lead is not None and lead <= TRAIL_PAIRS:

@@ -51,7 +51,7 @@ from .formula import (
 from .gauss import eliminate_linear
 from .lifting import Cell, InvalidProjection, Lifter
 from .monotone import MonotoneSplit, cylinder_beyond, deadline_for_cuts, formula_beyond
-from .onesided import OneSidedBounds
+from .onesided import OneSidedBounds, independent_of_last
 from .options import Projection, QeOptions
 from .ordering import (
     MAX_PERMUTED,
@@ -246,7 +246,8 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     choose_later = False  # the order is chosen between a monotone split's cuts
     trailing: list[str] = []  # parameters placed after the other free variables
     probed: dict[str, Any] = {}
-    if params and not blocks and opts.parameter_position == "auto" and opts.simplify:
+    if params and not blocks and opts.parameter_position == "auto" and opts.simplify and \
+            linear_conjunction(matrix, []) is None:  # (the polyhedral route takes any order)
         others = rest if variables is not None else brown_order(matrix, sorted(free - set(params)))
         placed = trailing_parameters(matrix, params, others, deadline)
         if placed is not None:
@@ -277,6 +278,9 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     if trailing:
         stats["parameters_last"] = trailing
         stats["plane_resultants_by_order"] = probed
+        # an instance at the trailing parameters is decomposed anew, with the same answer options
+        stats["decomposition_options"] = {k: v for k, v in asdict(opts).items()
+                                          if QeOptions.__dataclass_fields__[k].metadata["answer"]}
     if eliminated:
         stats["eliminated_by_equations"] = eliminated
     if candidates:
@@ -332,7 +336,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     needless = BoxPruner.of(matrix, stats) if opts.simplify else None
     tried_operators = ["mccallum", "lazard"] if opts.projection == "auto" else [opts.projection]
     operators: list[str] = []
-    projections: list[tuple[ProjectionSet, dict, Any, OneSidedBounds | None]] = []
+    projections: list[tuple[ProjectionSet, dict, Any, list[OneSidedBounds] | None]] = []
     pruned_in_box = []
     crowded: BudgetExceededError | None = None
     for op in tried_operators:
@@ -384,14 +388,18 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         lifter.constraint = (len(order), constraint[2])
     if nfree < len(order):
         lifter.leaf_bounds = _constant_bounds(matrix, order[-1])
-    bound_signs: tuple[dict[int, int], list[str]] | None = None
+    bound_signs: tuple[dict[tuple[int, int], int], list[str]] | None = None
     if extremes is not None:
-        paired = extremes.paired()
-        top = {f.id: str(f.poly) for f in pset.levels[len(order)] if str(f.poly) in paired}
-        lifter.extremes = {fid: paired[key] for fid, key in top.items()}
-        bound_signs = ({fid: extremes.allowed(key) for fid, key in top.items()},
-                       [to_text(extremes.conjuncts[key]) for key in sorted(top.values())])
-        stats["extreme_stacks"] = len(top)
+        masks: dict[tuple[int, int], int] = {}
+        texts: list[str] = []
+        for sides in extremes:
+            paired = sides.paired()
+            mine = {f.id: str(f.poly) for f in pset.levels[sides.n] if str(f.poly) in paired}
+            lifter.extremes[sides.n] = {fid: paired[key] for fid, key in mine.items()}
+            masks.update({(sides.n, fid): sides.allowed(key) for fid, key in mine.items()})
+            texts += [to_text(sides.conjuncts[key]) for key in sorted(mine.values())]
+        bound_signs = (masks, texts)
+        stats["extreme_stacks"] = len(masks)
     # a refinement (derivative augmentation) can read its free cells' truth off this tree: quantified
     # levels, and every free stack whole (sections built)
     refinable = lifter.sections and nfree < len(order)
@@ -543,7 +551,7 @@ def _covering_result(matrix: Formula, order: list[str], nfree: int, quant_kinds:
 def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[str], ctx: Any,
                extra: tuple[Poly, ...], operator: str, opts: QeOptions, stats: dict, budget: Budget,
                progress: Callable[[dict], None] | None, needless: BoxPruner | None
-               ) -> tuple[ProjectionSet, dict, Any, OneSidedBounds | None]:
+               ) -> tuple[ProjectionSet, dict, Any, list[OneSidedBounds] | None]:
     """The projection set of the matrix's factors under ``operator``, the atoms' factor ids, the
     equational constraint used (None when none is) and, for a free last variable, the one-sided
     bounds whose same-side pairs were left out (None when none were: no extreme stacks)."""
@@ -565,11 +573,18 @@ def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[
             stats["one_sided_bounds"] = len(one_sided)
             pair_filter = one_sided.keeps
     elif len(order) == nfree and isinstance(matrix, And):
-        # a free last variable: its stacks become extreme stacks (cad.onesided)
-        one_sided = OneSidedBounds.of(matrix, ctx, needless, added, uniform=True)
-        if one_sided.paired():
-            stats["one_sided_bounds"] = len(one_sided)
-            pair_filter, extremes = one_sided.keeps, one_sided
+        # a free last variable: its stacks become extreme stacks (cad.onesided), and those of the level
+        # below it when level n does not involve that variable
+        n = len(order)
+        levels = [n] + ([n - 1] if n > 2 and independent_of_last([f.poly for f in pset.levels[n]], n) else [])
+        bounded = [b for b in (OneSidedBounds.of(matrix, ctx, needless, added, uniform=True, level=k)
+                               for k in levels) if b.paired()]
+        if bounded:
+            stats["one_sided_bounds"] = sum(len(b) for b in bounded)
+            extremes = bounded
+
+            def pair_filter(level: int, f: Any, g: Any) -> bool:
+                return all(b.keeps(level, f, g) for b in bounded)
     if opts.equational_constraints and len(order) > max(nfree, 1):
         constraint = _equational_constraint(matrix, order, ctx, pset, quant_kinds[-1], budget.deadline)
     if isinstance(constraint, str):
@@ -755,27 +770,36 @@ def _constant_result(truth: bool, free_order: list[str], params: list[str], text
 # ---------------------------------------------------------------------------- instantiation
 def instantiate(res: QeResult, values: Mapping[str, Any],
                 options: QeOptions | Mapping[str, Any] | None = None) -> QeResult:
-    """Restrict a result to given values of its leading parameters, without a new decomposition; values
-    of parameters the order put last (``stats["parameters_last"]``) are substituted into the input and
-    the instance decomposed anew (with ``options``), since no cell of a trailing variable is a cell of
-    the others once it is fixed."""
+    """Restrict a result to given values of its leading free variables, without a new decomposition;
+    values of parameters the order put last (``stats["parameters_last"]``) are substituted into the
+    input (with every value fixed before) and the instance decomposed anew, with the options the
+    result was computed with and the budgets of ``options``: no cell of a trailing variable is a cell
+    of the others once it is fixed."""
     from .formula import parse_formula as _pf
 
     names = res.free_variables
     given = list(values)
-    trailing = list(res.stats.get("parameters_last") or [])
+    trailing = [v for v in res.stats.get("parameters_last") or [] if v in names]
+    fixed = {v: exact_number(x, v) for v, x in (res.stats.get("instantiated") or {}).items()}
     if given and set(given) <= set(trailing):
         point = {v: exact_number(values[v], v) for v in given}
-        instance = qe(substitute_formula(_pf(res.input_formula), point), [v for v in names if v not in point],
-                      options=options)
-        instance.stats["instantiated"] = {v: str(point[v]) for v in given}
+        left = [v for v in trailing if v not in point]
+        opts = {**res.stats.get("decomposition_options", {}), **_budgets(options)}
+        # the parameters not given stay last, where they were cheap
+        instance = qe(substitute_formula(_pf(res.input_formula), {**fixed, **point}),
+                      [v for v in names if v not in point], options=opts)
+        instance.stats["instantiated"] = {v: str(x) for v, x in {**fixed, **point}.items()}
         instance.stats["decomposed_anew"] = "the parameters follow the other variables in the order"
+        if left:
+            instance.stats["parameters_last"] = left
+            instance.stats["decomposition_options"] = res.stats.get("decomposition_options", {})
+        instance.input_formula = res.input_formula
         return instance
     lead = names[: len(given)]
     if set(given) != set(lead):
-        also = f", or for some of the trailing parameters {trailing}" if trailing else ""
-        raise InvalidInputError(f"instantiate needs values for the leading variables {lead} "
-                                f"(the parameters, in order){also}; got {given}", given)
+        also = f", or some of the trailing parameters {trailing}" if trailing else ""
+        raise InvalidInputError(f"instantiate needs values for the leading free variables (here {lead}, in "
+                                f"order){also}; got {given}", given)
     point = {v: exact_number(values[v], v) for v in lead}
     rest = names[len(lead):]
     from .cells import condition_holds
@@ -805,8 +829,18 @@ def instantiate(res: QeResult, values: Mapping[str, Any],
     truth = None
     if not rest:
         truth = bool(cells)
-    stats = {"instantiated": {v: str(point[v]) for v in lead}}
+    stats: dict[str, Any] = {"instantiated": {**{v: str(x) for v, x in fixed.items()},
+                                              **{v: str(point[v]) for v in lead}}}
+    for key in ("parameters_last", "decomposition_options"):  # a later instantiation still decomposes anew
+        if key in res.stats:
+            stats[key] = res.stats[key]
     return QeResult(rest, [], truth, cells if rest else [], formula, res.formula_status, stats, res.input_formula)
+
+
+def _budgets(options: QeOptions | Mapping[str, Any] | None) -> dict[str, Any]:
+    """The budgets among ``options`` (the rest of an instance's options are its result's)."""
+    given = asdict(options) if isinstance(options, QeOptions) else dict(options or {})
+    return {k: given[k] for k in ("time_budget", "cell_budget") if given.get(k) is not None}
 
 
 def _substitute_condition(cond: dict, point: Mapping[str, Fraction]) -> dict:

@@ -42,19 +42,20 @@ def _leaves(root: Cell, nfree: int) -> list[tuple[tuple[int, ...], bool]]:
 def solution_formula(root: Cell, pset: ProjectionSet, nfree: int,
                      text: Callable[[int, int], str],
                      check: Callable[[], None] | None = None,
-                     bounds: tuple[Mapping[int, int], Sequence[str]] | None = None) -> tuple[str | None, str]:
+                     bounds: tuple[Mapping[tuple[int, int], int], Sequence[str]] | None = None
+                     ) -> tuple[str | None, str]:
     """An equivalent quantifier-free formula in the free variables, or (None, reason).
 
-    ``bounds`` = (top-level factor id -> the signs its one-sided bound allows, as a mask; the
-    bounds' texts) for an extreme stack (see cad.onesided), whose cells fix no sign of those factors:
+    ``bounds`` = ((level, factor id) -> the signs its one-sided bound allows, as a mask; the
+    bounds' texts) for extreme stacks (see cad.onesided), whose cells fix no sign of those factors:
     the formula is then B and Phi, with B the bounds and Phi a formula in the other factors that is
     false on every false cell where B holds (B has one truth on each cell; outside it, B decides).
     """
     factors = [(lvl, f.id) for lvl in range(1, nfree + 1) for f in pset.levels[lvl]]
     leaves = _leaves(root, nfree)
     if bounds is not None:
-        leaves = _within(leaves, {sum(len(pset.levels[j]) for j in range(1, nfree)) + fid: mask
-                                  for fid, mask in bounds[0].items()})
+        leaves = _within(leaves, {sum(len(pset.levels[j]) for j in range(1, level)) + fid: mask
+                                  for (level, fid), mask in bounds[0].items()})
         phi, status = _cover(leaves, pset, nfree, factors, text, check)
         if phi is None or phi == "false":
             return phi, status

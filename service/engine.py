@@ -210,7 +210,7 @@ def task_instantiate(payload: dict[str, Any], progress: ProgressSink) -> str:
         raise ServiceError(422, "bad_values", f"not free variables of this result: {', '.join(unknown)}",
                            {"unexpected": unknown, "free_variables": list(res.free_variables)})
     with parse_limits(_LIMITS):
-        inst = res.instantiate(values)
+        inst = res.instantiate(values, payload.get("options"))
     return to_json(inst.to_dict())
 
 

@@ -93,7 +93,8 @@ class QeRequest(BaseModel):
                               json_schema_extra={"examples": [ex.QE_REQUEST, ex.QUADRATIC_REQUEST]})
     formula: str = Field(min_length=1, description="Formula in the project's language (see README).")
     variables: list[Name] | None = Field(None, description="Free variables in CAD order (optional).")
-    parameters: list[Name] | None = Field(None, description="Parameters, ordered first (optional).")
+    parameters: list[Name] | None = Field(None, description="Parameters, ordered first (optional; "
+                                         "option parameter_position says when they go last instead).")
     options: QeOptionsIn = Field(default_factory=QeOptionsIn, description="Budgets and answer options.")
     async_: bool = Field(False, alias="async", description="Answer 202 with a job URL instead of waiting.")
 
@@ -186,9 +187,12 @@ class QeResponse(BaseModel):
 
     model_config = ConfigDict(extra="allow", json_schema_extra={"examples": [ex.QE_RESPONSE]})
     id: str = Field(description="Id of the stored result (sha256 of the canonical request).")
-    free_variables: list[str] = Field(description="Free variables in CAD order (parameters first).")
+    free_variables: list[str] = Field(description="Free variables in CAD order (parameters "
+                                   "first, or last when stats.parameters_last names them).")
     parameters: list[str] | None = Field(None, description="The leading free variables that are parameters "
-                                         "(POST /v1/qe/{id}/instantiate fixes them).")
+                                         "(POST /v1/qe/{id}/instantiate fixes them); [] when the order put them "
+                                         "last (stats.parameters_last; instantiate decomposes such an instance "
+                                         "anew).")
     truth: bool | None = Field(None, description="Truth value of a closed formula, else null.")
     empty: bool | None = Field(None, description="Whether the set is empty (then cells is [] and formula is false).")
     cells: list[Cell] = Field(description="Disjoint cylindrical cells covering exactly the true set.")

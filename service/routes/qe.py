@@ -140,7 +140,10 @@ async def instantiate(
         return result_response(inst_id, stored.result_json, True)
     base = await compute.require(id, "qe", "qe result")
     # substitution runs in a worker, under the time budget
-    text = await compute.run_task("instantiate", {"id": id, "result": base.result_json, "values": values},
+    # (an instance at trailing parameters is a new decomposition: the service's budgets bound it)
+    text = await compute.run_task("instantiate", {"id": id, "result": base.result_json, "values": values,
+                                                  "options": {"time_budget": settings.time_budget,
+                                                              "cell_budget": settings.cell_budget}},
                                   settings.time_budget)
     await compute.put("qe", inst_id, canonical_json(canonical), text)
     return result_response(inst_id, text, False)

@@ -286,3 +286,42 @@ def test_where_lambda_meets_mu_the_cell_is_a_section_of_a_bound():
         assert [c["dimension"] for c in inst.cells] == [0]
         assert inst.contains([{"y": 1}, {"y": F(101, 100)}]) == [True, False]
     assert_same_set(parse_formula(text), [res], grid_points(["x", "y"], 200, 11))
+
+
+# ---------------------------------------------------------------------------- two free bounded levels
+def test_two_independent_bounded_levels_both_get_extreme_stacks():
+    # w's bounds do not involve z, so z's level gets extreme stacks as well (two symbolic bounds, each
+    # in its own variable, as u < Umax and V <= Vmax)
+    text = ("z >= x and z >= y^2 - 1 and z <= 3 - x*y and w > x + y and w > x*y and w < 4 - y and "
+            "-2 < x < 2 and -2 < y < 2")
+    out = _check_free(text, ["x", "y", "z", "w"], 7, n=60)
+    assert out["pruned"]["extreme_stacks"] == 4  # two lower bounds of z, two of w (a lone bound pairs with none)
+    assert out["pruned"]["cells_built"] < out["full"]["cells_built"]
+    levels = {cond["var"] for c in out["cells"] for cond in c["conditions"] for end in ("lower", "upper")
+              if isinstance(cond.get(end), dict) and ("max" in cond[end] or "min" in cond[end])}
+    assert levels == {"z", "w"}
+
+
+def test_a_last_level_that_involves_the_one_below_keeps_it_plain():
+    # w > z couples the two levels: only w's stacks are extreme
+    text = "z >= x*y and z >= y and z <= 2 and w > z and w > x^2 and w < 3 and -1 < x < 1 and -1 < y < 1"
+    out = _check_free(text, ["x", "y", "z", "w"], 8, n=60)
+    assert out["pruned"]["extreme_stacks"] == 2  # w's two lower bounds; z's level is projected whole
+
+
+_wide = st.lists(st.tuples(_slope, _offset, st.sampled_from([">", ">=", "<", "<="])), min_size=1, max_size=3)
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_wide, _wide, st.integers(0, 10**6))
+def test_random_independent_bounded_levels_agree_with_plain_stacks_and_z3(z_bounds, w_bounds, seed):
+    """Bounds (slope)*z - (offset) ~ 0 and (slope)*w - (offset) ~ 0, slopes and offsets in x and y: the
+    extreme stacks of both levels against plain stacks, z3 and the solution formula."""
+    parts = [f"({a})*z - ({b}) {op} 0" for a, b, op in z_bounds] + \
+        [f"({a})*w - ({b}) {op} 0" for a, b, op in w_bounds]
+    text = "-3 < x < 3 and -3 < y < 3 and -5 < z < 5 and " + " and ".join(parts)
+    try:
+        out = _check_free(text, ["x", "y", "z", "w"], seed, n=40, budget=RANDOM_BUDGET)
+    except BudgetExceededError:
+        reject()
+    event(f"extreme stacks: {out['pruned'].get('extreme_stacks', 0)}")

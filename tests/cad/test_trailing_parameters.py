@@ -156,3 +156,47 @@ def test_trailing_and_leading_orders_describe_one_set(monkeypatch, bounds, cuts)
         pts = [{"x": q["x"], "y": q["y"]} for q in grid]
         for q, a, b in zip(pts, anew.contains(pts), restricted.contains(pts), strict=True):
             assert a == b == evaluate_at(f, {**q, "p": value}), (value, q)
+
+
+def test_instantiations_chain_as_with_the_parameters_first(monkeypatch):
+    """Review finding: an instance at one trailing parameter lost the other (it could not be instantiated
+    next), and so did a restriction at a leading variable; both chain now, keep the others last, and
+    agree with the leading order's chain and the input."""
+    _force_trailing(monkeypatch)
+    text = "x^2 + y^2 < a and x > 0 and y < b"
+    last = qe(text, parameters=["a", "b"])
+    first = qe(text, parameters=["a", "b"], options={"parameter_position": "first"})
+    assert last.stats["parameters_last"] == ["a", "b"] or last.stats["parameters_last"] == ["b", "a"]
+    f = parse_formula(text)
+    pts = [{"x": F(i, 3), "y": F(j, 3)} for i in range(-4, 5) for j in range(-4, 5)]
+    one = last.instantiate({"b": 2})
+    assert one.stats["parameters_last"] == ["a"] and one.free_variables[-1] == "a"
+    both = one.instantiate({"a": 1})
+    assert both.stats["instantiated"] == {"b": "2", "a": "1"}
+    reference = first.instantiate({"a": 1}).instantiate({"b": 2})
+    for p, got, want in zip(pts, both.contains(pts), reference.contains(pts), strict=True):
+        assert got == want == evaluate_at(f, {**p, "a": F(1), "b": F(2)}), p
+    # a restriction at the leading variable, then a trailing parameter: every value fixed so far counts
+    lead = last.free_variables[0]
+    other = "y" if lead == "x" else "x"
+    restricted = last.instantiate({lead: F(1, 3)}).instantiate({"a": 1})
+    assert restricted.stats["instantiated"] == {lead: "1/3", "a": "1"}
+    col = [{other: F(j, 3), "b": F(k)} for j in range(-4, 5) for k in (-1, 0, 2)]
+    for p, got in zip(col, restricted.contains(col), strict=True):
+        assert got == evaluate_at(f, {**p, lead: F(1, 3), "a": F(1)}), p
+
+
+def test_an_instance_is_decomposed_with_the_results_options_and_the_callers_budgets(monkeypatch):
+    """Review finding: the new decomposition took default options (a full-dimensional result's instance
+    claimed an exact formula) and no budget (the service's cell budget did not bound it)."""
+    from cad.errors import BudgetExceededError
+
+    _force_trailing(monkeypatch)
+    text = "x^2 + y^2 < a and x > 0 and y < b"
+    full = qe(text, parameters=["a", "b"], options={"full_dimensional_only": True})
+    inst = full.instantiate({"a": 1, "b": F(1, 2)})
+    assert inst.formula_status.startswith("exact on the full-dimensional cells only")
+    plain = qe(text, parameters=["a", "b"], options={"solution_formula": False})
+    assert plain.instantiate({"a": 1, "b": 2}).formula is None
+    with pytest.raises(BudgetExceededError):
+        plain.instantiate({"a": 1}, {"cell_budget": 2})

@@ -23,13 +23,16 @@ from tests.cad.oracle import random_points
 PLANNER = {p["name"]: p for p in json.loads(
     (Path(__file__).resolve().parents[2] / "benchmarks" / "planner.json").read_text())}
 
-# the added requests that are solved in well under a second each (the two symbolic vehicle requests
-# added beside them are not solved: they measure the engine's reach, in benchmarks/results.md)
-SOLVED = ["quadrotor_xz_tilt", "chain_jerk_deg7", "double_integrator_min_time"]
+# the added requests, each solved in a few seconds at most (the two symbolic vehicle requests with their
+# parameters placed last, see cad.ordering.trailing_parameters)
+SOLVED = ["quadrotor_xz_tilt", "chain_jerk_deg7", "double_integrator_min_time", "vehicle_deg4_symbolic_umax",
+          "vehicle_deg3_symbolic_umax_vmax", "double_integrator_deg6_symbolic_umax_vmax",
+          "vehicle_deg3_symbolic_umin_umax",
+          pytest.param("vehicle_deg4_symbolic_umax_vmax", marks=pytest.mark.slow)]  # about 13 s
 
 
 def test_the_added_requests_are_in_the_file():
-    for name in SOLVED + ["vehicle_deg4_symbolic_umax", "vehicle_deg3_symbolic_umax_vmax"]:
+    for name in [getattr(n, "values", [n])[0] for n in SOLVED]:
         assert PLANNER[name]["note"].startswith("added by flatcad"), name
 
 
