@@ -816,9 +816,12 @@ def instantiate(res: QeResult, values: Mapping[str, Any],
         if not ok:
             continue
         conds = [_substitute_condition(c, point) for c in cell["conditions"][len(lead):]]
-        dim = sum(1 for c in conds if c.get("equals") is None)
-        cells.append({"dimension": dim, "conditions": conds,
-                      "sample": _instantiated_sample(conds, point, rest)})
+        placed = _instantiated_sample(conds, point, rest)
+        if placed is None:
+            continue  # its closed interval closes at these values with an open end: nothing of it is left
+        sample, flat = placed
+        dim = sum(1 for c in conds if c.get("equals") is None) - flat
+        cells.append({"dimension": dim, "conditions": conds, "sample": sample})
     formula = res.formula
     if formula is not None and res.formula_status.startswith("exact"):
         from .formula import normalize_atoms
@@ -861,14 +864,18 @@ def _substitute_condition(cond: dict, point: Mapping[str, Fraction]) -> dict:
     return out
 
 
-def _instantiated_sample(conds: list[dict], point: Mapping[str, Fraction], names: list[str]) -> list[dict]:
-    """A sample point of an instantiated cell (exact where the earlier coordinates are rational)."""
-    from .algebraic import between
-    from .cells import bound_value, root_value
+def _instantiated_sample(conds: list[dict], point: Mapping[str, Fraction], names: list[str]
+                         ) -> tuple[list[dict], int] | None:
+    """A sample point of an instantiated cell (exact where the earlier coordinates are rational) and the
+    number of its intervals that the values closed to a point (a polyhedral cell's closed ends meet:
+    y in [x, 1] at x = 1); None when such an interval is empty (an end open there)."""
+    from .algebraic import between, compare
+    from .cells import bound_value, condition_holds, root_value
 
     prefix: list[tuple[str, Fraction]] = []
     sample = []
     exact_ok = True
+    flat = 0
     for cond in conds:
         v = cond["var"]
         if not exact_ok:
@@ -893,10 +900,21 @@ def _instantiated_sample(conds: list[dict], point: Mapping[str, Fraction], names
         for key, val in (("lower", lo), ("upper", hi)):
             if cond.get(key) is not None:
                 cond[key]["approx"] = None if val is None else approx_float(val)
+        if lo is not None and hi is not None and compare(lo, hi) >= 0:
+            # (between() has no point strictly inside an interval whose ends meet)
+            if compare(lo, hi) > 0 or (isinstance(lo, Fraction) and not condition_holds(cond, lo, pre)):
+                return None
+            flat += 1
+            sample.append(sample_entry(v, lo))
+            if isinstance(lo, Fraction):
+                prefix.append((v, lo))
+            else:
+                exact_ok = False  # (polyhedral bounds are rational over rational values: not met so far)
+            continue
         x = between(lo, hi)
         sample.append(sample_entry(v, x))
         prefix.append((v, x))
-    return sample
+    return sample, flat
 
 
 __all__ = ["qe", "QeOptions", "QeResult", "Projection", "brown_order", "instantiate", "conj", "TRUE", "FALSE", "Or",

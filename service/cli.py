@@ -199,8 +199,8 @@ def parser() -> argparse.ArgumentParser:
     q = computing("qe", "eliminate the quantifiers of a formula; print cells and an equivalent formula")
     q.add_argument("formula", help="formula in flatcad's language, e.g. 'forall x: x^2 + b*x + c > 0'")
     q.add_argument("--variables", metavar="a,b", help="free variables in CAD order, comma-separated")
-    q.add_argument("--parameters", metavar="p,q", help="parameters (ordered first unless "
-                   "--parameter-position auto puts them last), comma-separated")
+    q.add_argument("--parameters", metavar="p,q", help="parameters, comma-separated (ordered first; "
+                   "by default last where their leading order is out of reach, see --parameter-position)")
     _engine_options(q)
     q.set_defaults(run=_qe)
 

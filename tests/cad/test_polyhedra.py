@@ -129,3 +129,38 @@ def test_quadrotor_scenario_1_and_the_projection_of_each_level():
     # each projection's cell is exact: the 2-D projection holds at the sample's first two coordinates
     Q = P.project(2)
     assert Q.contains(s[:2])
+
+
+def test_instantiation_where_closed_ends_meet():
+    """Regression (review): instantiating a polyhedral result at a value where a cell's closed interval
+    closes to a point (y in [x, 1] at x = 1) looked for a sample strictly between equal ends forever;
+    where an end is open there the cell has nothing left and is dropped."""
+    from cad.formula import evaluate_at
+
+    cases = [("0 <= x <= 1 and x <= y and y <= 1", ["x", "y"]),
+             ("0 <= x <= 1 and x < y and y <= 1", ["x", "y"]),
+             ("z >= x and z >= y and z <= (x+y)/2 + 1 and z <= 1 and w >= 0 and w >= x and w <= x and "
+              "-2 < x < 2 and -2 < y < 2", ["x", "y", "z", "w"])]
+    for text, names in cases:
+        res = qe(text, variables=names)
+        f = parse_formula(text)
+        for x in (Fraction(1), Fraction(0), Fraction(1, 2), Fraction(-1)):
+            inst = res.instantiate({"x": x})
+            rest = names[1:]
+            grid = [dict(zip(rest, p, strict=True)) for p in _grid(len(rest))]
+            for p, got in zip(grid, inst.contains(grid), strict=True):
+                assert got == evaluate_at(f, {**p, "x": x}), (text, x, p)
+            for cell in inst.cells:
+                sample = {e["var"]: Fraction(e["exact"]) for e in cell["sample"]}
+                assert evaluate_at(f, {**sample, "x": x}), (text, x, cell)
+    point = qe(cases[0][0], variables=["x", "y"]).instantiate({"x": 1})
+    assert [c["dimension"] for c in point.cells] == [0]
+    assert qe(cases[1][0], variables=["x", "y"]).instantiate({"x": 1}).cells == []
+
+
+def _grid(n: int) -> list[tuple[Fraction, ...]]:
+    axis = [Fraction(k, 2) for k in range(-5, 6)]
+    out: list[tuple[Fraction, ...]] = [()]
+    for _ in range(n):
+        out = [p + (a,) for p in out for a in axis]
+    return out
