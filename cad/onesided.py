@@ -52,7 +52,7 @@ each such cell level n's stack is built as before.
 
 from __future__ import annotations
 
-from typing import Collection, Mapping
+from typing import Callable, Collection, Mapping, Sequence
 
 from flint import fmpq_mpoly, fmpq_mpoly_ctx
 
@@ -158,4 +158,21 @@ def independent_of_last(last: Collection[fmpq_mpoly], n: int) -> bool:
     return n >= 2 and all(degree_in(g, n - 2) == 0 for g in last)
 
 
-__all__ = ["OneSidedBounds", "independent_of_last"]
+def free_extremes(matrix: Formula, ctx: fmpq_mpoly_ctx, box: BoxPruner | None, last: Collection[fmpq_mpoly],
+                  exclude: Collection[str] = ()) -> list[OneSidedBounds]:
+    """The one-sided bounds of the free last level of a quantifier-free conjunction, and of the level
+    below it when no factor of the last (``last``) involves its variable: those that leave pairs out."""
+    n = len(ctx.names())
+    levels = [n] + ([n - 1] if n > 2 and independent_of_last(last, n) else [])
+    return [b for b in (OneSidedBounds.of(matrix, ctx, box, exclude, uniform=True, level=k) for k in levels)
+            if b.paired()]
+
+
+def keeps_pairs(bounded: Sequence[OneSidedBounds]) -> Callable[[int, fmpq_mpoly, fmpq_mpoly], bool]:
+    """The projection's pair filter of several levels' one-sided bounds."""
+    def keeps(level: int, f: fmpq_mpoly, g: fmpq_mpoly) -> bool:
+        return all(b.keeps(level, f, g) for b in bounded)
+    return keeps
+
+
+__all__ = ["OneSidedBounds", "free_extremes", "independent_of_last", "keeps_pairs"]

@@ -28,7 +28,7 @@ from .estimate import plane_guard
 from .evaluation import Matrix
 from .flintbridge import make_context
 from .formula import And, Formula, Rel, atoms, to_text
-from .onesided import OneSidedBounds
+from .onesided import OneSidedBounds, free_extremes, keeps_pairs
 from .projection import BoxPruner, ProjectionSet, project
 
 MAX_PERMUTED = 3
@@ -93,8 +93,8 @@ def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | Non
     pairs = None
     if innermost == "exists":
         pairs = OneSidedBounds.of(matrix, ctx, box).keeps
-    elif innermost is None and isinstance(matrix, And):  # a free last variable: extreme stacks
-        pairs = OneSidedBounds.of(matrix, ctx, box, uniform=True).keeps
+    elif innermost is None and isinstance(matrix, And):  # free trailing levels: extreme stacks
+        pairs = keeps_pairs(free_extremes(matrix, ctx, box, [f.poly for f in pset.levels[len(order)]]))
 
     def check() -> None:
         if deadline is not None and time.monotonic() > deadline:
@@ -241,13 +241,14 @@ class _PlaneReached(Exception):
 
 def plane_pairs(matrix: Formula, order: Sequence[str], seconds: float) -> int | None:
     """The resultants of the plane (level 2) of the projection in ``order`` (McCallum's, box-pruned,
-    one-sided pairs of a free last variable left out): the pairs of its factors, counted as its
-    projection starts (or those of a level above it with more than TRAIL_PAIRS). None when the levels
-    above it take more than ``seconds``."""
+    one-sided pairs of the free trailing levels left out as in the decomposition): the pairs of its
+    factors, counted as its projection starts (or those of a level above it with more than TRAIL_PAIRS).
+    None when the levels above it take more than ``seconds``."""
     ctx = make_context(list(order))
     pset, _ = ProjectionSet.of_atoms(matrix, ctx, len(order))
     box = BoxPruner.of(matrix, {})
-    pairs = OneSidedBounds.of(matrix, ctx, box, uniform=True).keeps if isinstance(matrix, And) else None
+    pairs = keeps_pairs(free_extremes(matrix, ctx, box, [f.poly for f in pset.levels[len(order)]])) \
+        if isinstance(matrix, And) else None
     deadline = time.monotonic() + seconds
 
     def check() -> None:

@@ -51,7 +51,7 @@ from .formula import (
 from .gauss import eliminate_linear
 from .lifting import Cell, InvalidProjection, Lifter
 from .monotone import MonotoneSplit, cylinder_beyond, deadline_for_cuts, formula_beyond
-from .onesided import OneSidedBounds, independent_of_last
+from .onesided import OneSidedBounds, free_extremes, keeps_pairs
 from .options import Projection, QeOptions
 from .ordering import (
     MAX_PERMUTED,
@@ -575,16 +575,10 @@ def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[
     elif len(order) == nfree and isinstance(matrix, And):
         # a free last variable: its stacks become extreme stacks (cad.onesided), and those of the level
         # below it when level n does not involve that variable
-        n = len(order)
-        levels = [n] + ([n - 1] if n > 2 and independent_of_last([f.poly for f in pset.levels[n]], n) else [])
-        bounded = [b for b in (OneSidedBounds.of(matrix, ctx, needless, added, uniform=True, level=k)
-                               for k in levels) if b.paired()]
+        bounded = free_extremes(matrix, ctx, needless, [f.poly for f in pset.levels[len(order)]], added)
         if bounded:
             stats["one_sided_bounds"] = sum(len(b) for b in bounded)
-            extremes = bounded
-
-            def pair_filter(level: int, f: Any, g: Any) -> bool:
-                return all(b.keeps(level, f, g) for b in bounded)
+            pair_filter, extremes = keeps_pairs(bounded), bounded
     if opts.equational_constraints and len(order) > max(nfree, 1):
         constraint = _equational_constraint(matrix, order, ctx, pset, quant_kinds[-1], budget.deadline)
     if isinstance(constraint, str):

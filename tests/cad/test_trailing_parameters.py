@@ -39,7 +39,7 @@ def _near_cells(res, rng: random.Random, count: int) -> list[dict[str, Fraction]
         point = {}
         for e in cell["sample"]:
             x = F(e["approx"]).limit_denominator(64)
-            point[e["var"]] = x + F(rng.choice([0, 0, 1, -1, 3, -3]), rng.choice([16, 64, 256]))
+            point[e["var"]] = x + F(rng.choice([0, 0, 1, -1, 3, -3, 16, -16]), rng.choice([16, 64, 256]))
         out.append(point)
     return out
 
@@ -80,10 +80,14 @@ def test_symbolic_torque_bound_of_the_degree_4_vehicle_goes_last():
 
 def test_torque_and_speed_bounds_both_go_last():
     """vehicle_deg3_symbolic_umax_vmax: with both parameters first 33,930 resultants for the plane (its
-    decomposition ran past 300 s); the order with them last is the cheapest of both tails."""
+    decomposition ran past 300 s); last, both trailing levels get extreme stacks, so both tails cost the
+    same 10 and the given order stays."""
     text, params = _planner("vehicle_deg3_symbolic_umax_vmax")
     res = qe(text, parameters=params)
-    assert res.stats["parameters_last"] == ["Vmax", "Umax"]
+    assert res.stats["parameters_last"] == ["Umax", "Vmax"]
+    probed = res.stats["plane_resultants_by_order"]
+    assert probed["Umax,Vmax,V_1,V_2"] == 33_930
+    assert probed["V_1,V_2,Umax,Vmax"] == probed["V_1,V_2,Vmax,Umax"] == 10
     f = parse_formula(text)
     rng = random.Random(8)
     pts = _near_cells(res, rng, 300)

@@ -148,12 +148,12 @@ def test_instantiate_at_trailing_parameters_within_the_service_budgets(tmp_path)
 
     planner = _json.loads((_Path(__file__).resolve().parents[2] / "benchmarks" / "planner.json").read_text())
     prob = build_problem(next(p for p in planner if p["name"] == "vehicle_deg3_symbolic_umax_vmax")["request"])
-    # the set builds 269 cells, its instance at both parameters 88, at Umax alone 319 (counts, not times)
+    # the set builds 230 cells, its instance at both parameters 88, at Umax alone 319 (counts, not times)
     with TestClient(create_app(make_settings(tmp_path, workers=1, cell_budget=300))) as c:
         posted = c.post("/v1/qe", json={"formula": prob.formula, "parameters": list(prob.parameters)})
         assert posted.status_code == 200, posted.text
         body = posted.json()
-        assert body["parameters"] == [] and body["stats"]["parameters_last"] == ["Vmax", "Umax"]
+        assert body["parameters"] == [] and body["stats"]["parameters_last"] == ["Umax", "Vmax"]
         ok = c.post(f"/v1/qe/{body['id']}/instantiate", json={"values": {"Umax": "6", "Vmax": "2"}})
         assert ok.status_code == 200, ok.text
         assert ok.json()["free_variables"] == ["V_1", "V_2"] and "decomposed_anew" in ok.json()["stats"]
