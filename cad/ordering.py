@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import time
 from itertools import permutations
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from .errors import BudgetExceededError
 from .estimate import plane_guard
@@ -90,7 +90,7 @@ def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | Non
     ctx = make_context(list(order))
     pset, atom_data = ProjectionSet.of_atoms(matrix, ctx, len(order))
     box = BoxPruner.of(matrix, {})
-    pairs = None
+    pairs: Callable[[int, Any, Any], bool] | None = None
     if innermost == "exists":
         pairs = OneSidedBounds.of(matrix, ctx, box).keeps
     elif innermost is None and isinstance(matrix, And):  # free trailing levels: extreme stacks
