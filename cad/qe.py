@@ -775,6 +775,11 @@ def instantiate(res: QeResult, values: Mapping[str, Any],
     given = list(values)
     trailing = [v for v in res.stats.get("parameters_last") or [] if v in names]
     fixed = {v: exact_number(x, v) for v, x in (res.stats.get("instantiated") or {}).items()}
+    leading = [v for v in given if v not in trailing]
+    if leading and len(leading) < len(given) and set(leading) == set(names[: len(leading)]):
+        # leading values restrict, then the trailing ones decompose the instance anew
+        return instantiate(instantiate(res, {v: values[v] for v in leading}, options),
+                           {v: values[v] for v in given if v in trailing}, options)
     if given and set(given) <= set(trailing):
         point = {v: exact_number(values[v], v) for v in given}
         left = [v for v in trailing if v not in point]

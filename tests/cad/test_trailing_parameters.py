@@ -204,3 +204,21 @@ def test_an_instance_is_decomposed_with_the_results_options_and_the_callers_budg
     assert plain.instantiate({"a": 1, "b": 2}).formula is None
     with pytest.raises(BudgetExceededError):
         plain.instantiate({"a": 1}, {"cell_budget": 2})
+
+
+def test_leading_and_trailing_values_in_one_call(monkeypatch):
+    """Values of leading variables and of trailing parameters together: a restriction, then a new
+    decomposition, the same as the two calls in turn and as the input."""
+    _force_trailing(monkeypatch)
+    text = "x^2 + y^2 < a and x > 0 and y < b"
+    last = qe(text, parameters=["a", "b"])
+    lead = last.free_variables[0]
+    other = "y" if lead == "x" else "x"
+    both = last.instantiate({lead: F(1, 3), "a": 1})
+    steps = last.instantiate({lead: F(1, 3)}).instantiate({"a": 1})
+    f = parse_formula(text)
+    pts = [{other: F(j, 3), "b": F(k)} for j in range(-4, 5) for k in (-1, 0, 2)]
+    for p, got, want in zip(pts, both.contains(pts), steps.contains(pts), strict=True):
+        assert got == want == evaluate_at(f, {**p, lead: F(1, 3), "a": F(1)}), p
+    with pytest.raises(InvalidInputError):
+        last.instantiate({other: 0, "a": 1})  # not a leading variable
