@@ -435,8 +435,8 @@ class Lifter:
         self._fixed: dict[tuple[int, int], tuple[fmpq_poly, tuple[int, Roots]] | None] = {}  # see _fixed_roots
         # (level, factor ids) of an equational constraint whose reduced projection was used
         self.constraint: tuple[int, frozenset[int]] | None = None
-        # the sides ("L", "R") of the top level's one-sided bounds of a free last variable whose
-        # same-side resultants were left out: its stacks are extreme stacks (see _extreme_plan)
+        # per free trailing level, the sides ("L", "R") of its one-sided bounds whose same-side
+        # resultants were left out: its stacks are extreme stacks (see _extreme_plan)
         self.extremes: dict[int, dict[int, str]] = {}  # level -> factor id -> side
         self._rootless: RootlessFactors | None = None
         self.rootless_stacks = 0  # quantified leaf stacks decided by rootless factors (cad.rootless), not lifted

@@ -84,6 +84,13 @@ class QeOptions:
         return QeOptions(**dict(o))
 
 
+def answer_values(o: QeOptions) -> dict[str, Any]:
+    """The values of the options that change the answer (``answer`` in their metadata)."""
+    import dataclasses
+
+    return {f.name: getattr(o, f.name) for f in dataclasses.fields(QeOptions) if f.metadata["answer"]}
+
+
 def option_fields() -> dict[str, tuple[Any, Any]]:
     """Each option's name -> (its dataclass field, with default and metadata; its type)."""
     import dataclasses
@@ -93,4 +100,4 @@ def option_fields() -> dict[str, tuple[Any, Any]]:
     return {f.name: (f, hints[f.name]) for f in dataclasses.fields(QeOptions)}
 
 
-__all__ = ["QeOptions", "ParameterPosition", "Projection", "option_fields"]
+__all__ = ["QeOptions", "ParameterPosition", "Projection", "answer_values", "option_fields"]

@@ -34,7 +34,7 @@ from .projection import BoxPruner, ProjectionSet, project
 MAX_PERMUTED = 3
 # the leading parameters' plane is too costly above this many resultants, and the 4-dimensional
 # lifting over it more so: the degree-3 vehicle with its torque bound and speed limit symbolic needs
-# 33,930 (its decomposition ran past 300 s; 21 with both last: 0.14 s), the degree-4 one with the torque
+# 33,930 (its decomposition ran past 300 s; 10 with both last: 0.16 s), the degree-4 one with the torque
 # bound symbolic 3,632,860 (276 with it last: 4.8 s); the chapter's degree-3 one with the torque bound
 # symbolic needs 406 (10 with it last) and stays first, for instantiation by restriction
 TRAIL_PAIRS = 5_000

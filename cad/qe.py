@@ -52,7 +52,7 @@ from .gauss import eliminate_linear
 from .lifting import Cell, InvalidProjection, Lifter
 from .monotone import MonotoneSplit, cylinder_beyond, deadline_for_cuts, formula_beyond
 from .onesided import OneSidedBounds, free_extremes, keeps_pairs
-from .options import Projection, QeOptions
+from .options import Projection, QeOptions, answer_values
 from .ordering import (
     MAX_PERMUTED,
     ProjectionMemo,
@@ -241,13 +241,15 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         blocks = block_orders(matrix, blocks)
         bound = [v for _, vs in blocks for v in vs]
     seconds_pre = round(time.monotonic() - t_pre, 6)
+    quant_kinds = [kind for kind, vs in blocks for _ in vs]
+    lin = linear_conjunction(matrix, quant_kinds) if opts.simplify else None  # the polyhedral route's relations
     heuristic: str | None = None
     candidates: dict[str, int] = {}
     choose_later = False  # the order is chosen between a monotone split's cuts
     trailing: list[str] = []  # parameters placed after the other free variables
     probed: dict[str, Any] = {}
-    if params and not blocks and opts.parameter_position == "auto" and opts.simplify and \
-            linear_conjunction(matrix, []) is None:  # (the polyhedral route takes any order)
+    if params and not blocks and opts.parameter_position == "auto" and opts.simplify and lin is None:
+        # (the polyhedral route takes any order)
         others = rest if variables is not None else brown_order(matrix, sorted(free - set(params)))
         placed = trailing_parameters(matrix, params, others, deadline)
         if placed is not None:
@@ -261,10 +263,9 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     if variables is None:
         names = sorted(free - set(params) - set(trailing))
         rest, heuristic, candidates = brown_order(matrix, names), "brown", {}
-        quant_kinds_ = [kind for kind, vs in blocks for _ in vs]
         # (open coverings project no whole set, so a projection's size cannot choose their order)
         if opts.simplify and 1 < len(names) and not isinstance(matrix, Const) and not opts.open_coverings \
-                and linear_conjunction(matrix, quant_kinds_) is None:
+                and lin is None:
             # a monotone split in the first parameter decomposes the set between its cuts, where the
             # parameter is bounded: there the bounding box prunes the candidates' projections (the
             # symbolic torque bound's vehicle: the same order, 3.3 -> 3.0 s of CPU in all)
@@ -279,8 +280,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         stats["parameters_last"] = trailing
         stats["plane_resultants_by_order"] = probed
         # an instance at the trailing parameters is decomposed anew, with the same answer options
-        stats["decomposition_options"] = {k: v for k, v in asdict(opts).items()
-                                          if QeOptions.__dataclass_fields__[k].metadata["answer"]}
+        stats["decomposition_options"] = answer_values(opts)
     if eliminated:
         stats["eliminated_by_equations"] = eliminated
     if candidates:
@@ -298,8 +298,6 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         truth_const = matrix.value if isinstance(matrix, Const) else evaluate_at(matrix, {})
         return _constant_result(truth_const, free_order, params, input_text, stats, t0), [], None
 
-    quant_kinds = [kind for kind, vs in blocks for _ in vs]
-    lin = linear_conjunction(matrix, quant_kinds) if opts.simplify else None
     if lin is not None:
         return _polyhedral_result(lin, order, nfree, free_order, params, input_text, stats, t0,
                                   budget.checker("the polyhedral projection")), [], None
@@ -553,7 +551,7 @@ def _projected(matrix: Formula, order: list[str], nfree: int, quant_kinds: list[
                progress: Callable[[dict], None] | None, needless: BoxPruner | None
                ) -> tuple[ProjectionSet, dict, Any, list[OneSidedBounds] | None]:
     """The projection set of the matrix's factors under ``operator``, the atoms' factor ids, the
-    equational constraint used (None when none is) and, for a free last variable, the one-sided
+    equational constraint used (None when none is) and, for free trailing levels, their one-sided
     bounds whose same-side pairs were left out (None when none were: no extreme stacks)."""
     pset, atom_data = ProjectionSet.of_atoms(matrix, ctx, len(order))
     added: set[str] = set()

@@ -31,8 +31,8 @@ from .check import check_trajectory
 from .values import json_ready
 from .witness import control_points_at
 
-__all__ = ["qe", "contains", "build", "feasible_set", "check", "points", "horizon_summary", "builder_input",
-           "Progress", "STRATEGIES", "SERVICE_KEYS"]
+__all__ = ["qe", "contains", "build", "feasible_set", "check", "points", "horizon_summary", "route_options",
+           "builder_input", "Progress", "STRATEGIES", "SERVICE_KEYS"]
 
 Progress = Callable[[dict[str, Any]], None]
 """A progress callback: called with {"phase", "level", "cells", ...} while the engine works."""
@@ -101,8 +101,8 @@ def feasible_set(request: Mapping[str, Any], *, time_budget: float | None = None
     if progress is not None:
         progress({"phase": "building"})
     prob = build_problem(built_from)
-    if prob.horizon_symbol:
-        opts.parameter_position = "first"  # the minimum time is read off the cells of the leading horizon
+    for key, value in route_options(prob.horizon_symbol).items():
+        setattr(opts, key, value)
     res = _cad_qe(prob.formula, variables=prob.variables, parameters=prob.parameters, options=opts,
                   progress=progress)
     out: dict[str, Any] = {"method": method}
@@ -116,6 +116,12 @@ def feasible_set(request: Mapping[str, Any], *, time_budget: float | None = None
     if prob.horizon_symbol:
         out["horizon"] = horizon_summary(prob.horizon_symbol, out["qe"])
     return out
+
+
+def route_options(horizon_symbol: str | None) -> dict[str, Any]:
+    """The options a trajectory request's exact route sets itself: with a symbolic horizon the minimum time
+    is read off the cells of the leading horizon, so the parameters stay first."""
+    return {"parameter_position": "first"} if horizon_symbol else {}
 
 
 def horizon_summary(symbol: str, qe_part: Mapping[str, Any]) -> dict[str, Any]:

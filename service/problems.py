@@ -6,7 +6,6 @@ through a thread.
 
 from __future__ import annotations
 
-import dataclasses
 import inspect
 from collections.abc import Mapping
 from fractions import Fraction
@@ -17,7 +16,7 @@ from cad.boxes import approximate
 from cad.coverings import applies as coverings_apply
 from cad.cuts import MAX_CUT_AXES
 from cad.formula import Formula, Quantified, atoms, free_variables, parse_formula, parse_number, tokenize
-from cad.options import QeOptions
+from cad.options import QeOptions, answer_values
 from cad.rationals import fraction_text
 from service.compute import Plan
 from service.errors import limit_error
@@ -27,7 +26,7 @@ from service.settings import Settings
 
 # The engine's options that change the answer, with their defaults: they make up the id (an absent
 # one counts as its default); budgets only decide whether an answer arrives and are left out.
-ANSWER_OPTIONS = {f.name: f.default for f in dataclasses.fields(QeOptions) if f.metadata["answer"]}
+ANSWER_OPTIONS = answer_values(QeOptions())
 
 
 def answer_options(options: Mapping[str, Any]) -> dict[str, Any]:

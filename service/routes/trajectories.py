@@ -11,7 +11,7 @@ from fastapi import APIRouter, Body, Path
 from fastapi.responses import Response
 
 from cad.rationals import fraction_text
-from models.api import builder_input, horizon_summary
+from models.api import builder_input, horizon_summary, route_options
 from models.request import bound_key_point
 from service import examples as ex
 from service.compute import Computations
@@ -88,9 +88,7 @@ async def _feasible(compute: Computations, settings: Settings, fs_id: str, canon
         out[key] = built.get(key)
     store = True
     if body.method in ("cad", "auto"):
-        opts = body.options.model_dump()
-        if built.get("horizon_symbol"):
-            opts["parameter_position"] = "first"  # the minimum time is read off the cells of the leading horizon
+        opts = {**body.options.model_dump(), **route_options(built.get("horizon_symbol"))}
         started = anyio.current_time()
         unboxed: list[str] = []
         fallback: dict[str, list[Fraction]] | None = None
