@@ -5,13 +5,14 @@ heap) each few hundred allocations. The engine allocates millions of short-lived
 that reference counting alone frees. Measured with gc.callbacks, its passes took 0.015-0.06 s of
 qepcad_app_strip of benchmarks/classic.json (three runs in one process), but half of the box
 search's time (quadrotor_theta_3d, whose queue of Bernstein tensors every full pass traverses). The
-cycles a computation does make (the CAD tree's parent and child links, recursive closures such as
-the matrix compiler's, a caught exception's frames, the tree of a round abandoned for Lazard's
-projection or refined by derivative augmentation, everything of the sentences a monotone split
-decides inside the outer call) wait for the first collection after the outermost pause ends: the
-memory they hold is bounded by one call (peak 9.8 -> 9.4 MB on qepcad_app_strip, 1.2 -> 1.3 MB on
-vehicle_deg3_symbolic_vmax, traced by tracemalloc from the call's start). While any thread's pause is open the collector
-stays off; a progress callback runs with it paused too.
+CAD tree's parent and child links are cycles: qe unlinks a finished tree (Cell.release), and the
+walks over it are functions of their modules, not recursive closures (a closure that calls itself
+is a cycle holding whatever it captured). Left linked, the collection at qe's end had to find every
+cell: 1.1 M objects, 0.8 s of the 9 s of vehicle_deg4_symbolic_umax_vmax. The cycles that remain
+(small closures, a caught exception's frames, the tree of a round abandoned mid-way, everything of
+the sentences a monotone split decides inside the outer call) wait for the first collection after
+the outermost pause ends: the memory they hold is bounded by one call. While any thread's pause is
+open the collector stays off; a progress callback runs with it paused too.
 """
 
 from __future__ import annotations

@@ -48,22 +48,7 @@ class Matrix:
 
     def __init__(self, f: Formula, atom_data: dict[int, tuple[int, list[tuple[int, int, int]]]]):
         self.atoms: list[tuple[int, tuple[tuple[int, int, int], ...]]] = []
-        index: dict[int, int] = {}
-
-        def compile_(g: Formula) -> tuple:
-            if isinstance(g, Rel):
-                if id(g) not in index:
-                    index[id(g)] = len(self.atoms)
-                    sgn, items = atom_data[id(g)]
-                    self.atoms.append((sgn, tuple(items)))
-                return (_ATOM, index[id(g)], _mask(g.op))
-            if isinstance(g, Const):
-                return (_CONST, g.value)
-            if isinstance(g, (And, Or)):
-                return (_AND if isinstance(g, And) else _OR, tuple(compile_(a) for a in g.args))
-            raise TypeError(f"unexpected node {type(g).__name__} in the matrix")
-
-        self.root = compile_(f)
+        self.root = _compile(f, atom_data, self.atoms, {})
         self._verdicts: dict[tuple[int, ...], dict[tuple[int, ...], bool]] = {}
 
     def leaf_verdicts(self, below: tuple[int, ...]) -> dict[tuple[int, ...], bool]:
@@ -103,6 +88,25 @@ class Matrix:
             return None if unknown else s
 
         return _truth(self.root, sign_of)
+
+
+def _compile(g: Formula, atom_data: dict[int, tuple[int, list[tuple[int, int, int]]]],
+             atoms: list[tuple[int, tuple[tuple[int, int, int], ...]]], index: dict[int, int]) -> tuple:
+    """The matrix ``g`` as nested tuples; its atoms numbered in ``atoms`` (``index``: id of a Rel -> number).
+
+    A function of the module, not a recursive closure in Matrix: that closure would hold the matrix,
+    and its cache of verdicts, in a reference cycle until the cycle collector's next pass."""
+    if isinstance(g, Rel):
+        if id(g) not in index:
+            index[id(g)] = len(atoms)
+            sgn, items = atom_data[id(g)]
+            atoms.append((sgn, tuple(items)))
+        return (_ATOM, index[id(g)], _mask(g.op))
+    if isinstance(g, Const):
+        return (_CONST, g.value)
+    if isinstance(g, (And, Or)):
+        return (_AND if isinstance(g, And) else _OR, tuple(_compile(a, atom_data, atoms, index) for a in g.args))
+    raise TypeError(f"unexpected node {type(g).__name__} in the matrix")
 
 
 def _truth(node: tuple, sign_of: Callable[[int], int | None]) -> bool | None:

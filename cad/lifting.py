@@ -106,6 +106,18 @@ class Cell:
             c = c.parent
         return out[::-1]
 
+    def release(self) -> None:
+        """Unlink the finished tree below this cell (its child and parent links), so that reference
+        counting frees it at once: left linked, its cycles wait for the cycle collector, whose pass
+        over them cost 0.8 s of the 9 s of vehicle_deg4_symbolic_umax_vmax (1.1 M objects)."""
+        stack: list[Cell] = [self]
+        while stack:
+            c = stack.pop()
+            if c.children:
+                stack.extend(c.children)
+            c.children = None
+            c.parent = None
+
     def path(self) -> list[Cell]:
         out: list[Cell] = []
         c: Cell | None = self

@@ -211,36 +211,37 @@ def output_cells(root: Cell, nfree: int, describe: Describer, merge: bool, names
         return []
     top = _pieces(root, nfree, describe, merge) or []
     out: list[dict] = []
-
-    def walk(pieces: list[_Piece], conds: list[dict]) -> None:
-        for p in pieces:
-            lvl = len(conds)
-            v = names[lvl]
-            c: dict[str, Any]
-            if p.kind == "equals":
-                # lambda's section alone (no other factor's root there) has the truth of the
-                # sector above it, so it was merged into that sector
-                assert not _extreme(p.equals), "a section at an extreme of one-sided bounds was left alone"
-                c = {"var": v, "equals": _bound_json(p.equals)[0]}
-            else:
-                lower, lower_closed = _bound_json(p.lower, p.lower_closed)
-                upper, upper_closed = _bound_json(p.upper, p.upper_closed)
-                c = {"var": v, "lower": lower, "upper": upper, "lower_closed": lower_closed,
-                     "upper_closed": upper_closed}
-            here = conds + [c]
-            if p.sub is None:
-                full = here + [unbounded(w) for w in names[lvl + 1:]]
-                assert p.sample_cell is not None
-                coords = p.sample_cell.coords()
-                sample = [sample_entry(names[i], coords[i]) for i in range(len(coords))]
-                sample += [{"var": w, "exact": "0", "approx": 0.0} for w in names[len(coords):]]
-                dim = sum(1 for c in full if c.get("equals") is None)
-                out.append({"dimension": dim, "conditions": full, "sample": sample})
-            else:
-                walk(p.sub, here)
-
-    walk(top, [])
+    _append_cells(top, [], names, out)
     return out
+
+
+def _append_cells(pieces: list[_Piece], conds: list[dict], names: list[str], out: list[dict]) -> None:
+    """The cells of ``pieces`` (below the conditions ``conds``) in the output format, appended to ``out``."""
+    for p in pieces:
+        lvl = len(conds)
+        v = names[lvl]
+        c: dict[str, Any]
+        if p.kind == "equals":
+            # lambda's section alone (no other factor's root there) has the truth of the
+            # sector above it, so it was merged into that sector
+            assert not _extreme(p.equals), "a section at an extreme of one-sided bounds was left alone"
+            c = {"var": v, "equals": _bound_json(p.equals)[0]}
+        else:
+            lower, lower_closed = _bound_json(p.lower, p.lower_closed)
+            upper, upper_closed = _bound_json(p.upper, p.upper_closed)
+            c = {"var": v, "lower": lower, "upper": upper, "lower_closed": lower_closed,
+                 "upper_closed": upper_closed}
+        here = conds + [c]
+        if p.sub is None:
+            full = here + [unbounded(w) for w in names[lvl + 1:]]
+            assert p.sample_cell is not None
+            coords = p.sample_cell.coords()
+            sample = [sample_entry(names[i], coords[i]) for i in range(len(coords))]
+            sample += [{"var": w, "exact": "0", "approx": 0.0} for w in names[len(coords):]]
+            dim = sum(1 for c in full if c.get("equals") is None)
+            out.append({"dimension": dim, "conditions": full, "sample": sample})
+        else:
+            _append_cells(p.sub, here, names, out)
 
 
 def sample_entry(v: str, c: Coordinate) -> dict:

@@ -173,14 +173,20 @@ def _qe(formula: str | Formula, variables: Sequence[str] | None, parameters: Seq
             if again.time_budget <= 0:
                 res.formula_status += "; derivative augmentation ran out of time"
                 break
+        earlier = tree
         try:
             res, factors, tree = _solve(formula, variables, parameters, again, progress, tuple(extra), memo, tree)
         except BudgetExceededError:
             res.formula_status += "; derivative augmentation ran out of time"
             break
+        finally:
+            if earlier is not None and earlier is not tree:
+                earlier.root.release()
         res.stats["derivatives_added"] = len(extra)
     if extra and res.formula is None and res.formula_status.startswith(_CLASH):
         res.formula_status += f"; {len(extra)} derivatives added did not separate them"
+    if tree is not None:
+        tree.root.release()
     return res
 
 
@@ -415,16 +421,20 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
                 sk.truth = None
                 build_tree(sk, compiled, lifter, quant, len(order), nfree, False, inherit)
     except InvalidProjection as e:
+        root.release()
         # a reduced projection is only valid where its hypotheses hold: start again without it
         again = QeOptions(**{**asdict(opts), **e.fallback})
         if budget.deadline is not None:
             again.time_budget = budget.remaining()
-        res, factors, tree = _solve(formula, variables, parameters, again, progress, extra, memo, inherit)
+        res, factors, anew = _solve(formula, variables, parameters, again, progress, extra, memo, inherit)
         note = f"{e}; recomputed with " + ", ".join(f"{k}={v!r}" for k, v in e.fallback.items())
         res.stats.setdefault("recomputed", []).insert(0, note)
         if "equational_constraints" in e.fallback:
             res.stats["equational_constraint"] = f"not used: {e}; recomputed with the full projection"
-        return res, factors, tree
+        return res, factors, anew
+    except BaseException:
+        root.release()
+        raise
     stats["seconds_lifting"] = round(time.monotonic() - t_lift, 6)
     stats["cells_built"] = lifter.cells
     if lifter.closure_true:
@@ -435,31 +445,37 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         stats["free_cells_inherited"] = inherit.cells
 
     if nfree == 0:
-        return _constant_result(bool(root.truth), free_order, params, input_text, stats, t0), [], None
-
-    t_out = time.monotonic()
-    describe = Describer(pset, order)
-    cells = output_cells(root, nfree, describe, opts.merge, free_order)
-    stats["seconds_cells"] = round(time.monotonic() - t_out, 6)
-    formula_text: str | None = None
-    status = "not requested"
-    if opts.solution_formula:
-        t_f = time.monotonic()
-        if progress:
-            progress({"phase": "formula", "level": nfree, "cells": lifter.cells})
-        check = budget.checker("the solution formula")
-        formula_text, status = solution_formula(root, pset, nfree, describe.text, check, bound_signs)
-        if opts.full_dimensional_only and formula_text is not None:
-            status = "exact on the full-dimensional cells only (full_dimensional_only)"
-        stats["seconds_formula"] = round(time.monotonic() - t_f, 6)
-    stats["cells_true"] = len(cells)
-    stats["seconds_total"] = round(time.monotonic() - t0, 6)
-    truth = None
-    if not cells and not opts.full_dimensional_only:
-        formula_text, status = "false", "exact"  # no cell is true: the set is empty
-    free_factors = [(lvl, f.poly) for lvl in range(1, nfree + 1) for f in pset.levels[lvl]]
-    tree = InheritedTruth(root, pset, order, nfree, operator, pruned) if refinable else None
-    return QeResult(free_order, params, truth, cells, formula_text, status, stats, input_text), free_factors, tree
+        value = bool(root.truth)
+        root.release()
+        return _constant_result(value, free_order, params, input_text, stats, t0), [], None
+    tree: InheritedTruth | None = None
+    try:
+        t_out = time.monotonic()
+        describe = Describer(pset, order)
+        cells = output_cells(root, nfree, describe, opts.merge, free_order)
+        stats["seconds_cells"] = round(time.monotonic() - t_out, 6)
+        formula_text: str | None = None
+        status = "not requested"
+        if opts.solution_formula:
+            t_f = time.monotonic()
+            if progress:
+                progress({"phase": "formula", "level": nfree, "cells": lifter.cells})
+            check = budget.checker("the solution formula")
+            formula_text, status = solution_formula(root, pset, nfree, describe.text, check, bound_signs)
+            if opts.full_dimensional_only and formula_text is not None:
+                status = "exact on the full-dimensional cells only (full_dimensional_only)"
+            stats["seconds_formula"] = round(time.monotonic() - t_f, 6)
+        stats["cells_true"] = len(cells)
+        stats["seconds_total"] = round(time.monotonic() - t0, 6)
+        truth = None
+        if not cells and not opts.full_dimensional_only:
+            formula_text, status = "false", "exact"  # no cell is true: the set is empty
+        free_factors = [(lvl, f.poly) for lvl in range(1, nfree + 1) for f in pset.levels[lvl]]
+        tree = InheritedTruth(root, pset, order, nfree, operator, pruned) if refinable else None
+        return QeResult(free_order, params, truth, cells, formula_text, status, stats, input_text), free_factors, tree
+    finally:
+        if tree is None:  # a refinement inherits nothing from it
+            root.release()
 
 
 def _split_solve(split: MonotoneSplit, free_order: list[str], params: list[str], opts: QeOptions,

@@ -22,21 +22,25 @@ _REL = {1: "< 0", 2: "= 0", 4: "> 0", 3: "<= 0", 6: ">= 0", 5: "!= 0"}
 def _leaves(root: Cell, nfree: int) -> list[tuple[tuple[int, ...], bool]]:
     """(sign cube, truth) for every decided cell over the free variables."""
     out: list[tuple[tuple[int, ...], bool]] = []
-
-    def walk(cell: Cell, prefix: list[int]) -> None:
-        here = prefix + [1 << (s + 1) for s in cell.signs] if cell.level > 0 else prefix
-        if cell.false_leaves and cell.level < nfree:
-            for signs in cell.false_leaves:
-                out.append((tuple(here + [1 << (s + 1) for s in signs]), False))
-        if cell.children is None or cell.level >= nfree:
-            if cell.level > 0 or cell.children is None:
-                out.append((tuple(here), bool(cell.truth)))
-            return
-        for ch in cell.children:
-            walk(ch, here)
-
-    walk(root, [])
+    _collect_leaves(root, [], nfree, out)
     return out
+
+
+def _collect_leaves(cell: Cell, prefix: list[int], nfree: int, out: list[tuple[tuple[int, ...], bool]]) -> None:
+    """_leaves below ``cell``, whose ancestors' sign cubes are ``prefix``, appended to ``out``.
+
+    A function of the module, not a recursive closure: such a closure is a reference cycle, and its
+    list of every leaf would wait for the cycle collector."""
+    here = prefix + [1 << (s + 1) for s in cell.signs] if cell.level > 0 else prefix
+    if cell.false_leaves and cell.level < nfree:
+        for signs in cell.false_leaves:
+            out.append((tuple(here + [1 << (s + 1) for s in signs]), False))
+    if cell.children is None or cell.level >= nfree:
+        if cell.level > 0 or cell.children is None:
+            out.append((tuple(here), bool(cell.truth)))
+        return
+    for ch in cell.children:
+        _collect_leaves(ch, here, nfree, out)
 
 
 def solution_formula(root: Cell, pset: ProjectionSet, nfree: int,

@@ -107,3 +107,30 @@ def test_the_box_search_runs_paused():
     approximate("x^2 + y^2 < 1", {"x": (-2, 2), "y": (-2, 2)}, BoxLimits(max_depth=6, max_boxes=200),
                 progress=lambda _report: seen.append(gc.isenabled()))
     assert seen and not any(seen) and gc.isenabled()
+
+
+@pytest.mark.parametrize("formula, variables", [
+    # free variables only (the trajectory problems' shape), quantified leaves, and a formula whose
+    # first round's signs clash (derivative augmentation keeps that tree for the next round)
+    ("x^2 + y^2 < 1 and x*y < 1/3 and (x - 1/2)^2 + y^2 > 1/9 and y^3 - x < 1/2", ["x", "y"]),
+    ("exists z: x^2 + y^2 + z^2 < 1 and x*y*z > 1/20 and z^3 - x*y < 1/4", ["x", "y"]),
+    ("forall x: x^4 + p*x^2 + q*x + r >= 0", ["p", "q", "r"]),
+])
+def test_a_finished_decomposition_leaves_no_cycles_for_the_collector(formula: str, variables: list[str]):
+    # regression: the CAD tree's parent and child links, and recursive closures holding the list of
+    # every leaf and the matrix's verdict memo, were cycles: the collection at qe's end had to find
+    # every cell of the tree (1.1 M objects, 0.8 s of the 9 s of vehicle_deg4_symbolic_umax_vmax)
+    collected: list[int] = []
+
+    def seen(phase: str, info: dict) -> None:
+        if phase == "stop":
+            collected.append(info["collected"])
+
+    gc.collect()
+    gc.callbacks.append(seen)
+    try:
+        res = qe(formula, variables=variables)
+    finally:
+        gc.callbacks.remove(seen)
+    assert res.stats["cells_built"] >= 200 and ("q" not in variables or res.stats["derivatives_added"])
+    assert collected and sum(collected) < 100, (sum(collected), res.stats["cells_built"])
