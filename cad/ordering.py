@@ -125,6 +125,7 @@ class ProjectionMemo:
 
     def __init__(self) -> None:
         self._seen: dict[tuple[str, tuple[str, ...], str | None], tuple[int | str, float]] = {}
+        self._crowded: dict[tuple[str, tuple[str, ...], str | None, int], BudgetExceededError] = {}
 
     def get(self, text: str, order: Sequence[str], innermost: str | None) -> tuple[int | str, float] | None:
         """(sotd or the reason it has none, seconds it took) of this order, if projected before."""
@@ -132,6 +133,15 @@ class ProjectionMemo:
 
     def put(self, text: str, order: Sequence[str], innermost: str | None, outcome: tuple[int | str, float]) -> None:
         self._seen[(text, tuple(order), innermost)] = outcome
+
+    def crowd(self, text: str, order: Sequence[str], innermost: str | None, nfree: int,
+              error: BudgetExceededError) -> None:
+        """McCallum's plane of this order, ``nfree`` of its variables free, was estimated over the cell budget."""
+        self._crowded[(text, tuple(order), innermost, nfree)] = error
+
+    def crowded(self, text: str, order: Sequence[str], innermost: str | None, nfree: int) -> BudgetExceededError | None:
+        """The error of crowd, if this order's plane was found over the cell budget."""
+        return self._crowded.get((text, tuple(order), innermost, nfree))
 
 
 def smallest_projection(matrix: Formula, orders: Sequence[Sequence[str]], labels: Sequence[str],
@@ -168,6 +178,8 @@ def smallest_projection(matrix: Formula, orders: Sequence[Sequence[str]], labels
                 predicted = "predicted " if e.forecast else ""
                 if e.limit == "cell_budget":
                     outcome = OVER_CELLS  # another order's plane may be less crowded
+                    if memo is not None:
+                        memo.crowd(text, order, innermost, nfree, e)
                 elif best is None and crowded_seconds is None:
                     # the budget ran out on the reference order: keep it, the CAD reports the budget
                     return None, {**tried, label: f"{predicted}over the time budget"}

@@ -335,6 +335,14 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         if block_candidates:
             stats["quantified_order_candidates_sotd"] = block_candidates
 
+    if not extra and opts.simplify and opts.projection in ("auto", "mccallum") \
+            and not any(r.op == "=" for r in _atoms(matrix)):
+        # the order search projected this very order (McCallum's projection, the same bounding box and
+        # pair filter, no equational constraint to reduce it) and found its plane over the cell budget:
+        # the decomposition's projection would be that one, and its estimate the same
+        crowded = memo.crowded(to_text(matrix), order, blocks[-1][0] if blocks else None, nfree)
+        if crowded is not None:
+            raise BudgetExceededError(crowded.limit, crowded.value, str(crowded), crowded.phase, crowded.forecast)
     ctx = make_context(order)
     t_proj = time.monotonic()
     needless = BoxPruner.of(matrix, stats) if opts.simplify else None
@@ -342,7 +350,7 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
     operators: list[str] = []
     projections: list[tuple[ProjectionSet, dict, Any, list[OneSidedBounds] | None]] = []
     pruned_in_box = []
-    crowded: BudgetExceededError | None = None
+    crowded = None
     for op in tried_operators:
         if needless is not None:
             needless.dropped = 0

@@ -237,3 +237,35 @@ def test_a_limit_stops_the_estimate_at_the_gap_that_passes_it():
     stopped = plane_estimate(_lines(lines, ctx), Fraction(0), Fraction(1), abscissae=9, limit=full.cells // 3)
     assert full.cells // 3 < stopped.cells <= full.cells and stopped.meetings <= full.meetings
     assert stopped.abscissae < full.abscissae
+
+
+def test_an_order_the_search_found_crowded_is_not_projected_again(monkeypatch):
+    # vehicle_deg5_project_2 through the API: both free orders' planes over the cell budget, so the
+    # decomposition takes Brown's, which the search had projected already (0.7 s of 2.6 s projected again)
+    import cad.ordering as ordering
+
+    both = CROWDED + " and -10 < y and y < 10"  # each free order has a bounded first variable
+    projected: list[list[str]] = []
+    real = qe_module._projected
+
+    def spy(matrix, order, *args, **kwargs):
+        projected.append(list(order))
+        return real(matrix, order, *args, **kwargs)
+
+    monkeypatch.setattr(qe_module, "_projected", spy)
+    with pytest.raises(BudgetExceededError) as memo:
+        qe_module.qe(both, options={"cell_budget": 1000})
+    assert projected == [] and memo.value.limit == "cell_budget" and memo.value.phase == "projection"
+    # two ways: without the memo's word the decomposition projects that order and says the same
+    monkeypatch.setattr(ordering.ProjectionMemo, "crowded", lambda self, *a: None)
+    with pytest.raises(BudgetExceededError) as own:
+        qe_module.qe(both, options={"cell_budget": 1000})
+    assert len(projected) == 1 and str(own.value) == str(memo.value) and own.value.forecast == memo.value.forecast
+    # an equational constraint can make the decomposition's projection smaller than the search's: no
+    # shortcut then (here the search's plane is over the budget, the decomposition's is not: it lifts)
+    monkeypatch.undo()
+    monkeypatch.setattr(qe_module, "_projected", spy)
+    projected.clear()
+    with pytest.raises(BudgetExceededError) as lifted:
+        qe_module.qe(both + " and z^3 + x*z - y = 0", options={"cell_budget": 3000})
+    assert projected and lifted.value.forecast is None
