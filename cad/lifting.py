@@ -562,6 +562,9 @@ class Lifter:
                 x = self._canon(x)
                 found.append((_key(x), x, e))
             return (1 if cs[-1] > 0 else -1), found
+        # a residue of high degree can take seconds to factor and isolate (7,767 level-1 factors of degree
+        # up to 168 took 260 s in one stack): the deadline is checked before each, not only once a stack
+        self.check_deadline()
         lc_sign, facs = univariate_factors_with_multiplicity(R)
         for h, e in facs:
             for r in real_roots(h):

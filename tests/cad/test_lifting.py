@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from fractions import Fraction
 
+import pytest
 from flint import fmpq, fmpq_poly
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -282,3 +283,36 @@ def test_a_stack_without_sections_is_the_full_stacks_sectors():
             assert a.kind == "sector" and a.position == i and a.coord == b.coord and a.signs == b.signs
         counted += len(expected)
     assert sectors.cells == counted > 0
+
+
+def test_a_stack_checks_the_deadline_before_each_costly_residue(monkeypatch):
+    # regression: a 4-variable unicycle speed bound projected to 7,767 level-1 factors of degree up to
+    # 168; their stack isolated roots for 260 s past a 120 s budget, which was checked once a stack.
+    # The clock here is the number of isolations made: 1 s each, 10 factors, a 3 s budget.
+    import types
+
+    import cad.budget as budget_module
+    import cad.lifting as lifting_module
+    from cad.budget import Budget
+    from cad.errors import BudgetExceededError
+
+    made: list[int] = []
+    real = lifting_module.univariate_factors_with_multiplicity
+
+    def counted(R):
+        made.append(R.degree())
+        return real(R)
+
+    monkeypatch.setattr(lifting_module, "univariate_factors_with_multiplicity", counted)
+    monkeypatch.setattr(budget_module, "time", types.SimpleNamespace(monotonic=lambda: float(len(made))))
+    ctx = make_context(["x"])
+    pset = ProjectionSet(ctx, 1)
+    for k in range(2, 12):
+        pset.add(canonical(to_flint(parse_polynomial(f"x^3 - {k}*x + 1/{k}"), ctx)))
+    assert len(pset.levels[1]) == 10
+    with pytest.raises(BudgetExceededError, match="during lifting"):
+        Lifter(pset, Budget(time_budget=3, start=0.0)).lift(Cell(0, None, None, "root"))
+    assert len(made) == 4  # the fourth isolation ends past the deadline, and the fifth is not begun
+    # no budget: the whole stack
+    made.clear()
+    assert len(Lifter(pset).lift(Cell(0, None, None, "root")) or []) >= 2 * 10 + 1 and len(made) == 10
