@@ -14,7 +14,7 @@ polynomials and zero means the zero polynomial.
 from __future__ import annotations
 
 from fractions import Fraction
-from functools import cmp_to_key, lru_cache
+from functools import cmp_to_key, lru_cache, reduce
 from math import gcd, isqrt
 from typing import Any, Callable, Iterator, Sequence, Union
 
@@ -877,6 +877,14 @@ def kpoly_norm(K: NumberField, R: KPoly) -> fmpq_poly:
     R = kpoly_trim(list(R))
     if len(R) <= 1 or all(c.degree() <= 0 for c in R):
         return kpoly_norm_by_resultant(K, R)
+    step = reduce(gcd, (j for j in range(1, len(R)) if not R[j].is_zero()), 0)
+    if step > 1:
+        # R(x) = S(x^step): N(R)(x) = N(S)(x^step), from a matrix step times smaller (the charpoly's cost
+        # grows about with the fourth power of its size: x^2 + a(theta), theta of degree 32, 1.1 s before)
+        half = kpoly_norm(K, R[::step]).coeffs()
+        spread = [fmpq(0)] * ((len(half) - 1) * step + 1)
+        spread[::step] = half
+        return fmpq_poly(spread)
     dm, dr = K.degree, len(R) - 1
     inv = K.inv(R[-1])
     monic = [K.mul(inv, c) for c in R]

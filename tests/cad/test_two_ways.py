@@ -51,6 +51,21 @@ def test_norm_by_charpoly_equals_the_resultant(i, j, raw):
     assert _monic(kpoly_norm(K, R)) == _monic(kpoly_norm_by_resultant(K, R))
 
 
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, len(MINIMAL) - 1), st.integers(0, 3), st.lists(_elem, min_size=2, max_size=3),
+       st.integers(2, 3), st.sampled_from([None, 1, 2]))
+def test_norm_of_a_polynomial_in_x_to_a_power_equals_the_resultant(i, j, raw, step, odd):
+    # kpoly_norm's R(x) = S(x^step) shortcut (the norm of S at x^step), with a term that breaks the pattern
+    # in a third of the cases (then the shortcut must not apply)
+    K, S = _field_and_poly(i, j, raw)
+    R = [fmpq_poly(0)] * ((len(S) - 1) * step + 1)
+    R[::step] = S
+    if odd is not None:
+        R[min(odd, len(R) - 2)] += fmpq_poly([1, 1])
+        assume(not R[-1].is_zero())
+    assert _monic(kpoly_norm(K, R)) == _monic(kpoly_norm_by_resultant(K, R))
+
+
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.integers(0, len(MINIMAL) - 1), st.integers(0, 3), st.lists(_elem, min_size=2, max_size=3))
 def test_primitive_element_two_ways(i, j, raw):
