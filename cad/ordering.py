@@ -13,8 +13,8 @@ Parameters lead the order, so that an answer can be instantiated by restriction,
 plane is out of reach (:func:`trailing_parameters`): a symbolic bound u < Umax of a quantifier-free
 conjunction is one-sided in Umax, so with Umax last its level needs no resultant between bounds (the
 extreme stacks of cad.onesided) and the rest projects as if Umax were a number, while with Umax first
-every pair of bounds meets in the projection (the degree-4 vehicle's plane: 2,696 factors and 3,632,860
-resultants, against 24 factors and 276 with Umax last).
+every pair of bounds meets in the projection (the degree-4 vehicle's plane: 1,655,290 resultants, against
+171 with Umax last).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ MAX_PERMUTED = 3
 # the leading parameters' plane is too costly above this many resultants, and the 4-dimensional
 # lifting over it more so: the degree-3 vehicle with its torque bound and speed limit symbolic needs
 # 33,930 (its decomposition ran past 300 s; 10 with both last: 0.16 s), the degree-4 one with the torque
-# bound symbolic 3,632,860 (276 with it last: 4.8 s); the chapter's degree-3 one with the torque bound
+# bound symbolic 1,655,290 (171 with it last: 2.7 s); the chapter's degree-3 one with the torque bound
 # symbolic needs 406 (10 with it last) and stays first, for instantiation by restriction
 TRAIL_PAIRS = 5_000
 # the trailing order must need this many times fewer, or the parameters stay first

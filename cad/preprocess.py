@@ -363,7 +363,8 @@ def drop_implied_by_box(rels: list[Rel], deadline: float | None = None) -> list[
     """Remove nonlinear inequalities that hold on the bounding box of the linear relations.
 
     The linear relations stay, so the conjunction keeps its meaning: on its solution set (a subset
-    of the box) a dropped relation holds anyway.
+    of the box) a dropped relation holds anyway. (Not the box that the nonlinear relations narrow, see
+    cad.propagation: a relation that narrowed it would hold on it and be dropped, and with it the bound.)
     """
     nonlinear = [i for i, r in enumerate(rels)
                  if r.op in ("<", "<=", ">", ">=") and r.poly.degree() > 1]

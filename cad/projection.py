@@ -154,7 +154,8 @@ class ProjectionSet:
 
 class BoxPruner:
     """Derived projection factors with a constant sign on the closed bounding box of the top-level
-    linear relations (exact Bernstein coefficients) are needless.
+    relations (exact Bernstein coefficients) are needless. The box is the linear relations' (exact LP),
+    narrowed by all of them (cad.propagation).
 
     Sound because every point outside the box falsifies a conjunct of the matrix, so only cells
     inside it can be true; a factor with no zero on the box has no section there, and the kept
@@ -172,10 +173,14 @@ class BoxPruner:
     def of(matrix: Formula, stats: dict) -> BoxPruner | None:
         """The pruner of a top-level conjunction with a bounding box (None otherwise)."""
         from .preprocess import linear_bounding_box
+        from .propagation import propagate_bounds
 
         if not isinstance(matrix, And):
             return None
-        raw = linear_bounding_box([r for r in matrix.args if isinstance(r, Rel) and r.poly.degree() <= 1])
+        rels = [r for r in matrix.args if isinstance(r, Rel)]
+        # the linear relations' box by exact LP, narrowed by all of them (a speed bound's quadratics bound
+        # the control points the LP leaves free: vehicle_chapter_3d builds 3,833 cells instead of 12,556)
+        raw = propagate_bounds(rels, linear_bounding_box([r for r in rels if r.poly.degree() <= 1]))
         box = {v: (lo, hi) for v, (lo, hi) in raw.items() if lo is not None and hi is not None and lo < hi}
         if not box:
             return None
@@ -398,6 +403,8 @@ def project(pset: ProjectionSet, deadline: float | None = None,
         for p, origin in lazard_projection(polys, k, check, pair_filter, discriminant_filter,
                                            trailing=operator == "lazard",
                                            may_vanish=may_vanish_on(needless), pace=pace):
+            if check is not None:  # factoring a level's resultants took 9 s past a deadline, unchecked
+                check()
             for q in irreducible_factors(p):
                 pset.add(q, origin)
     if needless is not None:

@@ -102,14 +102,16 @@ def task_approximate(payload: dict[str, Any], progress: ProgressSink) -> str:
 
 
 def implied_box(formula: str) -> dict[str, list[Fraction]]:
-    """The tightest box implied by the linear relations of a built (trusted) system, by exact LP;
-    variables it leaves unbounded on a side are left out."""
+    """A box implied by the relations of a built (trusted) system, a conjunction: the tightest one of its
+    linear relations (exact LP), narrowed by all of them (cad.propagation); variables it leaves
+    unbounded on a side are left out."""
     from cad.formula import atoms, parse_formula
     from cad.preprocess import linear_bounding_box
+    from cad.propagation import propagate_bounds
 
-    rels = [r for r in atoms(parse_formula(formula)) if r.poly.degree() <= 1]
-    return {v: [lo, hi] for v, (lo, hi) in linear_bounding_box(rels).items()
-            if lo is not None and hi is not None and lo < hi}
+    rels = list(atoms(parse_formula(formula)))
+    box = propagate_bounds(rels, linear_bounding_box([r for r in rels if r.poly.degree() <= 1]))
+    return {v: [lo, hi] for v, (lo, hi) in box.items() if lo is not None and hi is not None and lo < hi}
 
 
 def task_implied_box(payload: dict[str, Any], progress: ProgressSink) -> str:

@@ -479,3 +479,33 @@ def test_after_an_order_over_the_cell_budget_the_next_gets_a_share_of_its_time(m
     blocks = [("exists", ["a", "b"]), ("exists", ["c", "d"])]
     got, tried = ordering.block_sotd_orders(parse_formula("a*b*c*d*x > 0"), ["x"], blocks, None, cells=10)
     assert got == blocks and set(tried.values()) == {ordering.OVER_CELLS}
+
+
+def test_the_deadline_is_checked_between_the_factorisations_of_a_level(monkeypatch):
+    # regression: a level's resultants were all factored without a check (9 s past a 40 s budget on the
+    # degree-5 vehicle with a symbolic torque bound); the check here fails once 3 have been factored
+    import cad.projection as projection_module
+    from cad.errors import BudgetExceededError
+
+    factored: list[int] = []
+    real = projection_module.irreducible_factors
+
+    def counted(p):
+        factored.append(1)
+        return real(p)
+
+    def check() -> None:
+        if len(factored) >= 3:
+            raise BudgetExceededError("time_budget", 1.0, "spent", "projection")
+
+    monkeypatch.setattr(projection_module, "irreducible_factors", counted)
+    ctx = make_context(["x", "y"])
+    pset = ProjectionSet(ctx, 2)
+    for t in ["y^2 + x*y - 1", "y^3 - x", "y^2 - x^2 - 2", "x*y^2 + y + 3"]:
+        pset.add(canonical(to_flint(parse_polynomial(t), ctx)))
+    with pytest.raises(BudgetExceededError):
+        project(pset, check=check)
+    assert len(factored) == 3
+    factored.clear()
+    project(pset)  # without a check every one of them (coefficients, discriminants, resultants)
+    assert len(factored) > 10

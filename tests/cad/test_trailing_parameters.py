@@ -110,8 +110,8 @@ def test_plane_pairs_counts_the_first_level_too_crowded():
     """A level above the plane with more pairs than TRAIL_PAIRS ends the probe with its own count."""
     text, _ = _planner("vehicle_deg4_symbolic_umax")
     m = _matrix(text, {"Umax", "V_1", "V_2", "V_3"})
-    assert plane_pairs(m, ["Umax", "V_1", "V_3", "V_2"], 30) == 3_632_860
-    assert plane_pairs(m, ["V_1", "V_3", "V_2", "Umax"], 30) == 276
+    assert plane_pairs(m, ["Umax", "V_1", "V_3", "V_2"], 30) == 1_655_290  # 3,632,860 before cad.propagation
+    assert plane_pairs(m, ["V_1", "V_3", "V_2", "Umax"], 30) == 171  # 276 before
 
 
 def _force_trailing(monkeypatch) -> None:

@@ -56,19 +56,22 @@ def test_auto_without_a_possible_fallback_gives_the_exact_route_the_whole_budget
     # the symbolic torque bound Umax has no upper bound, nor the control points below it, that the boxes could
     # use: there is no fallback, so the exact route gets the whole budget (not half of it) and the answer
     # names both reasons
+    # (the degree-4 vehicle of planner.json fits 4 s since the relations narrow its bounding box: degree 5,
+    # whose projection alone takes more than 40 s)
     req = _planner("vehicle_deg4_symbolic_umax")
+    req["flat_outputs"]["V"]["degree"] = 5
     req["options"] = {"time_budget": 4}  # far too small for this problem, far larger than the LP
     r = client.post("/v1/trajectories/feasible-set", json=req)
     assert r.status_code == 422, r.text
     err = r.json()["error"]
-    assert err["code"] == "budget_exceeded" and err["detail"]["missing"] == ["Umax", "V_1", "V_2", "V_3"]
+    assert err["code"] == "budget_exceeded" and err["detail"]["missing"] == ["Umax", "V_1", "V_2", "V_3", "V_4"]
     # the whole budget less the fallback box's LP (milliseconds), not half of it
     # (stopped at the deadline, or before it by a projection level's forecast)
     given = float(re.match(r"time_budget of ([0-9.]+) s (?:would be )?exceeded", err["message"]).group(1))
     assert 2 < given <= 4 and err["detail"]["limit"] == "time_budget"
     assert "certified boxes need bounds of" in err["message"]
     # with a box the fallback exists again, after half the budget
-    req["box"] = {"Umax": ["0", "20"], **{f"V_{i}": ["-5", "5"] for i in (1, 2, 3)}}
+    req["box"] = {"Umax": ["0", "20"], **{f"V_{i}": ["-5", "5"] for i in (1, 2, 3, 4)}}
     r = client.post("/v1/trajectories/feasible-set", json=req)
     assert r.status_code == 200, r.text
     body = r.json()

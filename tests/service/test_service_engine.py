@@ -45,9 +45,13 @@ def test_to_json_maps_non_finite_floats_and_odd_keys() -> None:
 
 
 def test_implied_box_keeps_the_variables_bounded_on_both_sides():
-    # the fallback's box, by exact LP in a worker task: y is bounded below only, so it is left out
+    # the fallback's box, in a worker task: exact LP bounds x and z, and y below only; the quadratic then
+    # bounds y above (cad.propagation, rounded up to a multiple of 2^-24); w is bounded below only: left out
     from service.engine import implied_box, task_implied_box
 
-    formula = "0 < x and x + z < 1 and z > -2 and y > x and x^2 + y^2 < 9"
-    assert implied_box(formula) == {"x": [Fraction(0), Fraction(3)], "z": [Fraction(-2), Fraction(1)]}
-    assert json.loads(task_implied_box({"formula": formula}, lambda _: None)) == {"x": ["0", "3"], "z": ["-2", "1"]}
+    formula = "0 < x and x + z < 1 and z > -2 and y > x and x^2 + y^2 < 9 and w > y"
+    box = implied_box(formula)
+    assert set(box) == {"x", "y", "z"}
+    assert box["x"] == [Fraction(0), Fraction(3)] and box["z"] == [Fraction(-2), Fraction(1)]
+    assert box["y"][0] == 0 and 3 <= box["y"][1] <= 3 + Fraction(1, 2**20)
+    assert json.loads(task_implied_box({"formula": formula}, lambda _: None))["z"] == ["-2", "1"]
