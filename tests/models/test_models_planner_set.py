@@ -27,8 +27,8 @@ PLANNER = {p["name"]: p for p in json.loads(
 # parameters placed last, see cad.ordering.trailing_parameters)
 SOLVED = ["quadrotor_xz_tilt", "chain_jerk_deg7", "double_integrator_min_time", "vehicle_deg4_symbolic_umax",
           "vehicle_deg3_symbolic_umax_vmax", "double_integrator_deg6_symbolic_umax_vmax",
-          "vehicle_deg3_symbolic_umin_umax",
-          pytest.param("vehicle_deg4_symbolic_umax_vmax", marks=pytest.mark.slow)]  # about 13 s
+          "vehicle_deg3_symbolic_umin_umax", "vehicle_deg4_symbolic_umax_vmax", "unicycle_deg4_speed_3free",
+          "unicycle_deg4_symbolic_speed"]
 
 
 def test_the_added_requests_are_in_the_file():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+from fractions import Fraction
 from pathlib import Path
 
 from fastapi.testclient import TestClient
@@ -100,3 +101,28 @@ def test_auto_gives_the_open_coverings_cells_of_a_strict_system_before_boxes(cli
     got = client.post(f"/v1/qe/{cells['id']}/contains", json={"points": pts}).json()["contains"]
     want = client.post(f"/v1/qe/{exact.json()['qe']['id']}/contains", json={"points": pts}).json()["contains"]
     assert got == want and any(got) and not all(got)
+
+
+def test_a_planar_request_over_the_cell_budget_gets_certified_boxes(client: TestClient) -> None:
+    # planner.json's unicycle_deg5_speed_acc (a custom model, 4 free control points): its plane is predicted
+    # far over the default cell budget within a second, its relations are not all strict (no open
+    # coverings), and its linear relations bound every control point: certified boxes
+    req = _planner("unicycle_deg5_speed_acc")
+    req["limits"] = {"max_boxes": 3000}
+    r = client.post("/v1/trajectories/feasible-set", json=req)
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body["exact"] is False and "cell_budget" in body["exact_stopped"] and "full_dimensional" not in body
+    boxes = body["boxes"]
+    assert set(boxes["variables"]) == {"x_2", "x_3", "y_2", "y_3"} and boxes["inner"]
+    # two ways: each inner box's center and corners satisfy the built formula, evaluated exactly
+    from itertools import product
+
+    from cad.formula import evaluate_at, parse_formula
+
+    f = parse_formula(body["formula"])
+    for box in boxes["inner"][:20]:
+        sides = {v: (Fraction(box[v][0]), Fraction(box[v][1])) for v in boxes["variables"]}
+        points = [{v: (lo + hi) / 2 for v, (lo, hi) in sides.items()}]
+        points += [dict(zip(sides, corner, strict=True)) for corner in product(*sides.values())]
+        assert all(evaluate_at(f, p) for p in points), box
