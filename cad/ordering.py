@@ -73,6 +73,23 @@ def block_orders(formula: Formula, blocks: Sequence[tuple[str, Sequence[str]]]) 
     return [(kind, brown_order(formula, vs) if len(vs) > 1 else list(vs)) for kind, vs in blocks]
 
 
+def _probe(matrix: Formula, order: Sequence[str], innermost: str | None
+           ) -> tuple[ProjectionSet, dict, BoxPruner | None, Callable[[int, Any, Any], bool] | None]:
+    """What a probe projects, as the decomposition would: the atoms' projection set in ``order`` (and
+    their factor ids), the bounding box's pruner, and the pair filter that leaves out the one-sided
+    bounds' same-side pairs (under ``innermost`` exists, and on the free trailing levels of a conjunction,
+    whose stacks are extreme stacks)."""
+    ctx = make_context(list(order))
+    pset, atom_data = ProjectionSet.of_atoms(matrix, ctx, len(order))
+    box = BoxPruner.of(matrix, {})
+    pairs: Callable[[int, Any, Any], bool] | None = None
+    if innermost == "exists":
+        pairs = OneSidedBounds.of(matrix, ctx, box).keeps
+    elif innermost is None and isinstance(matrix, And):
+        pairs = keeps_pairs(free_extremes(matrix, ctx, box, [f.poly for f in pset.levels[len(order)]]))
+    return pset, atom_data, box, pairs
+
+
 class _OverBound(Exception):
     """A candidate's projection grew past the best sotd so far."""
 
@@ -87,14 +104,7 @@ def projection_sotd(matrix: Formula, order: Sequence[str], deadline: float | Non
     variable, the one-sided bounds' same-side pairs are left out, as in the decomposition. With the
     cell budget ``cells`` and ``nfree`` free variables the plane is estimated as in the
     decomposition (cad.estimate), and BudgetExceededError says it is too crowded."""
-    ctx = make_context(list(order))
-    pset, atom_data = ProjectionSet.of_atoms(matrix, ctx, len(order))
-    box = BoxPruner.of(matrix, {})
-    pairs: Callable[[int, Any, Any], bool] | None = None
-    if innermost == "exists":
-        pairs = OneSidedBounds.of(matrix, ctx, box).keeps
-    elif innermost is None and isinstance(matrix, And):  # free trailing levels: extreme stacks
-        pairs = keeps_pairs(free_extremes(matrix, ctx, box, [f.poly for f in pset.levels[len(order)]]))
+    pset, atom_data, box, pairs = _probe(matrix, order, innermost)
 
     def check() -> None:
         if deadline is not None and time.monotonic() > deadline:
@@ -256,11 +266,7 @@ def plane_pairs(matrix: Formula, order: Sequence[str], seconds: float) -> int | 
     one-sided pairs of the free trailing levels left out as in the decomposition): the pairs of its
     factors, counted as its projection starts (or those of a level above it with more than TRAIL_PAIRS).
     None when the levels above it take more than ``seconds``."""
-    ctx = make_context(list(order))
-    pset, _ = ProjectionSet.of_atoms(matrix, ctx, len(order))
-    box = BoxPruner.of(matrix, {})
-    pairs = keeps_pairs(free_extremes(matrix, ctx, box, [f.poly for f in pset.levels[len(order)]])) \
-        if isinstance(matrix, And) else None
+    pset, _, box, pairs = _probe(matrix, order, None)
     deadline = time.monotonic() + seconds
 
     def check() -> None:
