@@ -32,6 +32,7 @@ Bound = tuple[Fraction | None, Fraction | None]  # (lo, hi); None: unbounded on 
 
 ROUNDS = 12  # passes over the relations; each pass that narrows nothing ends the propagation
 BITS = 24  # new bounds are rounded outward to multiples of 2^-BITS
+GAIN = 64  # another pass follows a pass that narrowed some bound by more than 1/GAIN of its width
 _INF = float("inf")
 
 
@@ -183,15 +184,20 @@ def _propagated(rels: tuple[Rel, ...], box: tuple[tuple[str, Bound], ...]) -> tu
     out: dict[str, Bound] = dict(box)
     forms = [p for p in _upper_forms(rels) if not p.is_constant()]
     for _ in range(ROUNDS):
-        narrowed = False
+        narrowed = False  # by more than a GAIN-th of the width (a pass that only creeps ends the loop)
         for p in forms:
             for v in sorted(p.variables()):
                 lo, hi = _revise(p, v, out)
                 old_lo, old_hi = out.get(v, (None, None))
-                if lo is not None and (old_lo is None or lo > old_lo):
-                    old_lo, narrowed = _round_down(lo), True
-                if hi is not None and (old_hi is None or hi < old_hi):
-                    old_hi, narrowed = _round_up(hi), True
+                new_lo = old_lo if lo is None else _round_down(lo)
+                new_hi = old_hi if hi is None else _round_up(hi)
+                width = None if old_lo is None or old_hi is None else old_hi - old_lo
+                if new_lo is not None and (old_lo is None or new_lo > old_lo):
+                    narrowed = narrowed or width is None or old_lo is None or new_lo - old_lo > width / GAIN
+                    old_lo = new_lo
+                if new_hi is not None and (old_hi is None or new_hi < old_hi):
+                    narrowed = narrowed or width is None or old_hi is None or old_hi - new_hi > width / GAIN
+                    old_hi = new_hi
                 out[v] = (old_lo, old_hi)
         if not narrowed:
             break
