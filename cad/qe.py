@@ -335,12 +335,14 @@ def _solve(formula: str | Formula, variables: Sequence[str] | None, parameters: 
         if block_candidates:
             stats["quantified_order_candidates_sotd"] = block_candidates
 
+    innermost = blocks[-1][0] if blocks else None
+    constrained = {"=", "!="} if innermost == "forall" else {"="}  # forall's constraint: a shared E != 0
     if not extra and opts.simplify and opts.projection in ("auto", "mccallum") \
-            and not any(r.op == "=" for r in _atoms(matrix)):
+            and not any(r.op in constrained for r in _atoms(matrix)):
         # the order search projected this very order (McCallum's projection, the same bounding box and
         # pair filter, no equational constraint to reduce it) and found its plane over the cell budget:
         # the decomposition's projection would be that one, and its estimate the same
-        crowded = memo.crowded(to_text(matrix), order, blocks[-1][0] if blocks else None, nfree)
+        crowded = memo.crowded(to_text(matrix), order, innermost, nfree)
         if crowded is not None:
             raise BudgetExceededError(crowded.limit, crowded.value, str(crowded), crowded.phase, crowded.forecast)
     ctx = make_context(order)

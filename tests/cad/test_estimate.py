@@ -269,3 +269,23 @@ def test_an_order_the_search_found_crowded_is_not_projected_again(monkeypatch):
     with pytest.raises(BudgetExceededError) as lifted:
         qe_module.qe(both + " and z^3 + x*z - y = 0", options={"cell_budget": 3000})
     assert projected and lifted.value.forecast is None
+
+
+def test_a_forall_constraint_of_a_shared_disequation_keeps_the_decomposition_projecting(monkeypatch):
+    # regression (review of 2269c41): under forall a disjunct E != 0 shared by every conjunct is an
+    # equational constraint (the reduced projection); the search's full projection is not the decomposition's
+    conjuncts = " and ".join(f"(z^3 + z - x != 0 or z - ({a})*y - ({b})*x - ({c}) > 0)" for a, b, c in
+                             [(-2, "3/4", "-2/5"), (-1, "-5/4", "1/5"), (3, "1/4", "1/5"), (2, 0, "-1/5"),
+                              ("-5/2", "1/4", "-1/2"), (1, 0, "2/5"), (3, "3/2", "-1/2")])
+    text = f"-1 <= x and x <= 1 and -1 <= y and y <= 1 and (forall z: {conjuncts})"
+    projected: list[list[str]] = []
+    real = qe_module._projected
+
+    def spy(matrix, order, *args, **kwargs):
+        projected.append(list(order))
+        return real(matrix, order, *args, **kwargs)
+
+    monkeypatch.setattr(qe_module, "_projected", spy)
+    with pytest.raises(BudgetExceededError):
+        qe_module.qe(text, options={"cell_budget": 2000})
+    assert projected
