@@ -432,7 +432,7 @@ class Lifter:
         self._floors: dict[tuple[int, int], int] = {}
         self._coefficient_lists: dict[tuple[int, int], list[fmpq_mpoly]] = {}  # (level, factor id) -> c_0..c_d
         self._coefficient_terms: dict[tuple[int, int], Terms] = {}
-        # outside the bounding box of the linear conjuncts every point is false, so the stacks
+        # outside the bounding box of the conjuncts (BoxPruner's) every point is false, so the stacks
         # there need not be valid (see BoxPruner): the checks are skipped for samples outside it
         self.box = box
         self.names = pset.ctx.names()

@@ -6,7 +6,7 @@ exists x says. The same holds for the CAD projection of the last variable x_n wh
 block is existential and the matrix is a conjunction.
 
 A conjunct c*f^e ~ 0 (~ one of <, <=, >, >=; c a rational; e odd; f irreducible, of degree 1 in
-x_n, whose leading coefficient has a fixed sign on the closed bounding box of the linear conjuncts)
+x_n, whose leading coefficient has a fixed sign on the closed bounding box of the conjuncts)
 is a *one-sided* bound: its root is a lower end of every interval of x_n where it holds (side "L"),
 or an upper end of every one (side "R"). The resultant of two factors of the same side is left out
 of the projection.

@@ -415,7 +415,8 @@ class FeasibleSetRequest(TrajectoryBase, ProblemRequest):
         "\"cad\": exact only; \"boxes\": certified box approximation only.")
     box: dict[Name, Annotated[list[ExactNumber], Field(min_length=2, max_length=2)]] | None = Field(
         None, description="For boxes (method boxes, or auto's fallback): bounds [lo, hi] of every control point "
-        "(also from flat_outputs bounds; auto takes the tightest box the linear relations imply where none is given).")
+        "(also from flat_outputs bounds; where none is given, auto takes the box the relations imply: the linear ones' "
+        "tightest, narrowed by all of them).")
     limits: BoxLimitsIn | None = Field(None, description="Limits of the certified boxes.")
     options: QeOptionsIn = Field(default_factory=QeOptionsIn, description="Budgets and answer options of the exact "
                                  "route.")

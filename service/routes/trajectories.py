@@ -199,8 +199,9 @@ _GIVE_BOUNDS = "give them in \"box\" or in the flat outputs' \"bounds\""
 
 async def _fallback_box(compute: Computations, body: FeasibleSetRequest, built: dict[str, Any], implied: bool,
                         budget: float) -> tuple[dict[str, list[Fraction]], list[str]]:
-    """The box of the certified boxes (the request's, over the one the linear relations imply when
-    ``implied``: exact LP, in a worker) and the variables of the built system it leaves without bounds."""
+    """The box of the certified boxes (the request's, over the one the relations imply when ``implied``:
+    exact LP of the linear ones narrowed by all, in a worker) and the variables of the built system it leaves
+    without bounds."""
     box = _box_from(body)
     if implied:
         try:
