@@ -245,14 +245,7 @@ def test_an_order_the_search_found_crowded_is_not_projected_again(monkeypatch):
     import cad.ordering as ordering
 
     both = CROWDED + " and -10 < y and y < 10"  # each free order has a bounded first variable
-    projected: list[list[str]] = []
-    real = qe_module._projected
-
-    def spy(matrix, order, *args, **kwargs):
-        projected.append(list(order))
-        return real(matrix, order, *args, **kwargs)
-
-    monkeypatch.setattr(qe_module, "_projected", spy)
+    projected = _watch_projections(monkeypatch)
     with pytest.raises(BudgetExceededError) as memo:
         qe_module.qe(both, options={"cell_budget": 1000})
     assert projected == [] and memo.value.limit == "cell_budget" and memo.value.phase == "projection"
@@ -264,8 +257,7 @@ def test_an_order_the_search_found_crowded_is_not_projected_again(monkeypatch):
     # an equational constraint can make the decomposition's projection smaller than the search's: no
     # shortcut then (here the search's plane is over the budget, the decomposition's is not: it lifts)
     monkeypatch.undo()
-    monkeypatch.setattr(qe_module, "_projected", spy)
-    projected.clear()
+    projected = _watch_projections(monkeypatch)
     with pytest.raises(BudgetExceededError) as lifted:
         qe_module.qe(both + " and z^3 + x*z - y = 0", options={"cell_budget": 3000})
     assert projected and lifted.value.forecast is None
@@ -278,6 +270,14 @@ def test_a_forall_constraint_of_a_shared_disequation_keeps_the_decomposition_pro
                              [(-2, "3/4", "-2/5"), (-1, "-5/4", "1/5"), (3, "1/4", "1/5"), (2, 0, "-1/5"),
                               ("-5/2", "1/4", "-1/2"), (1, 0, "2/5"), (3, "3/2", "-1/2")])
     text = f"-1 <= x and x <= 1 and -1 <= y and y <= 1 and (forall z: {conjuncts})"
+    projected = _watch_projections(monkeypatch)
+    with pytest.raises(BudgetExceededError):
+        qe_module.qe(text, options={"cell_budget": 2000})
+    assert projected
+
+
+def _watch_projections(monkeypatch) -> list[list[str]]:
+    """The orders the decomposition projects (cad.qe._projected), appended as they come."""
     projected: list[list[str]] = []
     real = qe_module._projected
 
@@ -286,6 +286,4 @@ def test_a_forall_constraint_of_a_shared_disequation_keeps_the_decomposition_pro
         return real(matrix, order, *args, **kwargs)
 
     monkeypatch.setattr(qe_module, "_projected", spy)
-    with pytest.raises(BudgetExceededError):
-        qe_module.qe(text, options={"cell_budget": 2000})
-    assert projected
+    return projected
