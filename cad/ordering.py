@@ -35,7 +35,7 @@ MAX_PERMUTED = 3
 # the leading parameters' plane is too costly above this many resultants, and the 4-dimensional
 # lifting over it more so: the degree-3 vehicle with its torque bound and speed limit symbolic needs
 # 33,930 (its decomposition ran past 300 s; 10 with both last: 0.16 s), the degree-4 one with the torque
-# bound symbolic 1,655,290 (171 with it last: 2.7 s); the chapter's degree-3 one with the torque bound
+# bound symbolic 1,655,290 (171 with it last: 2.3 s); the chapter's degree-3 one with the torque bound
 # symbolic needs 406 (10 with it last) and stays first, for instantiation by restriction
 TRAIL_PAIRS = 5_000
 # the trailing order must need this many times fewer, or the parameters stay first

@@ -172,15 +172,14 @@ class BoxPruner:
     @staticmethod
     def of(matrix: Formula, stats: dict) -> BoxPruner | None:
         """The pruner of a top-level conjunction with a bounding box (None otherwise)."""
-        from .preprocess import linear_bounding_box
-        from .propagation import propagate_bounds
+        from .propagation import implied_bounds
 
         if not isinstance(matrix, And):
             return None
         rels = [r for r in matrix.args if isinstance(r, Rel)]
-        # the linear relations' box by exact LP, narrowed by all of them (a speed bound's quadratics bound
-        # the control points the LP leaves free: vehicle_chapter_3d builds 3,833 cells instead of 12,556)
-        raw = propagate_bounds(rels, linear_bounding_box([r for r in rels if r.poly.degree() <= 1]))
+        # the linear relations' box by exact LP, narrowed by all of them (the torque bound's quadratics
+        # narrow the vehicle's control points: vehicle_chapter_3d builds 3,833 cells instead of 12,556)
+        raw = implied_bounds(rels)
         box = {v: (lo, hi) for v, (lo, hi) in raw.items() if lo is not None and hi is not None and lo < hi}
         if not box:
             return None

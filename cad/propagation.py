@@ -26,7 +26,7 @@ from typing import Mapping, Sequence
 from .formula import Rel
 from .poly import Poly
 
-__all__ = ["Bound", "poly_range", "propagate_bounds"]
+__all__ = ["Bound", "implied_bounds", "poly_range", "propagate_bounds"]
 
 Bound = tuple[Fraction | None, Fraction | None]  # (lo, hi); None: unbounded on that side
 
@@ -171,6 +171,13 @@ def _upper_forms(rels: Sequence[Rel]) -> list[Poly]:
         elif r.op == "=":
             out += [r.poly, -r.poly]
     return out
+
+
+def implied_bounds(rels: Sequence[Rel]) -> dict[str, Bound]:
+    """The box the conjunction of ``rels`` implies: its linear relations' tightest (exact LP), narrowed by all."""
+    from .preprocess import linear_bounding_box
+
+    return propagate_bounds(rels, linear_bounding_box([r for r in rels if r.poly.degree() <= 1]))
 
 
 def propagate_bounds(rels: Sequence[Rel], box: Mapping[str, Bound] | None = None) -> dict[str, Bound]:

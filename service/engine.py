@@ -102,15 +102,16 @@ def task_approximate(payload: dict[str, Any], progress: ProgressSink) -> str:
 
 
 def implied_box(formula: str) -> dict[str, list[Fraction]]:
-    """A box implied by the relations of a built (trusted) system, a conjunction: the tightest one of its
-    linear relations (exact LP), narrowed by all of them (cad.propagation); variables it leaves
-    unbounded on a side are left out."""
+    """A box implied by the relations of a built (trusted) system, its atoms read as a conjunction: the
+    tightest one of its linear relations (exact LP), narrowed by all of them (cad.propagation); variables
+    it leaves unbounded on a side are left out. (An exact-in-time system, forall tau: tau < 0 or tau > 1
+    or ..., is no conjunction: its LP is infeasible and bounds nothing, and propagation then bounds the
+    control points as if tau ranged over [0, 1]: sound, but by that reading, not by design.)"""
     from cad.formula import atoms, parse_formula
-    from cad.preprocess import linear_bounding_box
-    from cad.propagation import propagate_bounds
+    from cad.propagation import implied_bounds
 
     rels = list(atoms(parse_formula(formula)))
-    box = propagate_bounds(rels, linear_bounding_box([r for r in rels if r.poly.degree() <= 1]))
+    box = implied_bounds(rels)
     return {v: [lo, hi] for v, (lo, hi) in box.items() if lo is not None and hi is not None and lo < hi}
 
 

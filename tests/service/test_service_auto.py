@@ -16,6 +16,13 @@ def _planner(name: str) -> dict:
     return json.loads(json.dumps(next(p["request"] for p in PLANNER if p["name"] == name)))
 
 
+def _answered(client: TestClient, req: dict) -> dict:
+    """The trajectory endpoint's 200 answer to ``req``."""
+    r = client.post("/v1/trajectories/feasible-set", json=req)
+    assert r.status_code == 200, r.text
+    return r.json()
+
+
 def test_linear_planner_problems_are_exact_with_default_options(client: TestClient) -> None:
     for name in ("quadrotor_x_scenario", "double_integrator_deg6_3free", "quadrotor_xy_linear_6d"):
         r = client.post("/v1/trajectories/feasible-set", json=_planner(name))
@@ -35,9 +42,7 @@ def test_auto_falls_back_to_certified_boxes_when_the_exact_route_stops(client: T
     # answer is boxes, marked inexact, with the reason; the box comes from the linear relations
     req = _planner("vehicle_deg5_project_2")
     req["options"] = {"time_budget": 0.5}
-    r = client.post("/v1/trajectories/feasible-set", json=req)
-    assert r.status_code == 200, r.text
-    body = r.json()
+    body = _answered(client, req)
     assert body["exact"] is False and "time_budget" in body["exact_stopped"]
     assert body.get("qe") is None and body["boxes"]["variables"] == ["V_1", "V_2"]
     # a fallback is not stored as the feasible set: the next request tries the exact route again
@@ -109,9 +114,7 @@ def test_a_planar_request_over_the_cell_budget_gets_certified_boxes(client: Test
     # coverings), and its linear relations bound every control point: certified boxes
     req = _planner("unicycle_deg5_speed_acc")
     req["limits"] = {"max_boxes": 3000}
-    r = client.post("/v1/trajectories/feasible-set", json=req)
-    assert r.status_code == 200, r.text
-    body = r.json()
+    body = _answered(client, req)
     assert body["exact"] is False and "cell_budget" in body["exact_stopped"] and "full_dimensional" not in body
     boxes = body["boxes"]
     assert set(boxes["variables"]) == {"x_2", "x_3", "y_2", "y_3"} and boxes["inner"]
